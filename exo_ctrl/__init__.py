@@ -1,0 +1,69 @@
+"""exo_ctrl: swivel-angle estimation, closed-form IK and control for a 7-DOF arm exoskeleton.
+
+Built on Pinocchio, after Kim & Rosen, "Predicting redundancy of a 7 DOF upper
+limb exoskeleton toward improved transparency between human and robot" (J Intell
+Robot Syst, 2015).
+"""
+
+from __future__ import annotations
+
+from exo_ctrl.arm import UL_EXO7_JOINTS, Arm, embedded_urdf_path, load_arm
+from exo_ctrl.exceptions import (
+    DataFormatError,
+    ExoCtrlError,
+    FrameNotFound,
+    InvalidInputError,
+    JointLimitError,
+    JointNotFound,
+    MarkerMissing,
+    ModelError,
+    NameNotFound,
+    NoFeasibleSolution,
+    NotSRSError,
+    ParameterFileError,
+    SolverError,
+    UnreachableError,
+    URDFError,
+)
+from exo_ctrl.kinematics import JointCenters, forward_kinematics, joint_centers
+from exo_ctrl.swivel import (
+    ElbowCircle,
+    SwivelFlag,
+    elbow_circle,
+    swivel_angle,
+    swivel_frame,
+    swivel_from_points,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "UL_EXO7_JOINTS",
+    "Arm",
+    "DataFormatError",
+    "ElbowCircle",
+    "ExoCtrlError",
+    "FrameNotFound",
+    "InvalidInputError",
+    "JointCenters",
+    "JointLimitError",
+    "JointNotFound",
+    "MarkerMissing",
+    "ModelError",
+    "NameNotFound",
+    "NoFeasibleSolution",
+    "NotSRSError",
+    "ParameterFileError",
+    "SolverError",
+    "SwivelFlag",
+    "URDFError",
+    "UnreachableError",
+    "elbow_circle",
+    "embedded_urdf_path",
+    "forward_kinematics",
+    "joint_centers",
+    "load_arm",
+    "swivel_angle",
+    "swivel_frame",
+    "swivel_from_points",
+]

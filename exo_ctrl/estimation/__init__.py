@@ -1,0 +1,1 @@
+"""Swivel-angle estimation: reference swivel from the head target, offset from the wrist."""

@@ -1,0 +1,1 @@
+"""Inverse kinematics: Paden-Kahan subproblems, the closed-form swivel IK, and a QP check."""

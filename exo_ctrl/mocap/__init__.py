@@ -1,0 +1,1 @@
+"""Motion capture: marker readers, joint-centre reconstruction, human joint angles."""
