@@ -176,3 +176,25 @@ class MarkerMissing(DataFormatError):
 
 class ParameterFileError(DataFormatError):
     """A saved parameter file (fitted estimator, calibration) is invalid."""
+
+
+# --- optional tools (viewer, browser) -----------------------------------------
+
+
+class OptionalDependencyError(ExoCtrlError, ImportError):
+    """An optional package or program (meshcat, Chromium) is needed but not available.
+
+    Attributes:
+        package: What is missing (a Python package or a program name).
+        hint: How to install it.
+    """
+
+    def __init__(self, package: str, hint: str, *, feature: str = "") -> None:
+        self.package = package
+        self.hint = hint
+        what = f" for {feature}" if feature else ""
+        super().__init__(f"{package} is needed{what} but is not available; install it with: {hint}")
+
+
+class ViewerError(ExoCtrlError):
+    """The meshcat viewer or the browser rendering its page failed (server, export, capture)."""

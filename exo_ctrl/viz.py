@@ -1,0 +1,1140 @@
+"""Meshcat view of an arm with the paper's quantities drawn on it, live or as a static page.
+
+:class:`ArmViewer` shows the arm through Pinocchio's ``MeshcatVisualizer`` with
+the URDF's visual geometry (or primitive segments when the URDF has none) plus
+cuffs on the upper arm and forearm, and overlays of Section 2-3 of Kim & Rosen
+2015: the shoulder-wrist axis n (Eq. 1), the elbow circle (Eqs 3-5) with the
+swivel reference phi = 0 (Eq. 2) and the current elbow Pe(phi) (Eq. 6), the
+head target Pm and the vector Pm - Pw (Eqs 26-28, 38), the wrist's translational
+manipulability ellipsoid (Eq. 25), the tool frame and feasible swivel arcs.
+Several configurations can be shown at once (IK branches as ghosts) and
+trajectories play as meshcat animations.
+
+Every command sent to meshcat is also recorded in-process, so
+:meth:`ArmViewer.static_html` writes a self-contained page (meshcat's viewer
+JavaScript and the scene inlined, no network, opens from file://) whether or not
+a server runs. A live server (``serve=True``) listens on 127.0.0.1 only.
+meshcat is imported lazily; without it, an :class:`OptionalDependencyError`
+gives the install command.
+"""
+
+from __future__ import annotations
+
+import atexit
+import base64
+import json
+import math
+import os
+import re
+import selectors
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from exo_ctrl import _validate
+from exo_ctrl.arm import Arm
+from exo_ctrl.exceptions import InvalidInputError, OptionalDependencyError, ViewerError
+from exo_ctrl.swivel import elbow_circle, swivel_from_points
+
+FloatArray = npt.NDArray[np.float64]
+
+MESHCAT_HINT = "pip install 'meshcat>=0.3.2'"
+
+#: Colours (r, g, b, a) in [0, 1]. ARM_RGBA is the URDF's segment blue; no overlay uses a blue.
+ARM_RGBA = (0.20, 0.45, 0.85, 1.0)
+JOINT_RGBA = (0.55, 0.58, 0.62, 1.0)
+CUFF_RGBA = (0.86, 0.84, 0.78, 1.0)
+GHOST_RGBA = (0.62, 0.42, 0.78, 0.35)
+AXIS_RGBA = (0.15, 0.15, 0.15, 1.0)
+CIRCLE_RGBA = (0.85, 0.15, 0.55, 1.0)
+ZERO_RGBA = (0.35, 0.35, 0.35, 1.0)
+ELBOW_RGBA = (0.98, 0.78, 0.10, 1.0)
+TARGET_RGBA = (0.90, 0.12, 0.10, 1.0)
+ELLIPSOID_RGBA = (0.20, 0.75, 0.30, 0.30)
+FEASIBLE_RGBA = (0.10, 0.70, 0.25, 1.0)
+MARKER_RGBA = (0.95, 0.45, 0.05, 1.0)
+BACKGROUND_RGB = (1.0, 1.0, 1.0)
+
+#: Scene paths (under meshcat's root "/meshcat") of the arm, the ghosts and the overlays.
+ARM_NODE = "arm"
+GHOST_NODE = "ghosts"
+OVERLAY_NODE = "overlays"
+MARKER_NODE = "markers"
+
+#: Radii of the overlay tubes. The elbow circle is drawn in its own frame scaled by
+#: its radius R, so its parts have sizes relative to R (fractions of R).
+AXIS_RADIUS = 0.004  # [m]
+CIRCLE_TUBE_REL = 0.02
+ARC_TUBE_REL = 0.035
+SPOKE_RADIUS_REL = 0.012
+ELBOW_BALL_REL = 0.07
+TARGET_RADIUS = 0.025  # [m]
+ARROW_RADIUS = 0.005  # [m]
+TRIAD_LENGTH = 0.08  # [m]
+TRIAD_RADIUS = 0.004  # [m]
+MARKER_RADIUS = 0.018  # [m]
+
+#: Vertical field of view of meshcat's default camera [deg] (its PerspectiveCamera(75, ...)).
+CAMERA_FOV_DEG = 75.0
+
+_SCENE_TAG = "exo-ctrl-scene"
+_SERVER_START_TIMEOUT_S = 30.0
+
+
+# --- lazy imports -------------------------------------------------------------
+
+
+def _meshcat() -> tuple[ModuleType, ModuleType, ModuleType, Any]:
+    """meshcat, meshcat.geometry, meshcat.animation and Pinocchio's MeshcatVisualizer class.
+
+    Raises:
+        OptionalDependencyError: meshcat is not installed.
+    """
+    try:
+        import meshcat
+        import meshcat.animation as animation
+        import meshcat.geometry as geometry
+    except ImportError as err:
+        raise OptionalDependencyError("meshcat", MESHCAT_HINT, feature="the arm viewer") from err
+    from pinocchio.visualize import MeshcatVisualizer
+
+    return meshcat, geometry, animation, MeshcatVisualizer
+
+
+def _hex(rgba: Sequence[float]) -> int:
+    r, g, b = (int(round(255 * float(c))) for c in rgba[:3])
+    return (r << 16) | (g << 8) | b
+
+
+def _material(rgba: Sequence[float]) -> Any:
+    _, mg, _, _ = _meshcat()
+    mat = mg.MeshPhongMaterial(color=_hex(rgba))
+    if rgba[3] < 1.0:
+        mat.transparent = True
+        mat.opacity = float(rgba[3])
+    return mat
+
+
+# --- in-process scene recording and static pages -----------------------------
+
+
+class _SceneNode:
+    __slots__ = ("children", "object", "properties", "transform")
+
+    def __init__(self) -> None:
+        self.children: dict[str, _SceneNode] = {}
+        self.object: bytes | None = None
+        self.properties: list[bytes] = []
+        self.transform: bytes | None = None
+
+
+class SceneRecorder:
+    """Records the meshcat commands sent to a scene and writes them as a static page.
+
+    It stands in for meshcat's server window (``meshcat.Visualizer(window=...)``)
+    and keeps, per scene path, the last object, its properties and the last
+    transform, plus the last animation, as the meshcat server does.
+    """
+
+    web_url: str | None = None
+
+    def __init__(self) -> None:
+        self._root = _SceneNode()
+        self._animation: bytes | None = None
+
+    def send(self, command: Any) -> None:
+        """Record one meshcat command (an object with ``lower()``, as meshcat sends them)."""
+        import umsgpack
+
+        data = command.lower()
+        packed = umsgpack.packb(data)
+        kind = data["type"]
+        parts = [p for p in str(data.get("path", "")).split("/") if p]
+        if kind == "set_animation":
+            self._animation = packed
+            return
+        if kind == "delete":
+            if not parts:
+                self._root = _SceneNode()
+                return
+            parent = self._find(parts[:-1])
+            parent.children.pop(parts[-1], None)
+            return
+        node = self._find(parts)
+        if kind == "set_object":
+            node.object = packed
+            node.properties = []
+        elif kind == "set_transform":
+            node.transform = packed
+        elif kind == "set_property":
+            node.properties.append(packed)
+
+    def _find(self, parts: Sequence[str]) -> _SceneNode:
+        node = self._root
+        for p in parts:
+            node = node.children.setdefault(p, _SceneNode())
+        return node
+
+    def commands(self) -> list[bytes]:
+        """The msgpack-encoded commands that rebuild the scene, parents before children."""
+        out: list[bytes] = []
+        stack = [self._root]
+        while stack:
+            node = stack.pop()
+            if node.object is not None:
+                out.append(node.object)
+            out.extend(node.properties)
+            if node.transform is not None:
+                out.append(node.transform)
+            stack.extend(reversed(list(node.children.values())))
+        if self._animation is not None:
+            out.append(self._animation)
+        return out
+
+    def static_html(self, title: str = "exo_ctrl arm") -> str:
+        """A self-contained HTML page: meshcat's viewer script and the scene, no network needed."""
+        meshcat, _, _, _ = _meshcat()
+        js_path = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+        try:
+            js = js_path.read_text(encoding="utf-8")
+        except OSError as err:
+            raise ViewerError(f"meshcat's viewer script {js_path} cannot be read: {err}") from err
+        js = js.replace("</script", "<\\/script")
+        scene = json.dumps([base64.b64encode(c).decode("ascii") for c in self.commands()])
+        safe_title = (title.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;"))
+        return _PAGE.format(title=safe_title, js=js, tag=_SCENE_TAG, scene=scene)
+
+
+_PAGE = """<!DOCTYPE html>
+<html>
+<head>
+<meta charset="utf-8">
+<title>{title}</title>
+<style>
+body {{ margin: 0; }}
+#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+</style>
+</head>
+<body>
+<div id="meshcat-pane"></div>
+<script>{js}</script>
+<script id="{tag}" type="application/json">{scene}</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+JSON.parse(document.getElementById("{tag}").textContent).forEach(function (b64) {{
+  var s = atob(b64), bytes = new Uint8Array(s.length);
+  for (var i = 0; i < s.length; i++) {{ bytes[i] = s.charCodeAt(i); }}
+  viewer.handle_command_bytearray(bytes);
+}});
+</script>
+</body>
+</html>
+"""
+
+
+def page_commands(html: str) -> list[dict[str, Any]]:
+    """Decode the meshcat commands embedded in a static page (this module's or meshcat's).
+
+    Args:
+        html: The page text.
+
+    Returns:
+        The commands as dicts (``type``, ``path``, ``object`` / ``matrix`` / ...), in page order.
+
+    Raises:
+        InvalidInputError: The page holds no meshcat scene.
+    """
+    import umsgpack
+
+    m = re.search(rf'<script id="{_SCENE_TAG}" type="application/json">(.*?)</script>', html,
+                  re.S)
+    if m is not None:
+        blobs = json.loads(m.group(1))
+    else:
+        blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html)
+        if not blobs:
+            raise InvalidInputError("the page holds no meshcat scene (neither an exo_ctrl scene "
+                                    "block nor meshcat server commands)", name="html")
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+class _TeeWindow:
+    """A meshcat window that records every command and forwards it to a live window."""
+
+    def __init__(self, live: Any, recorder: SceneRecorder) -> None:
+        self._live = live
+        self._recorder = recorder
+
+    def send(self, command: Any) -> None:
+        self._recorder.send(command)
+        self._live.send(command)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._live, name)
+
+
+# --- the loopback server ------------------------------------------------------
+
+
+class _LoopbackServer:
+    """A meshcat server subprocess that listens on 127.0.0.1 only (exo_ctrl._meshcat_loopback)."""
+
+    def __init__(self, timeout_s: float = _SERVER_START_TIMEOUT_S) -> None:
+        env = dict(os.environ)
+        root = str(Path(__file__).resolve().parent.parent)
+        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
+                                    else "")
+        self.process = subprocess.Popen(
+            [sys.executable, "-u", "-m", "exo_ctrl._meshcat_loopback"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, start_new_session=True)
+        urls: dict[str, str] = {}
+        sel = selectors.DefaultSelector()
+        assert self.process.stdout is not None
+        sel.register(self.process.stdout, selectors.EVENT_READ)
+        deadline = time.monotonic() + timeout_s
+        try:
+            while len(urls) < 2:
+                left = deadline - time.monotonic()
+                if left <= 0 or self.process.poll() is not None or not sel.select(left):
+                    break
+                line = self.process.stdout.readline().decode("utf-8", "replace").strip()
+                if not line and self.process.poll() is not None:
+                    break
+                key, _, value = line.partition("=")
+                if key in ("zmq_url", "web_url"):
+                    urls[key] = value
+        finally:
+            sel.close()
+        if len(urls) < 2:
+            self.close()
+            err = self.process.stderr.read().decode("utf-8", "replace") if (
+                self.process.stderr) else ""
+            raise ViewerError(f"the meshcat server did not start within {timeout_s:g} s: "
+                              f"{err.strip()[-2000:] or 'no output'}")
+        self.zmq_url = urls["zmq_url"]
+        self.web_url = urls["web_url"]
+        atexit.register(self.close)
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        for stream in (self.process.stdout, self.process.stderr):
+            if stream is not None:
+                stream.close()
+
+
+# --- geometry helpers ---------------------------------------------------------
+
+
+def _rotation_y_to(d: FloatArray) -> FloatArray:
+    """A rotation taking the y axis to the unit vector ``d`` (3,)."""
+    y = np.array([0.0, 1.0, 0.0])
+    c = float(np.dot(y, d))
+    if c < -1.0 + 1e-12:
+        return np.diag([1.0, -1.0, -1.0])
+    k = np.cross(y, d)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + K + K @ K / (1.0 + c)
+
+
+def segment_matrix(p0: npt.ArrayLike, p1: npt.ArrayLike) -> FloatArray:
+    """The transform taking meshcat's unit cylinder (height 1 along y, centred) onto p0-p1.
+
+    Args:
+        p0, p1: Segment ends in the world frame [m], shape (3,).
+
+    Returns:
+        4x4 matrix R diag(1, |p1 - p0|, 1) with translation (p0 + p1)/2; a zero-length
+        segment keeps a 1e-9 m length so that the matrix stays invertible.
+    """
+    a = np.asarray(p0, dtype=np.float64)
+    b = np.asarray(p1, dtype=np.float64)
+    d = b - a
+    length = float(np.linalg.norm(d))
+    R = _rotation_y_to(d / length) if length > 1e-12 else np.eye(3)
+    M = np.eye(4)
+    M[:3, :3] = R @ np.diag([1.0, max(length, 1e-9), 1.0])
+    M[:3, 3] = 0.5 * (a + b)
+    return M
+
+
+def circle_matrix(center: FloatArray, u: FloatArray, v: FloatArray, n: FloatArray,
+                  radius: float) -> FloatArray:
+    """The transform of the elbow circle's frame: columns R u, R v, R n, origin Pc (Eqs 2-4).
+
+    A point (cos(phi), sin(phi), 0) of the unit circle maps to Pe(phi) of Eq. 6.
+    """
+    M = np.eye(4)
+    s = max(float(radius), 1e-9)
+    M[:3, 0], M[:3, 1], M[:3, 2] = s * u, s * v, s * n
+    M[:3, 3] = center
+    return M
+
+
+def _rot_z(phi: float) -> FloatArray:
+    c, s = math.cos(phi), math.sin(phi)
+    M = np.eye(4)
+    M[:2, :2] = [[c, -s], [s, c]]
+    return M
+
+
+def _arc_mesh(phi0: float, phi1: float, tube: float, *, closed: bool = False,
+              sides: int = 12, per_rad: float = 16.0) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """A tube of radius ``tube`` along the unit circle from phi0 to phi1 in the local xy plane."""
+    if phi1 < phi0:
+        phi0, phi1 = phi1, phi0
+    m = max(4, int(math.ceil(abs(phi1 - phi0) * per_rad)))
+    t = np.linspace(phi0, phi1, m, endpoint=not closed)
+    s = np.linspace(0.0, 2.0 * math.pi, sides, endpoint=False)
+    ct, st = np.cos(t)[:, None], np.sin(t)[:, None]
+    cs, ss = np.cos(s)[None, :], np.sin(s)[None, :]
+    radial = 1.0 + tube * cs
+    x, y = radial * ct, radial * st
+    verts = np.stack([x, y, np.broadcast_to(tube * ss, x.shape)], -1)
+    verts = verts.reshape(-1, 3)
+    rings = m if closed else m - 1
+    i = np.arange(rings)[:, None]
+    j = np.arange(sides)[None, :]
+    a = i * sides + j
+    b = ((i + 1) % m) * sides + j
+    c = ((i + 1) % m) * sides + (j + 1) % sides
+    d = i * sides + (j + 1) % sides
+    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
+                            np.stack([a, c, d], -1).reshape(-1, 3)])
+    return verts.astype(np.float32), faces.astype(np.int64)
+
+
+def _trs(M: FloatArray) -> tuple[list[float], list[float], list[float]]:
+    """Position, quaternion (x, y, z, w) and scale of M = [R diag(s) | t] for meshcat tracks."""
+    A = M[:3, :3]
+    scale = np.linalg.norm(A, axis=0)
+    R = A / scale
+    if np.linalg.det(R) < 0:
+        R[:, 2] *= -1.0
+        scale[2] *= -1.0
+    U, _, Vt = np.linalg.svd(R)
+    quat = pin.Quaternion(U @ Vt).coeffs()
+    return M[:3, 3].tolist(), [float(x) for x in quat], scale.tolist()
+
+
+def wrist_ellipsoid(arm: Arm, q: npt.ArrayLike, *, frame: str = "wrist_center",
+                    data: pin.Data | None = None) -> tuple[FloatArray, FloatArray]:
+    """Principal axes and radii of the translational manipulability ellipsoid (Eq. 25).
+
+    The ellipsoid {J qd : |qd| <= 1} of the linear part of the Pinocchio frame
+    Jacobian (LOCAL_WORLD_ALIGNED) over the seven joints; its principal axes are
+    the left singular vectors of J and its radii the singular values.
+
+    Args:
+        arm: The arm.
+        q: Joint positions [rad], shape (7,).
+        frame: The frame whose velocity the ellipsoid bounds.
+        data: Pinocchio work buffer; None uses the arm's per-thread buffer.
+
+    Returns:
+        (axes, radii): axes as the columns of a rotation matrix (3, 3) (det +1), in the
+        world frame; radii [m/rad] (3,), descending.
+
+    Raises:
+        InvalidInputError: ``q`` is not a finite (7,) vector.
+        FrameNotFound: ``frame`` is not a frame of the model.
+    """
+    qs, batched = _validate.joint_vectors(q, 7)
+    if batched:
+        raise InvalidInputError(f"q must have shape (7,), got {qs.shape}", name="q", value=q)
+    fid = arm.frame_id(frame)
+    data = arm.default_data() if data is None else data
+    J = pin.computeFrameJacobian(arm.model, data, qs[0], fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    U, s, _ = np.linalg.svd(J)
+    if np.linalg.det(U) < 0:
+        U[:, 2] *= -1.0
+    return U, s
+
+
+# --- the arm's visual geometry ------------------------------------------------
+
+
+def _placement_in_joint(arm: Arm, data: pin.Data, joint: int, p_world: FloatArray,
+                        d_world: FloatArray | None = None) -> pin.SE3:
+    """SE3 in the frame of ``joint`` (at q = 0) of a point and (optionally) a z axis along d."""
+    M = data.oMi[joint]
+    R = np.eye(3)
+    if d_world is not None:
+        z = d_world / np.linalg.norm(d_world)
+        R = _rotation_y_to(z) @ np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    return M.inverse() * pin.SE3(R, np.asarray(p_world, dtype=np.float64))
+
+
+def _geometry(name: str, joint: int, placement: pin.SE3, shape: Any,
+              rgba: Sequence[float]) -> pin.GeometryObject:
+    g = pin.GeometryObject(name, joint, placement, shape)
+    g.meshColor = np.array(rgba, dtype=np.float64)
+    return g
+
+
+def arm_geometry(arm: Arm) -> pin.GeometryModel:
+    """The visual geometry the viewer draws: the URDF's visuals plus two cuffs.
+
+    The URDF's visual ``pin.GeometryModel`` (``arm.visual_model``) is copied; when
+    it is None or empty (meshes that could not be loaded, a URDF without visuals),
+    primitive segments are drawn instead: spheres at S, E and W, cylinders S-E,
+    E-W and W-tool. Cuffs (short wide cylinders) sit at 55 % of the upper arm and
+    60 % of the forearm, where the UL-EXO7 straps to the wearer.
+
+    Args:
+        arm: The arm.
+
+    Returns:
+        A new ``pin.GeometryModel`` attached to ``arm.model``.
+    """
+    import coal
+
+    data = arm.create_data()
+    pin.forwardKinematics(arm.model, data, np.zeros(7))
+    S, E, W = arm.p_world_shoulder, arm.p_world_elbow0, arm.p_world_wrist0
+    p_tool = arm.T_world_tool0[:3, 3]
+    base = arm.visual_model
+    geom = pin.GeometryModel()
+    if base is not None and base.ngeoms > 0:
+        for g in base.geometryObjects:
+            geom.addGeometryObject(pin.GeometryObject(g))
+    else:
+        U, L = arm.upper_arm_length, arm.forearm_length
+        parts = [
+            ("shoulder_ball", 1, S, None, coal.Sphere(0.16 * U), JOINT_RGBA),
+            ("upper_arm_segment", 3, 0.5 * (S + E), E - S, coal.Cylinder(0.08 * U, U), ARM_RGBA),
+            ("elbow_ball", 3, E, None, coal.Sphere(0.1 * U), JOINT_RGBA),
+            ("forearm_segment", 4, 0.5 * (E + W), W - E, coal.Cylinder(0.07 * L, L), ARM_RGBA),
+            ("wrist_ball", 4, W, None, coal.Sphere(0.1 * L), JOINT_RGBA),
+        ]
+        hand = p_tool - W
+        if np.linalg.norm(hand) > 1e-6:
+            parts.append(("hand_segment", 7, 0.5 * (W + p_tool), hand,
+                          coal.Cylinder(0.05 * L, float(np.linalg.norm(hand))), JOINT_RGBA))
+        for name, joint, p, d, shape, rgba in parts:
+            placement = _placement_in_joint(arm, data, joint, p, d)
+            geom.addGeometryObject(_geometry(name, joint, placement, shape, rgba))
+    for name, joint, a, b, frac, radius in (
+            ("upper_arm_cuff", 3, S, E, 0.55, 0.045), ("forearm_cuff", 4, E, W, 0.60, 0.040)):
+        p = a + frac * (b - a)
+        geom.addGeometryObject(_geometry(
+            name, joint, _placement_in_joint(arm, data, joint, p, b - a),
+            coal.Cylinder(radius, 0.06), CUFF_RGBA))
+    return geom
+
+
+# --- the viewer ---------------------------------------------------------------
+
+
+def _point(value: npt.ArrayLike, name: str) -> FloatArray:
+    arr, batched = _validate.vectors(value, name, 3)
+    if batched:
+        raise InvalidInputError(f"{name} must have shape (3,), got {arr.shape}", name=name,
+                                value=value)
+    return arr[0]
+
+
+def _joint_vector(value: npt.ArrayLike, name: str = "q") -> FloatArray:
+    arr, batched = _validate.joint_vectors(value, 7, name)
+    if batched:
+        raise InvalidInputError(f"{name} must have shape (7,), got {arr.shape}", name=name,
+                                value=value)
+    return arr[0]
+
+
+class ArmViewer:
+    """A meshcat view of an arm with the swivel geometry of the paper drawn on it.
+
+    Scene paths (under meshcat's root ``/meshcat``): ``arm/visuals/<geometry>`` the
+    arm, ``ghosts/<label>/visuals/...`` extra configurations, ``overlays/...`` the
+    drawn quantities (``shoulder_wrist_axis``, ``swivel`` with children
+    ``circle``, ``zero``, ``current``, ``arc``, ``feasible/<k>``, then
+    ``head_target``, ``target_vector``, ``ellipsoid``, ``tool_frame``), and
+    ``markers/<name>`` measured joint centres of a played trajectory.
+
+    Args:
+        arm: The arm to show.
+        serve: Start a meshcat server on 127.0.0.1 (see :attr:`url`); otherwise the scene
+            is only recorded in-process for :meth:`static_html`.
+        viewer: An existing ``meshcat.Visualizer`` to draw into (overrides ``serve``).
+        grid: Show meshcat's ground grid and world axes.
+        ellipsoid_scale: Drawn length [m] of one unit [m/rad] of ellipsoid radius.
+
+    Raises:
+        OptionalDependencyError: meshcat is not installed.
+        ViewerError: The server did not start.
+    """
+
+    def __init__(self, arm: Arm, *, serve: bool = False, viewer: Any = None, grid: bool = False,
+                 ellipsoid_scale: float = 0.25) -> None:
+        meshcat, _, _, MeshcatVisualizer = _meshcat()
+        self.arm = arm
+        self.ellipsoid_scale = _validate.positive_length(ellipsoid_scale, "ellipsoid_scale")
+        self.recorder = SceneRecorder()
+        self._server: _LoopbackServer | None = None
+        if viewer is not None:
+            self.vis = meshcat.Visualizer.view_into(_TeeWindow(viewer.window, self.recorder),
+                                                    viewer.path)
+        elif serve:
+            self._server = _LoopbackServer()
+            live = meshcat.Visualizer(zmq_url=self._server.zmq_url)
+            self.vis = meshcat.Visualizer.view_into(_TeeWindow(live.window, self.recorder),
+                                                    live.path)
+        else:
+            self.vis = meshcat.Visualizer(window=self.recorder)
+        self.geometry = arm_geometry(arm)
+        self._data = arm.create_data()
+        self._viz = self._pin_visualizer(ARM_NODE, None)
+        self._ghosts: list[Any] = []
+        self.vis["/Background"].set_property("top_color", list(BACKGROUND_RGB))
+        self.vis["/Background"].set_property("bottom_color", list(BACKGROUND_RGB))
+        self.vis["/Grid"].set_property("visible", bool(grid))
+        self.vis["/Axes"].set_property("visible", bool(grid))
+        self.q: FloatArray | None = None
+        self.camera: tuple[FloatArray, FloatArray] | None = None
+
+    # -- plumbing
+
+    def _pin_visualizer(self, root: str, rgba: Sequence[float] | None) -> Any:
+        _, _, _, MeshcatVisualizer = _meshcat()
+        viz = MeshcatVisualizer(self.arm.model, None, self.geometry)
+        viz.initViewer(viewer=self.vis)
+        viz.loadViewerModel(rootNodeName=root,
+                            visual_color=None if rgba is None else list(rgba))
+        return viz
+
+    @property
+    def url(self) -> str | None:
+        """The live viewer's address (http://127.0.0.1:PORT/static/), or None when not serving."""
+        return None if self._server is None else self._server.web_url
+
+    def close(self) -> None:
+        """Stop the server this viewer started (if any)."""
+        if self._server is not None:
+            self._server.close()
+            self._server = None
+
+    def __enter__(self) -> ArmViewer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def static_html(self, title: str = "exo_ctrl arm") -> str:
+        """The current scene as a self-contained page (script and scene inlined, no network)."""
+        return self.recorder.static_html(title)
+
+    def save_html(self, path: str | Path, title: str = "exo_ctrl arm") -> Path:
+        """Write :meth:`static_html` to ``path``; returns the path."""
+        out = Path(path)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(self.static_html(title), encoding="utf-8")
+        return out
+
+    def _set(self, path: str, geometry: Any, rgba: Sequence[float],
+             matrix: FloatArray | None = None) -> None:
+        node = self.vis[path]
+        node.set_object(geometry, _material(rgba))
+        if matrix is not None:
+            node.set_transform(matrix)
+
+    # -- the arm and ghosts
+
+    def display(self, q: npt.ArrayLike) -> None:
+        """Place the arm at configuration ``q`` [rad], shape (7,).
+
+        Raises:
+            InvalidInputError: ``q`` is not a finite (7,) vector.
+        """
+        self.q = _joint_vector(q)
+        self._viz.display(self.q)
+
+    def show_ghosts(self, qs: npt.ArrayLike, labels: Sequence[str] | None = None,
+                    rgba: Sequence[float] = GHOST_RGBA) -> None:
+        """Draw extra configurations as translucent ghosts (e.g. the other IK branches).
+
+        Args:
+            qs: Configurations [rad], shape (k, 7); k = 0 removes the ghosts.
+            labels: Scene names of the ghosts (default ``0``, ``1``, ...), k of them.
+            rgba: Ghost colour and opacity.
+
+        Raises:
+            InvalidInputError: ``qs`` is not (k, 7) finite, or the labels do not match.
+        """
+        arr = _validate.as_float_array(qs, "qs")
+        if arr.size == 0:
+            arr = arr.reshape(0, 7)
+        if arr.ndim != 2 or arr.shape[1] != 7:
+            raise InvalidInputError(f"qs must have shape (k, 7), got {arr.shape}", name="qs",
+                                    value=qs)
+        _validate.check_finite(arr, "qs")
+        names = [str(i) for i in range(len(arr))] if labels is None else [str(s) for s in labels]
+        if len(names) != len(arr) or any(not s or "/" in s for s in names):
+            raise InvalidInputError(f"labels must be {len(arr)} non-empty names without '/', "
+                                    f"got {labels!r}", name="labels", value=labels)
+        self.vis[GHOST_NODE].delete()
+        self._ghosts = []
+        for name, qk in zip(names, arr, strict=True):
+            viz = self._pin_visualizer(f"{GHOST_NODE}/{name}", rgba)
+            viz.display(qk)
+            self._ghosts.append(viz)
+
+    # -- overlays
+
+    def _swivel_parts(self, q: FloatArray) -> dict[str, Any]:
+        from exo_ctrl.kinematics import joint_centers
+
+        c = joint_centers(self.arm, q, data=self._data)
+        circ = elbow_circle(c.shoulder, c.wrist, self.arm.upper_arm_length,
+                            self.arm.forearm_length, self.arm.down)
+        phi = float(swivel_from_points(c.shoulder, c.elbow, c.wrist, self.arm.down))
+        M = circle_matrix(circ.center, circ.u, circ.v, circ.n, float(circ.radius))
+        return {"S": c.shoulder, "E": c.elbow, "W": c.wrist, "circle": circ, "phi": phi, "M": M}
+
+    def draw_swivel(self, q: npt.ArrayLike | None = None) -> float:
+        """Draw the shoulder-wrist axis, the elbow circle, phi = 0 and the current elbow.
+
+        The circle (Eqs 3-5) is drawn in its frame (u, v, n) scaled by its radius R:
+        child ``zero`` marks Pe(0) (Eq. 2's reference direction u), ``current`` the
+        elbow at the configuration's swivel phi (Eq. 6), ``arc`` the sweep from 0 to phi.
+
+        Args:
+            q: Configuration [rad], shape (7,); None uses the last :meth:`display`.
+
+        Returns:
+            The swivel angle phi [rad] of the configuration.
+
+        Raises:
+            InvalidInputError: ``q`` is not a finite (7,) vector, or no configuration yet.
+        """
+        qv = self._current(q)
+        _, mg, _, _ = _meshcat()
+        p = self._swivel_parts(qv)
+        base = f"{OVERLAY_NODE}/swivel"
+        self._set(f"{OVERLAY_NODE}/shoulder_wrist_axis", mg.Cylinder(1.0, AXIS_RADIUS), AXIS_RGBA,
+                  segment_matrix(p["S"], p["W"]))
+        self.vis[base].set_transform(p["M"])
+        v, f = _arc_mesh(0.0, 2.0 * math.pi, CIRCLE_TUBE_REL, closed=True)
+        self._set(f"{base}/circle", mg.TriangularMeshGeometry(v, f), CIRCLE_RGBA)
+        for name, rgba in (("zero", ZERO_RGBA), ("current", ELBOW_RGBA)):
+            self._set(f"{base}/{name}/spoke", mg.Cylinder(1.0, SPOKE_RADIUS_REL), rgba,
+                      segment_matrix([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]))
+            ball = np.eye(4)
+            ball[0, 3] = 1.0
+            self._set(f"{base}/{name}/ball", mg.Sphere(ELBOW_BALL_REL), rgba, ball)
+        self.vis[f"{base}/current"].set_transform(_rot_z(p["phi"]))
+        if abs(p["phi"]) > 1e-3:
+            v, f = _arc_mesh(0.0, p["phi"], ARC_TUBE_REL)
+            self._set(f"{base}/arc", mg.TriangularMeshGeometry(v, f), ELBOW_RGBA)
+        else:
+            self.vis[f"{base}/arc"].delete()
+        return p["phi"]
+
+    def draw_feasible_arcs(self, intervals: Sequence[Sequence[float]],
+                           q: npt.ArrayLike | None = None) -> None:
+        """Draw feasible swivel intervals as arcs on the elbow circle.
+
+        Args:
+            intervals: (lo, hi) swivel intervals [rad] of the shown branch; hi < lo means the
+                interval wraps through +-pi. An empty sequence removes the arcs.
+            q: Configuration whose circle carries the arcs; None uses the last display.
+
+        Raises:
+            InvalidInputError: An interval is not two finite numbers.
+        """
+        qv = self._current(q)
+        _, mg, _, _ = _meshcat()
+        base = f"{OVERLAY_NODE}/swivel"
+        self.vis[f"{base}/feasible"].delete()
+        self.vis[base].set_transform(self._swivel_parts(qv)["M"])
+        for k, iv in enumerate(intervals):
+            arr = _validate.as_float_array(iv, f"intervals[{k}]")
+            if arr.shape != (2,):
+                raise InvalidInputError(f"intervals[{k}] must be (lo, hi), got shape {arr.shape}",
+                                        name="intervals", value=intervals)
+            _validate.check_finite(arr, f"intervals[{k}]")
+            lo, hi = float(arr[0]), float(arr[1])
+            if hi < lo:
+                hi += 2.0 * math.pi
+            v, f = _arc_mesh(lo, hi, ARC_TUBE_REL * 0.8)
+            self._set(f"{base}/feasible/{k}", mg.TriangularMeshGeometry(v, f), FEASIBLE_RGBA)
+
+    def _arrow(self, name: str, p0: FloatArray, p1: FloatArray, rgba: Sequence[float]) -> None:
+        _, mg, _, _ = _meshcat()
+        shaft, head = self._arrow_matrices(p0, p1)
+        self._set(f"{name}/shaft", mg.Cylinder(1.0, ARROW_RADIUS), rgba, shaft)
+        self._set(f"{name}/head", mg.Cylinder(1.0, radiusTop=0.0, radiusBottom=3 * ARROW_RADIUS),
+                  rgba, head)
+
+    @staticmethod
+    def _arrow_matrices(p0: FloatArray, p1: FloatArray) -> tuple[FloatArray, FloatArray]:
+        d = p1 - p0
+        length = float(np.linalg.norm(d))
+        head_len = min(0.03, 0.4 * length)
+        tip_base = p1 - (d / length if length > 1e-12 else np.zeros(3)) * head_len
+        return segment_matrix(p0, tip_base), segment_matrix(tip_base, p1)
+
+    def draw_head_target(self, p_world_target: npt.ArrayLike,
+                         q: npt.ArrayLike | None = None) -> None:
+        """Draw the head target Pm and the vector Pm - Pw from the wrist centre (Eqs 26-28, 38).
+
+        Args:
+            p_world_target: Pm in the world frame [m], shape (3,).
+            q: Configuration giving the wrist centre Pw; None uses the last display.
+
+        Raises:
+            InvalidInputError: ``p_world_target`` is not a finite (3,) vector.
+        """
+        Pm = _point(p_world_target, "p_world_target")
+        qv = self._current(q)
+        _, mg, _, _ = _meshcat()
+        W = self._swivel_parts(qv)["W"]
+        ball = np.eye(4)
+        ball[:3, 3] = Pm
+        self._set(f"{OVERLAY_NODE}/head_target", mg.Sphere(TARGET_RADIUS), TARGET_RGBA, ball)
+        self.vis[f"{OVERLAY_NODE}/target_vector"].delete()
+        self._arrow(f"{OVERLAY_NODE}/target_vector", W, Pm, TARGET_RGBA)
+
+    def _ellipsoid_matrix(self, q: FloatArray, axes: FloatArray | None,
+                          radii: FloatArray | None) -> FloatArray:
+        if axes is None or radii is None:
+            axes, radii = wrist_ellipsoid(self.arm, q, data=self._data)
+        W = self._swivel_parts(q)["W"]
+        M = np.eye(4)
+        M[:3, :3] = np.asarray(axes) * (self.ellipsoid_scale * np.maximum(radii, 1e-6))
+        M[:3, 3] = W
+        return M
+
+    def draw_ellipsoid(self, q: npt.ArrayLike | None = None, *, axes: npt.ArrayLike | None = None,
+                       radii: npt.ArrayLike | None = None) -> FloatArray:
+        """Draw the wrist's translational manipulability ellipsoid at the wrist centre (Eq. 25).
+
+        Args:
+            q: Configuration [rad], (7,); None uses the last display.
+            axes: Principal axes as columns (3, 3); None computes them (:func:`wrist_ellipsoid`).
+            radii: Radii [m/rad] (3,), drawn times ``ellipsoid_scale``.
+
+        Returns:
+            The drawn 4x4 transform of the unit sphere (columns: axes times drawn radii).
+
+        Raises:
+            InvalidInputError: Bad shapes or non-finite values.
+        """
+        qv = self._current(q)
+        if (axes is None) != (radii is None):
+            raise InvalidInputError("give both axes and radii, or neither", name="axes")
+        A = R = None
+        if axes is not None and radii is not None:
+            A = _validate.as_float_array(axes, "axes")
+            R = _validate.as_float_array(radii, "radii")
+            if A.shape != (3, 3) or R.shape != (3,):
+                raise InvalidInputError(f"axes must be (3, 3) and radii (3,), got {A.shape} and "
+                                        f"{R.shape}", name="axes")
+            _validate.check_finite(A, "axes")
+            _validate.check_finite(R, "radii")
+        _, mg, _, _ = _meshcat()
+        M = self._ellipsoid_matrix(qv, A, R)
+        self._set(f"{OVERLAY_NODE}/ellipsoid", mg.Sphere(1.0), ELLIPSOID_RGBA, M)
+        return M
+
+    def draw_tool_frame(self, q: npt.ArrayLike | None = None) -> None:
+        """Draw the tool frame as a triad (x red, y green, z blue) at T_world_tool."""
+        from exo_ctrl.kinematics import forward_kinematics
+
+        qv = self._current(q)
+        _, mg, _, _ = _meshcat()
+        base = f"{OVERLAY_NODE}/tool_frame"
+        self.vis[base].set_transform(forward_kinematics(self.arm, qv, data=self._data))
+        for k, (name, rgba) in enumerate((("x", (0.9, 0.1, 0.1, 1.0)), ("y", (0.1, 0.7, 0.1, 1.0)),
+                                          ("z", (0.1, 0.1, 0.9, 1.0)))):
+            e = np.zeros(3)
+            e[k] = TRIAD_LENGTH
+            self._set(f"{base}/{name}", mg.Cylinder(1.0, TRIAD_RADIUS), rgba,
+                      segment_matrix(np.zeros(3), e))
+
+    def _current(self, q: npt.ArrayLike | None) -> FloatArray:
+        if q is not None:
+            return _joint_vector(q)
+        if self.q is None:
+            raise InvalidInputError("no configuration to draw on: pass q or call display(q) "
+                                    "first", name="q")
+        return self.q
+
+    def clear_overlays(self) -> None:
+        """Remove every overlay and marker (the arm and ghosts stay)."""
+        self.vis[OVERLAY_NODE].delete()
+        self.vis[MARKER_NODE].delete()
+
+    # -- everything at once
+
+    def show(self, q: npt.ArrayLike, *, ghosts: npt.ArrayLike | None = None,
+             ghost_labels: Sequence[str] | None = None,
+             p_world_target: npt.ArrayLike | None = None,
+             swivel_intervals: Sequence[Sequence[float]] | None = None,
+             ellipsoid: bool = True, tool_frame: bool = True, camera: bool = True) -> float:
+        """Show a configuration with all overlays; returns its swivel angle [rad].
+
+        Args:
+            q: The configuration [rad], shape (7,).
+            ghosts: Other configurations drawn as ghosts, (k, 7) (e.g. all IK branches).
+            ghost_labels: Their scene names.
+            p_world_target: Head target Pm [m], (3,), or None for none.
+            swivel_intervals: Feasible swivel intervals [rad] to draw as arcs, or None.
+            ellipsoid: Draw the wrist manipulability ellipsoid.
+            tool_frame: Draw the tool frame.
+            camera: Aim the camera at the arm (:meth:`frame_camera`).
+
+        Raises:
+            InvalidInputError: Bad shapes or non-finite values.
+        """
+        self.clear_overlays()
+        self.display(q)
+        self.show_ghosts(np.zeros((0, 7)) if ghosts is None else ghosts, ghost_labels)
+        phi = self.draw_swivel()
+        extra = []
+        if p_world_target is not None:
+            self.draw_head_target(p_world_target)
+            extra.append(_point(p_world_target, "p_world_target"))
+        if swivel_intervals is not None:
+            self.draw_feasible_arcs(swivel_intervals)
+        if ellipsoid:
+            self.draw_ellipsoid()
+        if tool_frame:
+            self.draw_tool_frame()
+        if camera:
+            self.frame_camera(extra_points=extra)
+        return phi
+
+    # -- camera
+
+    def look_at(self, p_world_target: npt.ArrayLike, p_world_camera: npt.ArrayLike) -> None:
+        """Place meshcat's camera at ``p_world_camera`` looking at ``p_world_target`` [m], (3,).
+
+        meshcat 0.3.2's viewer always aims its orbit camera at the three.js origin, so
+        the scene root ``/meshcat`` is translated by -p_world_target (a world point p
+        is drawn at p - p_world_target) and the camera, which sits in a frame rotated
+        +90 deg about x under ``/Cameras/default`` (three.js y up = world z up), is
+        placed at p_world_camera - p_world_target.
+
+        Raises:
+            InvalidInputError: Non-finite or coincident points.
+        """
+        t = _point(p_world_target, "p_world_target")
+        c = _point(p_world_camera, "p_world_camera")
+        if np.linalg.norm(c - t) < 1e-6:
+            raise InvalidInputError("the camera must not sit on its target", name="p_world_camera")
+        M = np.eye(4)
+        M[:3, 3] = -t
+        self.vis.set_transform(M)
+        self.vis["/Cameras/default"].set_transform(np.eye(4))
+        d = c - t
+        self.vis["/Cameras/default/rotated/<object>"].set_property(
+            "position", [float(d[0]), float(d[2]), float(-d[1])])
+        self.camera = (t, c)
+
+    def frame_camera(self, extra_points: Sequence[FloatArray] = (), *,
+                     direction: npt.ArrayLike | None = None, margin: float = 1.0) -> None:
+        """Aim the camera so that the arm (and ``extra_points``) fill the view.
+
+        Args:
+            extra_points: More world points [m] to keep in view (e.g. the head target).
+            direction: World direction from the scene centre to the camera; default: in
+                front of the arm, to its outer side, from above (for the right arm, +x, -y, +z).
+            margin: Distance factor over the tightest fit (> 1 leaves a border).
+        """
+        q = self._current(None)
+        p = self._swivel_parts(q)
+        from exo_ctrl.kinematics import forward_kinematics
+
+        tool = forward_kinematics(self.arm, q, data=self._data)[:3, 3]
+        pts = np.array([p["S"], p["E"], p["W"], tool, *extra_points])
+        center = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        radius = max(float(np.max(np.linalg.norm(pts - center, axis=1))), 0.1) + 0.06
+        if direction is None:
+            up = -np.asarray(self.arm.down)
+            front = np.array([1.0, 0.0, 0.0]) - up[0] * up
+            if np.linalg.norm(front) < 1e-6:
+                front = np.array([0.0, 1.0, 0.0]) - up[1] * up
+            front /= np.linalg.norm(front)
+            left = np.cross(up, front)
+            outer = -left if self.arm.side == "right" else left
+            d = 1.0 * front + 0.8 * outer + 0.45 * up
+        else:
+            d = _validate.unit_vector(direction, "direction")
+        d = d / np.linalg.norm(d)
+        dist = margin * radius / math.sin(math.radians(CAMERA_FOV_DEG) / 2.0)
+        self.look_at(center, center + dist * d)
+
+    # -- trajectories
+
+    def play(self, q: npt.ArrayLike, *, t: npt.ArrayLike | None = None, dt: float | None = None,
+             fps: float = 30.0, markers: Mapping[str, npt.ArrayLike] | None = None,
+             marker_offset: npt.ArrayLike = (0.0, 0.0, 0.0),
+             p_world_target: npt.ArrayLike | None = None, ellipsoid: bool = True,
+             repetitions: int = 1, play: bool = True) -> int:
+        """Play a trajectory as a meshcat animation (kept in the static page).
+
+        The arm, the shoulder-wrist axis, the elbow circle with phi = 0 and the
+        current elbow, the tool frame, the ellipsoid and the head target vector follow
+        q; measured joint centres (``markers``) are drawn beside the model as spheres
+        joined in the given order. The trajectory is resampled at ``fps`` (linear in
+        time); marker gaps (NaN) are bridged linearly for display.
+
+        Args:
+            q: Joint positions [rad], shape (T, 7), T >= 1.
+            t: Sample times [s], (T,), strictly increasing; or give ``dt``.
+            dt: Sample period [s] (when ``t`` is None; default 1/fps).
+            fps: Animation frame rate [Hz].
+            markers: Measured points [m] by name (e.g. shoulder, elbow, wrist), each (T, 3).
+            marker_offset: Shift [m] (3,) added to the markers so they sit beside the model.
+            p_world_target: Head target Pm [m], (3,) or (T, 3), or None.
+            ellipsoid: Animate the wrist ellipsoid.
+            repetitions: How many times the animation plays.
+            play: Start playing when the page opens.
+
+        Returns:
+            The number of animation frames.
+
+        Raises:
+            InvalidInputError: Bad shapes, non-finite q or t, t not increasing, a marker
+                without any finite sample.
+        """
+        _, mg, animation, _ = _meshcat()
+        from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
+
+        from exo_ctrl.kinematics import forward_kinematics
+
+        qs, batched = _validate.joint_vectors(q, 7)
+        T = qs.shape[0]
+        rate = _validate.positive_length(fps, "fps")
+        if t is None:
+            period = 1.0 / rate if dt is None else _validate.positive_length(dt, "dt")
+            times = period * np.arange(T)
+        else:
+            times = _validate.as_float_array(t, "t")
+            if times.shape != (T,):
+                raise InvalidInputError(f"t must have shape ({T},), got {times.shape}", name="t")
+            _validate.check_finite(times, "t")
+            if T > 1 and np.any(np.diff(times) <= 0):
+                raise InvalidInputError("t must be strictly increasing", name="t")
+        n_frames = max(1, int(math.floor((times[-1] - times[0]) * rate + 1e-9)) + 1)
+        tf = times[0] + np.arange(n_frames) / rate
+
+        def resample(x: FloatArray) -> FloatArray:
+            if T == 1:
+                return np.repeat(x[:1], n_frames, axis=0)
+            return np.stack([np.interp(tf, times, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+        qf = resample(qs)
+        mk: dict[str, FloatArray] = {}
+        offset = _point(marker_offset, "marker_offset")
+        for name, val in (markers or {}).items():
+            arr = _validate.as_float_array(val, f"markers[{name!r}]")
+            if arr.shape != (T, 3):
+                raise InvalidInputError(f"markers[{name!r}] must have shape ({T}, 3), got "
+                                        f"{arr.shape}", name="markers")
+            ok = np.all(np.isfinite(arr), axis=1)
+            if not np.any(ok):
+                raise InvalidInputError(f"markers[{name!r}] has no finite sample", name="markers")
+            if not re.fullmatch(r"[A-Za-z0-9_.-]+", str(name)):
+                raise InvalidInputError(f"marker name {name!r} must be letters, digits, _ . -",
+                                        name="markers")
+            filled = np.stack([np.interp(times, times[ok], arr[ok, j]) for j in range(3)], 1)
+            mk[str(name)] = resample(filled) + offset
+        target: FloatArray | None = None
+        if p_world_target is not None:
+            tg = _validate.as_float_array(p_world_target, "p_world_target")
+            if tg.shape == (3,):
+                tg = np.broadcast_to(tg, (T, 3))
+            if tg.shape != (T, 3):
+                raise InvalidInputError(f"p_world_target must be (3,) or ({T}, 3), got "
+                                        f"{tg.shape}", name="p_world_target")
+            _validate.check_finite(tg, "p_world_target")
+            target = resample(np.array(tg))
+        reps = int(repetitions)
+        if reps < 1:
+            raise InvalidInputError(f"repetitions must be >= 1, got {repetitions!r}",
+                                    name="repetitions")
+
+        # Static scene at the first frame (what the page shows before it plays).
+        self.clear_overlays()
+        self.show_ghosts(np.zeros((0, 7)))
+        self.display(qf[0])
+        self.draw_swivel()
+        self.draw_tool_frame()
+        if ellipsoid:
+            self.draw_ellipsoid()
+        if target is not None:
+            self.draw_head_target(target[0])
+        names = list(mk)
+        for name in names:
+            self._set(f"{MARKER_NODE}/{name}", mg.Sphere(MARKER_RADIUS), MARKER_RGBA)
+        for a, b in zip(names, names[1:], strict=False):
+            self._set(f"{MARKER_NODE}/{a}-{b}", mg.Cylinder(1.0, AXIS_RADIUS * 1.5), MARKER_RGBA)
+
+        anim = animation.Animation(default_framerate=rate)
+        model, data = self.arm.model, self._data
+        gdata = self.geometry.createData()
+        base = f"{OVERLAY_NODE}/swivel"
+        for k in range(n_frames):
+            fv = anim.at_frame(self.vis, k)
+
+            def put(path: str, M: FloatArray, fv: Any = fv) -> None:
+                pos, quat, scale = _trs(M)
+                node = fv[path]
+                node.set_property("position", "vector3", pos)
+                node.set_property("quaternion", "quaternion", quat)
+                node.set_property("scale", "vector3", scale)
+
+            pin.forwardKinematics(model, data, qf[k])
+            pin.updateGeometryPlacements(model, data, self.geometry, gdata)
+            for gid, g in enumerate(self.geometry.geometryObjects):
+                M = applyScalingOnHomegeneousTransform(gdata.oMg[gid].homogeneous, g.meshScale)
+                put(self._viz.getViewerNodeName(g, pin.GeometryType.VISUAL), M)
+            p = self._swivel_parts(qf[k])
+            put(f"{OVERLAY_NODE}/shoulder_wrist_axis", segment_matrix(p["S"], p["W"]))
+            put(base, p["M"])
+            put(f"{base}/current", _rot_z(p["phi"]))
+            put(f"{OVERLAY_NODE}/tool_frame", forward_kinematics(self.arm, qf[k], data=data))
+            if ellipsoid:
+                put(f"{OVERLAY_NODE}/ellipsoid", self._ellipsoid_matrix(qf[k], None, None))
+            if target is not None:
+                ball = np.eye(4)
+                ball[:3, 3] = target[k]
+                put(f"{OVERLAY_NODE}/head_target", ball)
+                shaft, head = self._arrow_matrices(p["W"], target[k])
+                put(f"{OVERLAY_NODE}/target_vector/shaft", shaft)
+                put(f"{OVERLAY_NODE}/target_vector/head", head)
+            for name in names:
+                ball = np.eye(4)
+                ball[:3, 3] = mk[name][k]
+                put(f"{MARKER_NODE}/{name}", ball)
+            for a, b in zip(names, names[1:], strict=False):
+                put(f"{MARKER_NODE}/{a}-{b}", segment_matrix(mk[a][k], mk[b][k]))
+            if k == 0:
+                for name in names:
+                    ball = np.eye(4)
+                    ball[:3, 3] = mk[name][0]
+                    self.vis[f"{MARKER_NODE}/{name}"].set_transform(ball)
+                for a, b in zip(names, names[1:], strict=False):
+                    self.vis[f"{MARKER_NODE}/{a}-{b}"].set_transform(
+                        segment_matrix(mk[a][0], mk[b][0]))
+        self.vis.set_animation(anim, play=play, repetitions=reps)
+        extra = [m[0] for m in mk.values()]
+        if target is not None:
+            extra.append(target[0])
+        self.frame_camera(extra_points=extra)
+        return n_frames
