@@ -22,13 +22,15 @@ from __future__ import annotations
 
 import atexit
 import base64
+import collections
 import json
 import math
 import os
+import queue
 import re
-import selectors
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -74,8 +76,8 @@ MARKER_NODE = "markers"
 AXIS_RADIUS = 0.004  # [m]
 CIRCLE_TUBE_REL = 0.02
 ARC_TUBE_REL = 0.035
-SPOKE_RADIUS_REL = 0.012
-ELBOW_BALL_REL = 0.07
+SPOKE_RADIUS_REL = 0.016
+ELBOW_BALL_REL = 0.1
 TARGET_RADIUS = 0.025  # [m]
 ARROW_RADIUS = 0.005  # [m]
 TRIAD_LENGTH = 0.08  # [m]
@@ -295,30 +297,35 @@ class _LoopbackServer:
         self.process = subprocess.Popen(
             [sys.executable, "-u", "-m", "exo_ctrl._meshcat_loopback"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, start_new_session=True)
+        lines: queue.Queue[str | None] = queue.Queue()
+        self.stderr_tail: collections.deque[str] = collections.deque(maxlen=40)
+
+        def pump(stream: Any, sink: Any) -> None:
+            for raw in iter(stream.readline, b""):
+                sink(raw.decode("utf-8", "replace").strip())
+            sink(None)
+
+        # Both pipes are drained for the server's lifetime so that it never blocks on them.
+        threading.Thread(target=pump, args=(self.process.stdout, lines.put), daemon=True).start()
+        threading.Thread(target=pump, args=(self.process.stderr, self.stderr_tail.append),
+                         daemon=True).start()
         urls: dict[str, str] = {}
-        sel = selectors.DefaultSelector()
-        assert self.process.stdout is not None
-        sel.register(self.process.stdout, selectors.EVENT_READ)
         deadline = time.monotonic() + timeout_s
-        try:
-            while len(urls) < 2:
-                left = deadline - time.monotonic()
-                if left <= 0 or self.process.poll() is not None or not sel.select(left):
-                    break
-                line = self.process.stdout.readline().decode("utf-8", "replace").strip()
-                if not line and self.process.poll() is not None:
-                    break
-                key, _, value = line.partition("=")
-                if key in ("zmq_url", "web_url"):
-                    urls[key] = value
-        finally:
-            sel.close()
+        while len(urls) < 2:
+            try:
+                line = lines.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                break
+            if line is None:
+                break
+            key, _, value = line.partition("=")
+            if key in ("zmq_url", "web_url"):
+                urls[key] = value
         if len(urls) < 2:
             self.close()
-            err = self.process.stderr.read().decode("utf-8", "replace") if (
-                self.process.stderr) else ""
+            err = " | ".join(x for x in self.stderr_tail if x)
             raise ViewerError(f"the meshcat server did not start within {timeout_s:g} s: "
-                              f"{err.strip()[-2000:] or 'no output'}")
+                              f"{err[-2000:] or 'no output'}")
         self.zmq_url = urls["zmq_url"]
         self.web_url = urls["web_url"]
         atexit.register(self.close)
@@ -331,9 +338,6 @@ class _LoopbackServer:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
-        for stream in (self.process.stdout, self.process.stderr):
-            if stream is not None:
-                stream.close()
 
 
 # --- geometry helpers ---------------------------------------------------------
@@ -945,6 +949,44 @@ class ArmViewer:
             "position", [float(d[0]), float(d[2]), float(-d[1])])
         self.camera = (t, c)
 
+    def project(self, p_world: npt.ArrayLike, width: int, height: int) -> FloatArray:
+        """Pixel coordinates of world points in a ``width`` x ``height`` view of the page.
+
+        The model of meshcat's camera set by :meth:`look_at`: a three.js perspective
+        camera (vertical field of view 75 deg, aspect width/height) with world z up.
+
+        Args:
+            p_world: Points in the world frame [m], shape (3,) or (N, 3).
+            width, height: Size of the rendered page [px].
+
+        Returns:
+            (u, v) [px] from the top-left corner, u to the right, v down; (2,) or (N, 2).
+            Points behind the camera get NaN.
+
+        Raises:
+            InvalidInputError: No camera has been placed yet, or bad points.
+        """
+        if self.camera is None:
+            raise InvalidInputError("no camera yet: call look_at, frame_camera or show first",
+                                    name="camera")
+        P, batched = _validate.vectors(p_world, "p_world", 3)
+        t, c = self.camera
+        f = (t - c) / np.linalg.norm(t - c)
+        r = np.cross(f, [0.0, 0.0, 1.0])
+        if np.linalg.norm(r) < 1e-9:
+            r = np.cross(f, [0.0, 1.0, 0.0])
+        r /= np.linalg.norm(r)
+        up = np.cross(r, f)
+        d = P - c
+        x, y, z = d @ r, d @ up, d @ f
+        tan_half = math.tan(math.radians(CAMERA_FOV_DEG) / 2.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            zz = np.where(z > 1e-9, z, np.nan)
+            u = (x / (zz * tan_half * width / height) + 1.0) * 0.5 * width
+            v = (1.0 - y / (zz * tan_half)) * 0.5 * height
+        out = np.stack([u, v], axis=1)
+        return out if batched else out[0]
+
     def frame_camera(self, extra_points: Sequence[FloatArray] = (), *,
                      direction: npt.ArrayLike | None = None, margin: float = 1.0) -> None:
         """Aim the camera so that the arm (and ``extra_points``) fill the view.
@@ -984,7 +1026,7 @@ class ArmViewer:
              fps: float = 30.0, markers: Mapping[str, npt.ArrayLike] | None = None,
              marker_offset: npt.ArrayLike = (0.0, 0.0, 0.0),
              p_world_target: npt.ArrayLike | None = None, ellipsoid: bool = True,
-             repetitions: int = 1, play: bool = True) -> int:
+             repetitions: int = 1, play: bool = True, progress: bool = False) -> int:
         """Play a trajectory as a meshcat animation (kept in the static page).
 
         The arm, the shoulder-wrist axis, the elbow circle with phi = 0 and the
@@ -1004,6 +1046,7 @@ class ArmViewer:
             ellipsoid: Animate the wrist ellipsoid.
             repetitions: How many times the animation plays.
             play: Start playing when the page opens.
+            progress: Show a tqdm progress bar over the frames.
 
         Returns:
             The number of animation frames.
@@ -1089,7 +1132,10 @@ class ArmViewer:
         model, data = self.arm.model, self._data
         gdata = self.geometry.createData()
         base = f"{OVERLAY_NODE}/swivel"
-        for k in range(n_frames):
+        seen: list[FloatArray] = []
+        from tqdm import tqdm
+
+        for k in tqdm(range(n_frames), desc="frames", unit="frame", disable=not progress):
             fv = anim.at_frame(self.vis, k)
 
             def put(path: str, M: FloatArray, fv: Any = fv) -> None:
@@ -1132,9 +1178,12 @@ class ArmViewer:
                 for a, b in zip(names, names[1:], strict=False):
                     self.vis[f"{MARKER_NODE}/{a}-{b}"].set_transform(
                         segment_matrix(mk[a][0], mk[b][0]))
+            seen.extend([p["E"], p["W"], forward_kinematics(self.arm, qf[k], data=data)[:3, 3]])
         self.vis.set_animation(anim, play=play, repetitions=reps)
-        extra = [m[0] for m in mk.values()]
+        for m in mk.values():
+            seen.extend([m.min(axis=0), m.max(axis=0)])
         if target is not None:
-            extra.append(target[0])
-        self.frame_camera(extra_points=extra)
+            seen.extend([target.min(axis=0), target.max(axis=0)])
+        lo, hi = np.min(seen, axis=0), np.max(seen, axis=0)
+        self.frame_camera(extra_points=[lo, hi])
         return n_frames

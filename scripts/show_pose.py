@@ -1,0 +1,259 @@
+"""Show an arm pose in meshcat with the elbow circle, swivel, head target and wrist ellipsoid.
+
+The pose is joint angles (--q, degrees), a wrist-centre target and swivel angle
+(--target X Y Z --swivel-deg PHI, solved by the closed-form IK; every branch is
+shown, the ones not commanded as translucent ghosts), or a recording
+(--trajectory FILE.npz, played as an animation). --html PATH writes a static,
+self-contained page (viewer script and scene inlined; opens from file:// with no
+network); --png PATH screenshots that page in headless Chromium. Without --html
+or --png the viewer is served live on 127.0.0.1 and its URL printed.
+
+    python scripts/show_pose.py --q 20 30 10 70 0 0 0 --html pose.html
+    python scripts/show_pose.py --target 0.25 -0.2 -0.3 --swivel-deg -40 --html ik.html
+    python scripts/show_pose.py --trajectory rec.npz            # live, Ctrl-C to stop
+
+A trajectory file is a NumPy .npz with ``q`` (T, 7) [rad], optionally ``t`` (T,) [s]
+(or a scalar ``dt`` [s]; default 0.01 s), measured joint centres ``p_world_<name>``
+(T, 3) [m] (e.g. p_world_shoulder, p_world_elbow, p_world_wrist; drawn beside the
+model) and a head target ``p_world_target`` (3,) or (T, 3) [m].
+
+The default head target Pm is 0.05 m behind, 0.15 m medial of and 0.25 m above the
+shoulder centre (world x forward, y left, z up), a point near the wearer's head.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import exo_ctrl  # noqa: E402
+from exo_ctrl.exceptions import DataFormatError, ExoCtrlError, InvalidInputError  # noqa: E402
+
+#: Default head target relative to the shoulder centre [m]: behind, medial, above.
+HEAD_BEHIND = 0.05
+HEAD_MEDIAL = 0.15
+HEAD_ABOVE = 0.25
+DEFAULT_DT = 0.01  # [s] sample period of a trajectory without t or dt
+
+
+def default_head_target(arm: exo_ctrl.Arm) -> np.ndarray:
+    """Pm = S + (-0.05, +-0.15, 0.25) m: behind, medial (+y right arm, -y left), above."""
+    medial = HEAD_MEDIAL if arm.side == "right" else -HEAD_MEDIAL
+    return np.asarray(arm.p_world_shoulder) + np.array([-HEAD_BEHIND, medial, HEAD_ABOVE])
+
+
+def tool_pose_for_wrist(arm: exo_ctrl.Arm, p_world_wrist: np.ndarray,
+                        rpy_deg: list[float] | None) -> np.ndarray:
+    """T_world_tool putting the wrist centre at ``p_world_wrist`` with the given orientation.
+
+    The wrist centre is fixed in the tool frame (it lies on the three wrist axes), so
+    the tool origin is W - R p_tool_wrist; R is the zero-pose tool orientation, or
+    roll-pitch-yaw angles [deg] (R = Rz(yaw) Ry(pitch) Rx(roll)).
+    """
+    import pinocchio as pin
+
+    T0 = np.asarray(arm.T_world_tool0)
+    p_tool_wrist = T0[:3, :3].T @ (np.asarray(arm.p_world_wrist0) - T0[:3, 3])
+    R = T0[:3, :3] if rpy_deg is None else pin.rpy.rpyToMatrix(*np.radians(rpy_deg))
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p_world_wrist - R @ p_tool_wrist
+    return T
+
+
+def load_trajectory(path: Path) -> dict[str, Any]:
+    """Read a trajectory .npz: q (T, 7) [rad], t (T,) [s], markers and head target.
+
+    Raises:
+        DataFormatError: The file is missing, not an .npz, or lacks a valid ``q``.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            data = {k: np.array(f[k]) for k in f.files}
+    except (OSError, ValueError) as err:
+        raise DataFormatError(f"cannot read trajectory {path} as a NumPy .npz: {err}",
+                              file=str(path)) from err
+    if "q" not in data:
+        raise DataFormatError(f"trajectory {path} has no 'q' array (T, 7) of joint positions "
+                              f"[rad]; it has: {', '.join(sorted(data)) or 'nothing'}",
+                              file=str(path))
+    q = np.asarray(data["q"], dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 7 or q.shape[0] < 1:
+        raise DataFormatError(f"'q' in {path} must have shape (T, 7) with T >= 1, got {q.shape}",
+                              file=str(path))
+    out: dict[str, Any] = {"q": q, "t": None, "dt": DEFAULT_DT, "markers": {}, "target": None}
+    if "t" in data:
+        out["t"] = np.asarray(data["t"], dtype=np.float64)
+    elif "dt" in data:
+        out["dt"] = float(data["dt"])
+    for key, val in data.items():
+        if key == "p_world_target":
+            out["target"] = np.asarray(val, dtype=np.float64)
+        elif key.startswith("p_world_"):
+            out["markers"][key[len("p_world_"):]] = np.asarray(val, dtype=np.float64)
+    return out
+
+
+def _solve_branches(arm: exo_ctrl.Arm, T: np.ndarray, swivel: float) -> tuple[np.ndarray,
+                                                                                np.ndarray,
+                                                                                list[str]]:
+    """The commanded IK solution and every branch (k, 7) with labels."""
+    try:
+        from exo_ctrl import solve_ik
+    except ImportError as err:
+        raise ExoCtrlError("--target needs the closed-form IK (exo_ctrl.solve_ik), which this "
+                           "checkout does not have") from err
+    sol = solve_ik(arm, T, swivel, respect_limits=False)
+    branches = [str(b) for b in sol.branches]
+    return np.asarray(sol.q), np.asarray(sol.solutions), branches
+
+
+def _table(rows: list[dict[str, Any]]) -> str:
+    head = f"{'config':<14}" + "".join(f"{f'q{i + 1}':>8}" for i in range(7)) + \
+        f"{'swivel':>9}{'limits':>8}"
+    lines = [head + "   [deg]", "-" * len(head)]
+    for r in rows:
+        q = "".join(f"{math.degrees(x):8.1f}" for x in r["q_rad"])
+        lines.append(f"{r['label']:<14}{q}{math.degrees(r['swivel_rad']):9.1f}"
+                     f"{'ok' if r['within_limits'] else 'OUT':>8}")
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--q", type=float, nargs=7, metavar="DEG", help="joint angles [deg]")
+    src.add_argument("--target", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                     help="wrist-centre target in the world frame [m] (with --swivel-deg)")
+    src.add_argument("--trajectory", type=Path, metavar="FILE", help="recording (.npz) to play")
+    p.add_argument("--swivel-deg", type=float, help="swivel angle for --target [deg]")
+    p.add_argument("--tool-rpy-deg", type=float, nargs=3, metavar=("R", "P", "Y"),
+                   help="tool orientation for --target, roll-pitch-yaw [deg] "
+                        "(default: the zero-pose orientation)")
+    p.add_argument("--side", choices=("right", "left"), default="right", help="which arm")
+    p.add_argument("--head-target", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="head target Pm [m] (default: behind, medial of, above the shoulder)")
+    p.add_argument("--no-head-target", action="store_true", help="draw no head target")
+    p.add_argument("--no-ellipsoid", action="store_true", help="draw no wrist ellipsoid")
+    p.add_argument("--marker-offset-m", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+                   metavar=("X", "Y", "Z"), help="shift of measured joint centres [m]")
+    p.add_argument("--fps", type=float, default=30.0, help="animation frame rate [Hz]")
+    p.add_argument("--html", type=Path, help="write a static self-contained page here")
+    p.add_argument("--png", type=Path, help="screenshot of the page (headless Chromium)")
+    p.add_argument("--width", type=int, default=900, help="screenshot width [px]")
+    p.add_argument("--height", type=int, default=700, help="screenshot height [px]")
+    p.add_argument("--json", type=Path, help="write the shown configurations as JSON")
+    p.add_argument("--serve-for-s", type=float, default=None,
+                   help="live mode: serve this long [s] (default: until Ctrl-C)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the script; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    from exo_ctrl.viz import ArmViewer
+
+    if args.target is not None and args.swivel_deg is None:
+        print("error: --target needs --swivel-deg", file=sys.stderr)
+        return 2
+    arm = exo_ctrl.load_arm(side=args.side)
+    target = None
+    if not args.no_head_target:
+        target = (np.array(args.head_target) if args.head_target is not None
+                  else default_head_target(arm))
+    live = args.html is None and args.png is None
+    viewer = ArmViewer(arm, serve=live)
+    summary: dict[str, Any] = {"side": args.side, "configurations": []}
+    try:
+        rows: list[dict[str, Any]] = []
+        if args.trajectory is not None:
+            traj = load_trajectory(args.trajectory)
+            if traj["target"] is not None and args.head_target is None and not args.no_head_target:
+                target = traj["target"]
+            n = viewer.play(traj["q"], t=traj["t"], dt=traj["dt"], fps=args.fps,
+                            markers=traj["markers"], marker_offset=args.marker_offset_m,
+                            p_world_target=target, ellipsoid=not args.no_ellipsoid,
+                            progress=True)
+            q0 = traj["q"][0]
+            rows.append({"label": "first frame", "q_rad": q0.tolist(),
+                         "swivel_rad": float(exo_ctrl.swivel_angle(arm, q0)),
+                         "within_limits": bool(arm.within_limits(q0))})
+            summary["frames"] = n
+            summary["samples"] = int(traj["q"].shape[0])
+            summary["markers"] = sorted(traj["markers"])
+        else:
+            ghosts = None
+            labels = None
+            if args.q is not None:
+                q = np.radians(args.q)
+                rows.append({"label": "q", "q_rad": q.tolist()})
+            else:
+                T = tool_pose_for_wrist(arm, np.array(args.target), args.tool_rpy_deg)
+                q, sols, branches = _solve_branches(arm, T, math.radians(args.swivel_deg))
+                pick = int(np.argmin(np.linalg.norm(sols - q, axis=1)))
+                others = [k for k in range(len(sols)) if k != pick]
+                ghosts = sols[others]
+                labels = [branches[k] for k in others]
+                rows.append({"label": f"{branches[pick]} (cmd)", "q_rad": q.tolist()})
+                rows += [{"label": branches[k], "q_rad": sols[k].tolist()} for k in others]
+                summary["T_world_tool"] = T.tolist()
+            viewer.show(q, ghosts=ghosts, ghost_labels=labels, p_world_target=target,
+                        ellipsoid=not args.no_ellipsoid)
+            for r in rows:
+                qr = np.array(r["q_rad"])
+                r["swivel_rad"] = float(exo_ctrl.swivel_angle(arm, qr))
+                r["within_limits"] = bool(arm.within_limits(qr))
+        summary["configurations"] = rows
+        summary["head_target"] = None if target is None else np.asarray(target).tolist()
+        print(_table(rows))
+        if target is not None and np.asarray(target).shape == (3,):
+            print(f"head target Pm = {np.round(np.asarray(target), 3).tolist()} m")
+        if args.html is not None:
+            viewer.save_html(args.html)
+            summary["html"] = str(args.html)
+            print(f"page: {args.html}")
+        if args.png is not None:
+            from exo_ctrl.screenshot import screenshot_page
+
+            with tempfile.TemporaryDirectory() as tmp:
+                page = args.html if args.html is not None else viewer.save_html(
+                    Path(tmp) / "page.html")
+                screenshot_page(page, args.png, width=args.width, height=args.height)
+            summary["png"] = str(args.png)
+            print(f"screenshot: {args.png}")
+        if args.json is not None:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps(summary, indent=2))
+        if live:
+            print(f"viewer: {viewer.url}  (serving on 127.0.0.1; Ctrl-C to stop)", flush=True)
+            try:
+                if args.serve_for_s is None:
+                    while True:
+                        time.sleep(3600)
+                else:
+                    time.sleep(max(0.0, args.serve_for_s))
+            except KeyboardInterrupt:
+                pass
+    except (ExoCtrlError, InvalidInputError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    finally:
+        viewer.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
