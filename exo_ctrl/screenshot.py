@@ -1,7 +1,8 @@
 """Screenshots of exported viewer pages in headless Chromium, rendered through software WebGL.
 
 The page is opened from file:// in a fresh, empty browser profile with
-networking services off, WebGL on SwiftShader (no GPU needed), and a virtual
+networking services off and every host name unresolvable (so a page that needs
+the network shows it), WebGL on SwiftShader (no GPU needed), and a virtual
 time budget so that the scene has rendered when the screenshot is taken.
 """
 
@@ -41,6 +42,7 @@ def chromium_command(chromium: str, page: Path, png: Path, profile: Path, *, wid
         "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
         "--disable-background-networking", "--disable-component-update", "--disable-sync",
         "--no-first-run", "--hide-scrollbars",
+        "--host-resolver-rules=MAP * ~NOTFOUND",  # no name resolves: the page must need no network
         f"--user-data-dir={profile}",
         f"--virtual-time-budget={budget_ms}",
         f"--window-size={width},{height}",
