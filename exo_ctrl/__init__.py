@@ -20,10 +20,21 @@ from exo_ctrl.exceptions import (
     NameNotFound,
     NoFeasibleSolution,
     NotSRSError,
+    OrientationUnreachableError,
     ParameterFileError,
     SolverError,
     UnreachableError,
     URDFError,
+)
+from exo_ctrl.ik import (
+    BRANCHES,
+    IKFlag,
+    IKSolution,
+    IKStatus,
+    natural_branch,
+    solve_ik,
+    solve_ik_batch,
+    solve_ik_branches_batch,
 )
 from exo_ctrl.kinematics import JointCenters, forward_kinematics, joint_centers
 from exo_ctrl.swivel import (
@@ -38,6 +49,15 @@ from exo_ctrl.swivel import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "BRANCHES",
+    "IKFlag",
+    "IKSolution",
+    "IKStatus",
+    "OrientationUnreachableError",
+    "natural_branch",
+    "solve_ik",
+    "solve_ik_batch",
+    "solve_ik_branches_batch",
     "UL_EXO7_JOINTS",
     "Arm",
     "DataFormatError",

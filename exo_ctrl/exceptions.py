@@ -110,6 +110,20 @@ class UnreachableError(ExoCtrlError):
         )
 
 
+class OrientationUnreachableError(UnreachableError):
+    """The wrist centre is in reach, but no branch reproduces the tool orientation.
+
+    Arms whose shoulder or wrist axes are not mutually orthogonal cannot reach every
+    orientation of their spherical joints. ``distance`` and ``reach`` are as for
+    :class:`UnreachableError` (the distance is then inside the reach).
+    """
+
+    def __init__(self, distance: float, reach: tuple[float, float], detail: str) -> None:
+        super().__init__(distance, reach)
+        self.args = (f"{detail} (wrist centre at {self.distance:.6g} m, reach "
+                     f"[{self.reach[0]:.6g}, {self.reach[1]:.6g}] m)",)
+
+
 class JointLimitError(ExoCtrlError):
     """A joint value is outside its position limits."""
 
