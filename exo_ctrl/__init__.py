@@ -67,3 +67,39 @@ __all__ = [
     "swivel_frame",
     "swivel_from_points",
 ]
+
+# --- manipulability and reference swivel (issue 5) ---
+from exo_ctrl.estimation.reference import (  # noqa: E402
+    HeadTarget,
+    HeadTargetFit,
+    ReferenceFlag,
+    chest_rotation,
+    fit_head_target,
+    reference_swivel,
+    reference_swivel_numeric,
+    reference_swivel_scalar,
+)
+from exo_ctrl.manipulability import (  # noqa: E402
+    Ellipsoid,
+    HumanArm,
+    build_human_arm,
+    lemma1_sigma1,
+    manipulability_ellipsoid,
+)
+
+__all__ += [
+    "Ellipsoid",
+    "HeadTarget",
+    "HeadTargetFit",
+    "HumanArm",
+    "ReferenceFlag",
+    "build_human_arm",
+    "chest_rotation",
+    "fit_head_target",
+    "lemma1_sigma1",
+    "manipulability_ellipsoid",
+    "reference_swivel",
+    "reference_swivel_numeric",
+    "reference_swivel_scalar",
+]
+# --- end manipulability and reference swivel ---
