@@ -89,7 +89,7 @@ def test_rotation_to_quaternion_matches_pinocchio(rng):
 
 
 def test_lemma1_sigma1_equals_pinocchio_svd(human, rng):
-    """Lemma 1's sigma1 (Eq. 25) equals the largest singular value of the Pinocchio wrist Jacobian."""
+    """Lemma 1's sigma1 (Eq. 25) equals the top singular value of the Pinocchio wrist Jacobian."""
     q = random_human_q(2000, rng)
     S, E, W = centres(human, q)
     ell = manipulability_ellipsoid(human, q)
@@ -119,7 +119,7 @@ def test_u1_lies_in_plane_S(human, rng):
 
 
 def test_lemma1_ellipsoid_matches_svd(human, rng):
-    """The closed-form ellipsoid (radii and axes) equals Pinocchio's SVD on random configurations."""
+    """The closed-form ellipsoid (radii, axes) equals Pinocchio's SVD on random configurations."""
     q = random_human_q(1000, rng)
     S, E, W = centres(human, q)
     ell = manipulability_ellipsoid(human, q)
@@ -146,7 +146,7 @@ def test_single_configuration_shapes(human):
 
 
 def test_exo_ellipsoid_matches_finite_differences(arm, rng):
-    """The UL-EXO7 wrist ellipsoid equals the SVD of a finite-difference Jacobian (pin.integrate)."""
+    """The UL-EXO7 wrist ellipsoid equals the SVD of a finite-difference (pin.integrate) J."""
     q = arm.random_configurations(20, rng)
     ell = manipulability_ellipsoid(arm, q, joints=arm.joint_names[:4])
     h = 1e-6
@@ -163,7 +163,7 @@ def test_exo_ellipsoid_matches_finite_differences(arm, rng):
 
 
 def test_exo_versus_human_difference_is_the_shoulder_axes(arm, rng):
-    """J J^T(exo) - J J^T(human) = [r]x (G - I) [r]x^T at the same S, E, W; the comparison is consistent."""
+    """JJ^T(exo) - JJ^T(human) = [r]x (G - I) [r]x^T at the same S, E, W; comparison consistent."""
     q = arm.random_configurations(500, rng)
     c = joint_centers(arm, q)
     human = build_human_arm(arm.upper_arm_length, arm.forearm_length)
