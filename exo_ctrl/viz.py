@@ -55,6 +55,7 @@ ARM_RGBA = (0.20, 0.45, 0.85, 1.0)
 JOINT_RGBA = (0.55, 0.58, 0.62, 1.0)
 CUFF_RGBA = (0.86, 0.84, 0.78, 1.0)
 GHOST_RGBA = (0.62, 0.42, 0.78, 0.35)
+GHOST_SHRINK = 0.96  # ghost parts are drawn at this scale inside the arm's
 AXIS_RGBA = (0.15, 0.15, 0.15, 1.0)
 CIRCLE_RGBA = (0.85, 0.15, 0.55, 1.0)
 ZERO_RGBA = (0.35, 0.35, 0.35, 1.0)
@@ -434,40 +435,6 @@ def _trs(M: FloatArray) -> tuple[list[float], list[float], list[float]]:
     return M[:3, 3].tolist(), [float(x) for x in quat], scale.tolist()
 
 
-def wrist_ellipsoid(arm: Arm, q: npt.ArrayLike, *, frame: str = "wrist_center",
-                    data: pin.Data | None = None) -> tuple[FloatArray, FloatArray]:
-    """Principal axes and radii of the translational manipulability ellipsoid (Eq. 25).
-
-    The ellipsoid {J qd : |qd| <= 1} of the linear part of the Pinocchio frame
-    Jacobian (LOCAL_WORLD_ALIGNED) over the seven joints; its principal axes are
-    the left singular vectors of J and its radii the singular values.
-
-    Args:
-        arm: The arm.
-        q: Joint positions [rad], shape (7,).
-        frame: The frame whose velocity the ellipsoid bounds.
-        data: Pinocchio work buffer; None uses the arm's per-thread buffer.
-
-    Returns:
-        (axes, radii): axes as the columns of a rotation matrix (3, 3) (det +1), in the
-        world frame; radii [m/rad] (3,), descending.
-
-    Raises:
-        InvalidInputError: ``q`` is not a finite (7,) vector.
-        FrameNotFound: ``frame`` is not a frame of the model.
-    """
-    qs, batched = _validate.joint_vectors(q, 7)
-    if batched:
-        raise InvalidInputError(f"q must have shape (7,), got {qs.shape}", name="q", value=q)
-    fid = arm.frame_id(frame)
-    data = arm.default_data() if data is None else data
-    J = pin.computeFrameJacobian(arm.model, data, qs[0], fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-    U, s, _ = np.linalg.svd(J)
-    if np.linalg.det(U) < 0:
-        U[:, 2] *= -1.0
-    return U, s
-
-
 # --- the arm's visual geometry ------------------------------------------------
 
 
@@ -565,7 +532,7 @@ class ArmViewer:
     Scene paths (under meshcat's root ``/meshcat``): ``arm/visuals/<geometry>`` the
     arm, ``ghosts/<label>/visuals/...`` extra configurations, ``overlays/...`` the
     drawn quantities (``shoulder_wrist_axis``, ``swivel`` with children
-    ``circle``, ``zero``, ``current``, ``arc``, ``feasible/<k>``, then
+    ``circle``, ``zero``, ``current``, ``arc``, ``reference``, ``feasible/<k>``, then
     ``head_target``, ``target_vector``, ``ellipsoid``, ``tool_frame``), and
     ``markers/<name>`` measured joint centres of a played trajectory.
 
@@ -603,6 +570,7 @@ class ArmViewer:
         self._data = arm.create_data()
         self._viz = self._pin_visualizer(ARM_NODE, None)
         self._ghosts: list[Any] = []
+        self._ghost_geometry: pin.GeometryModel | None = None
         self.vis["/Background"].set_property("top_color", list(BACKGROUND_RGB))
         self.vis["/Background"].set_property("bottom_color", list(BACKGROUND_RGB))
         self.vis["/Grid"].set_property("visible", bool(grid))
@@ -612,9 +580,11 @@ class ArmViewer:
 
     # -- plumbing
 
-    def _pin_visualizer(self, root: str, rgba: Sequence[float] | None) -> Any:
+    def _pin_visualizer(self, root: str, rgba: Sequence[float] | None,
+                        geometry: pin.GeometryModel | None = None) -> Any:
         _, _, _, MeshcatVisualizer = _meshcat()
-        viz = MeshcatVisualizer(self.arm.model, None, self.geometry)
+        viz = MeshcatVisualizer(self.arm.model, None, self.geometry if geometry is None
+                                else geometry)
         viz.initViewer(viewer=self.vis)
         viz.loadViewerModel(rootNodeName=root,
                             visual_color=None if rgba is None else list(rgba))
@@ -691,8 +661,14 @@ class ArmViewer:
                                     f"got {labels!r}", name="labels", value=labels)
         self.vis[GHOST_NODE].delete()
         self._ghosts = []
+        if len(arr) and self._ghost_geometry is None:
+            # Ghost parts are shrunk about their own origins so that where a ghost
+            # coincides with the arm (branches sharing joints) the opaque arm hides it.
+            self._ghost_geometry = self.geometry.copy()
+            for g in self._ghost_geometry.geometryObjects:
+                g.meshScale = np.asarray(g.meshScale) * GHOST_SHRINK
         for name, qk in zip(names, arr, strict=True):
-            viz = self._pin_visualizer(f"{GHOST_NODE}/{name}", rgba)
+            viz = self._pin_visualizer(f"{GHOST_NODE}/{name}", rgba, self._ghost_geometry)
             viz.display(qk)
             self._ghosts.append(viz)
 
@@ -734,11 +710,7 @@ class ArmViewer:
         v, f = _arc_mesh(0.0, 2.0 * math.pi, CIRCLE_TUBE_REL, closed=True)
         self._set(f"{base}/circle", mg.TriangularMeshGeometry(v, f), CIRCLE_RGBA)
         for name, rgba in (("zero", ZERO_RGBA), ("current", ELBOW_RGBA)):
-            self._set(f"{base}/{name}/spoke", mg.Cylinder(1.0, SPOKE_RADIUS_REL), rgba,
-                      segment_matrix([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]))
-            ball = np.eye(4)
-            ball[0, 3] = 1.0
-            self._set(f"{base}/{name}/ball", mg.Sphere(ELBOW_BALL_REL), rgba, ball)
+            self._spoke(f"{base}/{name}", rgba)
         self.vis[f"{base}/current"].set_transform(_rot_z(p["phi"]))
         if abs(p["phi"]) > 1e-3:
             v, f = _arc_mesh(0.0, p["phi"], ARC_TUBE_REL)
@@ -791,13 +763,27 @@ class ArmViewer:
         tip_base = p1 - (d / length if length > 1e-12 else np.zeros(3)) * head_len
         return segment_matrix(p0, tip_base), segment_matrix(tip_base, p1)
 
+    def _reference_swivel(self, p: dict[str, Any], Pm: FloatArray) -> float:
+        from exo_ctrl.estimation.reference import reference_swivel
+
+        return float(reference_swivel(p["S"], p["W"], Pm, self.arm.upper_arm_length,
+                                      self.arm.forearm_length, self.arm.down))
+
     def draw_head_target(self, p_world_target: npt.ArrayLike,
-                         q: npt.ArrayLike | None = None) -> None:
-        """Draw the head target Pm and the vector Pm - Pw from the wrist centre (Eqs 26-28, 38).
+                         q: npt.ArrayLike | None = None) -> float:
+        """Draw the head target Pm, the vector Pm - Pw, and phi_ref on the elbow circle.
+
+        phi_ref (Eq. 28, :func:`~exo_ctrl.estimation.reference.reference_swivel`) is the
+        swivel at which the wrist's manipulability ellipsoid points most toward Pm; it is
+        marked on the circle as ``overlays/swivel/reference`` in the target's red.
 
         Args:
-            p_world_target: Pm in the world frame [m], shape (3,).
+            p_world_target: Pm in the world frame [m], shape (3,) (for a
+                :class:`~exo_ctrl.estimation.reference.HeadTarget`, its ``position(p_chest)``).
             q: Configuration giving the wrist centre Pw; None uses the last display.
+
+        Returns:
+            phi_ref [rad].
 
         Raises:
             InvalidInputError: ``p_world_target`` is not a finite (3,) vector.
@@ -805,52 +791,68 @@ class ArmViewer:
         Pm = _point(p_world_target, "p_world_target")
         qv = self._current(q)
         _, mg, _, _ = _meshcat()
-        W = self._swivel_parts(qv)["W"]
+        p = self._swivel_parts(qv)
         ball = np.eye(4)
         ball[:3, 3] = Pm
         self._set(f"{OVERLAY_NODE}/head_target", mg.Sphere(TARGET_RADIUS), TARGET_RGBA, ball)
         self.vis[f"{OVERLAY_NODE}/target_vector"].delete()
-        self._arrow(f"{OVERLAY_NODE}/target_vector", W, Pm, TARGET_RGBA)
+        self._arrow(f"{OVERLAY_NODE}/target_vector", p["W"], Pm, TARGET_RGBA)
+        phi_ref = self._reference_swivel(p, Pm)
+        base = f"{OVERLAY_NODE}/swivel"
+        self.vis[base].set_transform(p["M"])
+        self._spoke(f"{base}/reference", TARGET_RGBA, 0.8)
+        self.vis[f"{base}/reference"].set_transform(_rot_z(phi_ref))
+        return phi_ref
 
-    def _ellipsoid_matrix(self, q: FloatArray, axes: FloatArray | None,
-                          radii: FloatArray | None) -> FloatArray:
-        if axes is None or radii is None:
-            axes, radii = wrist_ellipsoid(self.arm, q, data=self._data)
-        W = self._swivel_parts(q)["W"]
+    def _spoke(self, path: str, rgba: Sequence[float], ball_scale: float = 1.0) -> None:
+        """A spoke from the circle centre to (1, 0, 0) with a ball at its end (circle units)."""
+        _, mg, _, _ = _meshcat()
+        self._set(f"{path}/spoke", mg.Cylinder(1.0, SPOKE_RADIUS_REL), rgba,
+                  segment_matrix([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]))
+        ball = np.eye(4)
+        ball[0, 3] = 1.0
+        self._set(f"{path}/ball", mg.Sphere(ELBOW_BALL_REL * ball_scale), rgba, ball)
+
+    def _ellipsoid_matrix(self, q: FloatArray, ellipsoid: Any = None) -> FloatArray:
+        from exo_ctrl.manipulability import manipulability_ellipsoid
+
+        ell = manipulability_ellipsoid(self.arm, q, data=self._data) if ellipsoid is None \
+            else ellipsoid
         M = np.eye(4)
-        M[:3, :3] = np.asarray(axes) * (self.ellipsoid_scale * np.maximum(radii, 1e-6))
-        M[:3, 3] = W
+        # Ellipsoid.axes holds the unit principal axes as rows, right-handed.
+        M[:3, :3] = np.asarray(ell.axes).T * (self.ellipsoid_scale
+                                              * np.maximum(np.asarray(ell.radii), 1e-6))
+        M[:3, 3] = ell.center
         return M
 
-    def draw_ellipsoid(self, q: npt.ArrayLike | None = None, *, axes: npt.ArrayLike | None = None,
-                       radii: npt.ArrayLike | None = None) -> FloatArray:
-        """Draw the wrist's translational manipulability ellipsoid at the wrist centre (Eq. 25).
+    def draw_ellipsoid(self, q: npt.ArrayLike | None = None, *, ellipsoid: Any = None
+                       ) -> FloatArray:
+        """Draw the wrist's translational manipulability ellipsoid (Section 3.1.1, Eq. 25).
 
         Args:
             q: Configuration [rad], (7,); None uses the last display.
-            axes: Principal axes as columns (3, 3); None computes them (:func:`wrist_ellipsoid`).
-            radii: Radii [m/rad] (3,), drawn times ``ellipsoid_scale``.
+            ellipsoid: An :class:`~exo_ctrl.manipulability.Ellipsoid` to draw instead (e.g.
+                the human-arm model's); None computes the arm's at its wrist centre with
+                :func:`~exo_ctrl.manipulability.manipulability_ellipsoid`.
 
         Returns:
-            The drawn 4x4 transform of the unit sphere (columns: axes times drawn radii).
+            The drawn 4x4 transform of the unit sphere: columns are the principal axes
+            times the radii times ``ellipsoid_scale``, origin the ellipsoid's centre.
 
         Raises:
-            InvalidInputError: Bad shapes or non-finite values.
+            InvalidInputError: ``q`` is bad, or ``ellipsoid`` is not one (3, 3) ellipsoid.
         """
         qv = self._current(q)
-        if (axes is None) != (radii is None):
-            raise InvalidInputError("give both axes and radii, or neither", name="axes")
-        A = R = None
-        if axes is not None and radii is not None:
-            A = _validate.as_float_array(axes, "axes")
-            R = _validate.as_float_array(radii, "radii")
-            if A.shape != (3, 3) or R.shape != (3,):
-                raise InvalidInputError(f"axes must be (3, 3) and radii (3,), got {A.shape} and "
-                                        f"{R.shape}", name="axes")
-            _validate.check_finite(A, "axes")
-            _validate.check_finite(R, "radii")
+        if ellipsoid is not None:
+            axes = np.asarray(getattr(ellipsoid, "axes", None), dtype=np.float64)
+            radii = np.asarray(getattr(ellipsoid, "radii", None), dtype=np.float64)
+            center = np.asarray(getattr(ellipsoid, "center", None), dtype=np.float64)
+            if axes.shape != (3, 3) or radii.shape != (3,) or center.shape != (3,):
+                raise InvalidInputError("ellipsoid must be one Ellipsoid with axes (3, 3), radii "
+                                        f"(3,) and center (3,), got {ellipsoid!r}",
+                                        name="ellipsoid")
         _, mg, _, _ = _meshcat()
-        M = self._ellipsoid_matrix(qv, A, R)
+        M = self._ellipsoid_matrix(qv, ellipsoid)
         self._set(f"{OVERLAY_NODE}/ellipsoid", mg.Sphere(1.0), ELLIPSOID_RGBA, M)
         return M
 
@@ -994,7 +996,7 @@ class ArmViewer:
         Args:
             extra_points: More world points [m] to keep in view (e.g. the head target).
             direction: World direction from the scene centre to the camera; default: in
-                front of the arm, to its outer side, from above (for the right arm, +x, -y, +z).
+                front of the arm and more to its outer side, from above (right arm: +x, -y, +z).
             margin: Distance factor over the tightest fit (> 1 leaves a border).
         """
         q = self._current(None)
@@ -1013,7 +1015,7 @@ class ArmViewer:
             front /= np.linalg.norm(front)
             left = np.cross(up, front)
             outer = -left if self.arm.side == "right" else left
-            d = 1.0 * front + 0.8 * outer + 0.45 * up
+            d = 0.6 * front + 1.0 * outer + 0.5 * up
         else:
             d = _validate.unit_vector(direction, "direction")
         d = d / np.linalg.norm(d)
@@ -1156,7 +1158,7 @@ class ArmViewer:
             put(f"{base}/current", _rot_z(p["phi"]))
             put(f"{OVERLAY_NODE}/tool_frame", forward_kinematics(self.arm, qf[k], data=data))
             if ellipsoid:
-                put(f"{OVERLAY_NODE}/ellipsoid", self._ellipsoid_matrix(qf[k], None, None))
+                put(f"{OVERLAY_NODE}/ellipsoid", self._ellipsoid_matrix(qf[k]))
             if target is not None:
                 ball = np.eye(4)
                 ball[:3, 3] = target[k]
@@ -1164,6 +1166,7 @@ class ArmViewer:
                 shaft, head = self._arrow_matrices(p["W"], target[k])
                 put(f"{OVERLAY_NODE}/target_vector/shaft", shaft)
                 put(f"{OVERLAY_NODE}/target_vector/head", head)
+                put(f"{base}/reference", _rot_z(self._reference_swivel(p, target[k])))
             for name in names:
                 ball = np.eye(4)
                 ball[:3, 3] = mk[name][k]

@@ -53,23 +53,32 @@ def default_head_target(arm: exo_ctrl.Arm) -> np.ndarray:
     return np.asarray(arm.p_world_shoulder) + np.array([-HEAD_BEHIND, medial, HEAD_ABOVE])
 
 
-def tool_pose_for_wrist(arm: exo_ctrl.Arm, p_world_wrist: np.ndarray,
+def tool_pose_for_wrist(arm: exo_ctrl.Arm, p_world_wrist: np.ndarray, swivel: float,
                         rpy_deg: list[float] | None) -> np.ndarray:
-    """T_world_tool putting the wrist centre at ``p_world_wrist`` with the given orientation.
+    """T_world_tool putting the wrist centre at ``p_world_wrist`` with a chosen orientation.
 
     The wrist centre is fixed in the tool frame (it lies on the three wrist axes), so
-    the tool origin is W - R p_tool_wrist; R is the zero-pose tool orientation, or
-    roll-pitch-yaw angles [deg] (R = Rz(yaw) Ry(pitch) Rx(roll)).
+    the tool origin is W - R p_tool_wrist. R is given as roll-pitch-yaw angles [deg]
+    (R = Rz(yaw) Ry(pitch) Rx(roll)), or by default the hand orientation with the three
+    wrist joints at mid-range for the arm's natural branch at this wrist centre and swivel
+    (the wrist joints do not move W, so they are free to choose).
     """
     import pinocchio as pin
 
     T0 = np.asarray(arm.T_world_tool0)
     p_tool_wrist = T0[:3, :3].T @ (np.asarray(arm.p_world_wrist0) - T0[:3, 3])
-    R = T0[:3, :3] if rpy_deg is None else pin.rpy.rpyToMatrix(*np.radians(rpy_deg))
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = p_world_wrist - R @ p_tool_wrist
-    return T
+
+    def pose(R: np.ndarray) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = p_world_wrist - R @ p_tool_wrist
+        return T
+
+    if rpy_deg is not None:
+        return pose(pin.rpy.rpyToMatrix(*np.radians(rpy_deg)))
+    q = np.array(exo_ctrl.solve_ik(arm, pose(T0[:3, :3]), swivel, respect_limits=False).q)
+    q[4:] = arm.neutral()[4:]
+    return pose(exo_ctrl.forward_kinematics(arm, q)[:3, :3])
 
 
 def load_trajectory(path: Path) -> dict[str, Any]:
@@ -105,27 +114,20 @@ def load_trajectory(path: Path) -> dict[str, Any]:
     return out
 
 
-def _solve_branches(arm: exo_ctrl.Arm, T: np.ndarray, swivel: float) -> tuple[np.ndarray,
-                                                                                np.ndarray,
-                                                                                list[str]]:
-    """The commanded IK solution and every branch (k, 7) with labels."""
-    try:
-        from exo_ctrl import solve_ik
-    except ImportError as err:
-        raise ExoCtrlError("--target needs the closed-form IK (exo_ctrl.solve_ik), which this "
-                           "checkout does not have") from err
-    sol = solve_ik(arm, T, swivel, respect_limits=False)
-    branches = [str(b) for b in sol.branches]
-    return np.asarray(sol.q), np.asarray(sol.solutions), branches
+def _solve_branches(arm: exo_ctrl.Arm, T: np.ndarray, swivel: float
+                    ) -> tuple[int, np.ndarray, list[str]]:
+    """Every IK branch (k, 7), limits ignored, their labels, and the commanded row."""
+    sol = exo_ctrl.solve_ik(arm, T, swivel, respect_limits=False)
+    return int(sol.index), np.asarray(sol.solutions), [str(b) for b in sol.branches]
 
 
 def _table(rows: list[dict[str, Any]]) -> str:
-    head = f"{'config':<14}" + "".join(f"{f'q{i + 1}':>8}" for i in range(7)) + \
+    head = f"{'config':<26}" + "".join(f"{f'q{i + 1}':>8}" for i in range(7)) + \
         f"{'swivel':>9}{'limits':>8}"
     lines = [head + "   [deg]", "-" * len(head)]
     for r in rows:
         q = "".join(f"{math.degrees(x):8.1f}" for x in r["q_rad"])
-        lines.append(f"{r['label']:<14}{q}{math.degrees(r['swivel_rad']):9.1f}"
+        lines.append(f"{r['label']:<26}{q}{math.degrees(r['swivel_rad']):9.1f}"
                      f"{'ok' if r['within_limits'] else 'OUT':>8}")
     return "\n".join(lines)
 
@@ -142,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--swivel-deg", type=float, help="swivel angle for --target [deg]")
     p.add_argument("--tool-rpy-deg", type=float, nargs=3, metavar=("R", "P", "Y"),
                    help="tool orientation for --target, roll-pitch-yaw [deg] "
-                        "(default: the zero-pose orientation)")
+                        "(default: wrist joints at mid-range)")
     p.add_argument("--side", choices=("right", "left"), default="right", help="which arm")
     p.add_argument("--head-target", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    help="head target Pm [m] (default: behind, medial of, above the shoulder)")
@@ -201,9 +203,10 @@ def main(argv: list[str] | None = None) -> int:
                 q = np.radians(args.q)
                 rows.append({"label": "q", "q_rad": q.tolist()})
             else:
-                T = tool_pose_for_wrist(arm, np.array(args.target), args.tool_rpy_deg)
-                q, sols, branches = _solve_branches(arm, T, math.radians(args.swivel_deg))
-                pick = int(np.argmin(np.linalg.norm(sols - q, axis=1)))
+                swivel = math.radians(args.swivel_deg)
+                T = tool_pose_for_wrist(arm, np.array(args.target), swivel, args.tool_rpy_deg)
+                pick, sols, branches = _solve_branches(arm, T, swivel)
+                q = sols[pick]
                 others = [k for k in range(len(sols)) if k != pick]
                 ghosts = sols[others]
                 labels = [branches[k] for k in others]

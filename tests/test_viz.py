@@ -107,6 +107,7 @@ def test_page_holds_every_object_of_the_scene(arm, rng):
     for path in ("overlays/shoulder_wrist_axis", "overlays/swivel/circle",
                  "overlays/swivel/zero/ball", "overlays/swivel/current/ball",
                  "overlays/swivel/feasible/0", "overlays/swivel/feasible/1",
+                 "overlays/swivel/reference/ball",
                  "overlays/head_target", "overlays/target_vector/shaft",
                  "overlays/target_vector/head", "overlays/ellipsoid",
                  "overlays/tool_frame/x", "overlays/tool_frame/y", "overlays/tool_frame/z"):
@@ -176,6 +177,20 @@ def test_axis_target_vector_and_tool_frame_match_pinocchio(arm, rng):
     np.testing.assert_allclose(_point(head, (0.0, 0.5, 0.0)), Pm, atol=1e-9)
     np.testing.assert_allclose(scene.world(f"{ROOT}/overlays/head_target")[:3, 3], Pm, atol=1e-12)
     np.testing.assert_allclose(scene.world(f"{ROOT}/overlays/tool_frame"), f["T_tool"], atol=1e-9)
+
+
+def test_reference_elbow_plane_contains_the_head_target(arm, rng):
+    """The phi_ref mark is an elbow on the circle whose plane (S, E, W) contains Pm (Eq. 28)."""
+    for q in arm.random_configurations(4, rng):
+        Pm = arm.p_world_shoulder + rng.uniform([-0.2, 0.0, 0.1], [0.1, 0.3, 0.4])
+        f = _frames(arm, q)
+        _, scene = _viewer_at(arm, q, p_world_target=Pm)
+        E_ref = _point(scene.world(f"{ROOT}/overlays/swivel/reference"), (1.0, 0.0, 0.0))
+        assert abs(np.linalg.norm(E_ref - f["S"]) - arm.upper_arm_length) < 1e-9
+        assert abs(np.linalg.norm(E_ref - f["W"]) - arm.forearm_length) < 1e-9
+        normal = np.cross(E_ref - f["S"], f["W"] - f["S"])
+        dist = abs(normal @ (Pm - f["S"])) / np.linalg.norm(normal)
+        assert dist < 1e-9, f"Pm is {dist:.2e} m off the plane of S, E_ref, W"
 
 
 def test_ellipsoid_is_the_wrist_jacobian_image_of_the_unit_ball(arm, rng):
@@ -297,8 +312,8 @@ def test_bad_inputs_raise_invalid_input(arm):
         viewer.show_ghosts(np.zeros((2, 6)))
     with pytest.raises(InvalidInputError, match="lo, hi"):
         viewer.draw_feasible_arcs([(0.0, 1.0, 2.0)])
-    with pytest.raises(InvalidInputError, match="both"):
-        viewer.draw_ellipsoid(axes=np.eye(3))
+    with pytest.raises(InvalidInputError, match="one Ellipsoid"):
+        viewer.draw_ellipsoid(ellipsoid=object())
     with pytest.raises(InvalidInputError, match="camera"):
         viewer.look_at([0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
     with pytest.raises(InvalidInputError, match="increasing"):
