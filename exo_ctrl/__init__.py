@@ -123,3 +123,19 @@ __all__ += [
     "reference_swivel_scalar",
 ]
 # --- end manipulability and reference swivel ---
+
+# --- meshcat viewer (issue 8) ---
+from exo_ctrl.exceptions import OptionalDependencyError, ViewerError  # noqa: E402
+from exo_ctrl.screenshot import find_chromium, screenshot_page  # noqa: E402
+from exo_ctrl.viz import ArmViewer, arm_geometry, page_commands  # noqa: E402
+
+__all__ += [
+    "ArmViewer",
+    "OptionalDependencyError",
+    "ViewerError",
+    "arm_geometry",
+    "find_chromium",
+    "page_commands",
+    "screenshot_page",
+]
+# --- end meshcat viewer ---
