@@ -62,6 +62,7 @@ from exo_ctrl.exceptions import (
     OrientationUnreachableError,
     UnreachableError,
 )
+from exo_ctrl.ik import _scalar
 from exo_ctrl.ik.subproblems import _sp1, _sp2, rotate
 
 FloatArray = npt.NDArray[np.float64]
@@ -193,8 +194,8 @@ class IKConstants:
     upper: FloatArray
     mid: FloatArray
     joint_names: tuple[str, ...]
-    scalar: tuple = field(repr=False)  # flat float tuples for the pure-math path
     natural_index: int = 0  # branch of the mid-range configuration (see natural_branch)
+    scalar_limits: tuple = field(default=(), repr=False)  # (lower, upper) as float tuples
 
 
 _CACHE: weakref.WeakKeyDictionary[Arm, IKConstants] = weakref.WeakKeyDictionary()
@@ -275,22 +276,13 @@ def _build_constants(arm: Arm) -> IKConstants:
     b = _fallback_reference(a)
     lower, upper = np.array(arm.lower), np.array(arm.upper)
     mid = 0.5 * (lower + upper)
-    scalar = (
-        tuple(float(x) for x in S), tuple(tuple(float(x) for x in row) for row in w),
-        tuple(float(x) for x in y), tuple(float(x) for x in z), U, h, r_w,
-        math.cos(alpha0), math.sin(alpha0), alpha0, D2_min, D2_max,
-        tuple(float(x) for x in p_sh), tuple(float(x) for x in w[6]),
-        tuple(tuple(float(x) for x in row) for row in R_st),
-        tuple(float(x) for x in p_tool_wrist), tuple(float(x) for x in a),
-        tuple(float(x) for x in b), tuple(float(x) for x in lower),
-        tuple(float(x) for x in upper), tuple(float(x) for x in mid),
-    )
     consts = IKConstants(
         S=S, w=w, E0=E0, W0=W0, y=y, z=z, U=U, h=h, r_w=r_w, cos_alpha0=math.cos(alpha0),
         sin_alpha0=math.sin(alpha0), alpha0=alpha0, D2_min=D2_min, D2_max=D2_max,
         reach=(math.sqrt(D2_min), math.sqrt(D2_max)), p_sh=p_sh, p_wr=w[6].copy(), R_st=R_st,
         p_tool_wrist=p_tool_wrist, a=a, b=b, lower=lower, upper=upper, mid=mid,
-        joint_names=tuple(arm.joint_names), scalar=scalar)
+        joint_names=tuple(arm.joint_names),
+        scalar_limits=(tuple(float(x) for x in lower), tuple(float(x) for x in upper)))
     for name in ("S", "w", "E0", "W0", "y", "z", "p_sh", "p_wr", "R_st", "p_tool_wrist", "a",
                  "b", "lower", "upper", "mid"):
         getattr(consts, name).setflags(write=False)
@@ -545,17 +537,49 @@ def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
     return out, status
 
 
-def _dedupe(q: FloatArray, labels: list[str], *others: FloatArray) -> tuple:
-    keep: list[int] = []
-    for i in range(q.shape[0]):
-        if all(_wrapped_sq_distance(q[i], q[j]) > 1e-24 for j in keep):
-            keep.append(i)
-    return (q[keep], [labels[i] for i in keep], *(o[keep] for o in others))
+def _fast_pose(T_world_tool: object) -> list | None:
+    """T as nested float lists if it is a finite rigid (4, 4) float array, else None."""
+    if type(T_world_tool) is not np.ndarray or T_world_tool.shape != (4, 4):
+        return None
+    rows = T_world_tool.tolist()
+    r0, r1, r2, r3 = rows
+    try:
+        if not math.isfinite(math.fsum(r0) + math.fsum(r1) + math.fsum(r2) + math.fsum(r3)):
+            return None
+    except (TypeError, OverflowError):
+        return None
+    a0, a1, a2 = r0[0], r1[0], r2[0]
+    b0, b1, b2 = r0[1], r1[1], r2[1]
+    c0, c1, c2 = r0[2], r1[2], r2[2]
+    tol = 1e-6
+    if (abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) > tol or abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) > tol
+            or abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0) > tol
+            or abs(a0 * b0 + a1 * b1 + a2 * b2) > tol or abs(a0 * c0 + a1 * c1 + a2 * c2) > tol
+            or abs(b0 * c0 + b1 * c1 + b2 * c2) > tol
+            or (a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1 + (a0 * b1 - a1 * b0) * c2 < 0.0
+            or abs(r3[0]) > tol or abs(r3[1]) > tol or abs(r3[2]) > tol
+            or abs(r3[3] - 1.0) > tol):
+        return None
+    return rows
+
+
+def _scalar_constants(arm: Arm) -> tuple[IKConstants, tuple]:
+    c = ik_constants(arm)
+    k = _SCALAR_CACHE.get(arm)
+    if k is None:
+        k = _SCALAR_CACHE[arm] = _scalar.build(c)
+    return c, k
+
+
+_SCALAR_CACHE: weakref.WeakKeyDictionary[Arm, tuple] = weakref.WeakKeyDictionary()
 
 
 def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
              q_ref: npt.ArrayLike | None = None, respect_limits: bool = True) -> IKSolution:
     """Closed-form IK for one tool pose and swivel angle, every branch (Eqs 7-23).
+
+    Runs on Python floats (no numpy in the solve), for use every control cycle; the
+    answers equal :func:`solve_ik_batch`'s row by row (to rounding).
 
     Args:
         arm: The arm.
@@ -581,64 +605,144 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
         NoFeasibleSolution: Solutions exist but none is within the joint limits; carries,
             per branch, the violated joints and by how much.
     """
-    T = _validate.as_float_array(T_world_tool, "T_world_tool")
-    if T.shape != (4, 4):
-        raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T.shape}",
-                                name="T_world_tool", value=T_world_tool)
-    phi = _validate.as_float_array(swivel, "swivel")
-    if phi.ndim != 0:
-        raise InvalidInputError(f"swivel must be a number, got shape {phi.shape}",
+    rows = _fast_pose(T_world_tool)
+    if rows is None:
+        T = _validate.as_float_array(T_world_tool, "T_world_tool")
+        if T.shape != (4, 4):
+            raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T.shape}",
+                                    name="T_world_tool", value=T_world_tool)
+        T, _ = _validate.poses(T, "T_world_tool")
+        rows = T[0].tolist()
+    try:
+        phi = float(swivel)
+    except (TypeError, ValueError) as err:
+        raise InvalidInputError(f"swivel must be a number [rad], got {swivel!r}",
+                                name="swivel", value=swivel) from err
+    if not math.isfinite(phi) or isinstance(swivel, (np.ndarray, list, tuple)) and \
+            np.ndim(swivel) != 0:
+        raise InvalidInputError(f"swivel must be a finite number [rad], got {swivel!r}",
                                 name="swivel", value=swivel)
-    if q_ref is not None:
-        qr1 = _validate.as_float_array(q_ref, "q_ref")
-        if qr1.shape != (7,):
-            raise InvalidInputError(f"q_ref must have shape (7,), got {qr1.shape}",
+    if q_ref is None:
+        qr = None
+        q_def: list | tuple = (0.0,) * 7
+    else:
+        qa = _validate.as_float_array(q_ref, "q_ref")
+        if qa.shape != (7,):
+            raise InvalidInputError(f"q_ref must have shape (7,), got {qa.shape}",
                                     name="q_ref", value=q_ref)
-    q, valid, flags, D, in_reach, W, Pe, qr, c = _solve_rows(arm, T[None], phi[None], q_ref)
-    return _make_solution(arm, c, q[0], valid[0], flags[0], float(D[0]), bool(in_reach[0]),
-                          W[0], Pe[0], None if qr is None else qr[0], respect_limits)
+        qr = qa.tolist()
+        if not math.isfinite(sum(qr)):
+            _validate.check_finite(qa, "q_ref")
+        q_def = qr
+    c, k = _scalar_constants(arm)
+    q, valid, flags, D, in_reach, W, Pe = _scalar.branches(k, rows, phi, q_def)
+    return _make_solution_scalar(arm, c, q, valid, flags, D, in_reach, W, Pe, qr,
+                                 respect_limits)
 
 
-def _make_solution(arm: Arm, c: IKConstants, q: FloatArray, valid: BoolArray, flags: IntArray,
-                   D: float, in_reach: bool, W: FloatArray, Pe: FloatArray,
-                   qr: FloatArray | None, respect_limits: bool) -> IKSolution:
+def _wrapped_sq(a: list, b: list | tuple) -> float:
+    """Squared angle-wrapped distance between two 7-joint lists."""
+    tp, pi = TWO_PI, math.pi
+    d0 = (a[0] - b[0] + pi) % tp - pi
+    d1 = (a[1] - b[1] + pi) % tp - pi
+    d2 = (a[2] - b[2] + pi) % tp - pi
+    d3 = (a[3] - b[3] + pi) % tp - pi
+    d4 = (a[4] - b[4] + pi) % tp - pi
+    d5 = (a[5] - b[5] + pi) % tp - pi
+    d6 = (a[6] - b[6] + pi) % tp - pi
+    return d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3 + d4 * d4 + d5 * d5 + d6 * d6
+
+
+_E_FOLD = int(IKFlag.ELBOW_FOLD)
+_E_STRETCH = int(IKFlag.STRETCHED)
+_S_FOLD = int(IKFlag.SHOULDER_FOLD)
+_W_FOLD = int(IKFlag.WRIST_FOLD)
+
+
+def _duplicate(i: int, f: int) -> bool:
+    """Whether branch i coincides with a lower-index branch (its fold partner).
+
+    At a fold (gamma = 0 in Eq. 14, or the elbow at the edge of the reach) the two
+    signs give the same joint values; a stretched arm's elbow branches differ (the
+    arm turned by pi about its own line) and are both kept.
+    """
+    if i & 2 and f & _E_FOLD and not f & _E_STRETCH:
+        return True
+    if i & 4 and f & _S_FOLD:
+        return True
+    return bool(i & 1 and f & _W_FOLD)
+
+
+def _make_solution_scalar(arm: Arm, c: IKConstants, q: list, valid: list, flags: list,
+                          D: float, in_reach: bool, W: tuple, Pe: tuple, qr: list | None,
+                          respect_limits: bool) -> IKSolution:
     if not in_reach:
         raise UnreachableError(D, arm.reach)
-    if not valid.any():
+    lo, hi = c.scalar_limits
+    l0, l1, l2, l3, l4, l5, l6 = lo
+    h0, h1, h2, h3, h4, h5, h6 = hi
+    tol = LIMIT_TOLERANCE
+    nat = c.natural_index
+    keep_q: list = []
+    keep_i: list = []
+    keep_w: list = []
+    keep_f: list = []
+    for i in range(8):
+        if not valid[i]:
+            continue
+        fi = flags[i]
+        if fi and _duplicate(i, fi):
+            continue
+        qi = q[i]
+        x0, x1, x2, x3, x4, x5, x6 = qi
+        if (l0 <= x0 <= h0 and l1 <= x1 <= h1 and l2 <= x2 <= h2 and l3 <= x3 <= h3
+                and l4 <= x4 <= h4 and l5 <= x5 <= h5 and l6 <= x6 <= h6):
+            inside = True
+        elif (l0 - tol <= x0 <= h0 + tol and l1 - tol <= x1 <= h1 + tol
+              and l2 - tol <= x2 <= h2 + tol and l3 - tol <= x3 <= h3 + tol
+              and l4 - tol <= x4 <= h4 + tol and l5 - tol <= x5 <= h5 + tol
+              and l6 - tol <= x6 <= h6 + tol):
+            inside = True
+            qi = [min(max(qi[j], lo[j]), hi[j]) for j in range(7)]
+        else:
+            inside = False
+        keep_q.append(qi)
+        keep_i.append(i)
+        keep_w.append(inside)
+        keep_f.append(fi)
+    if not keep_q:
         raise OrientationUnreachableError(
             D, arm.reach, "the wrist centre is in reach, but no shoulder and wrist rotation "
             "of this arm reproduces the tool orientation at this swivel angle")
-    labels = [BRANCHES[i] for i in range(8) if valid[i]]
-    qv = q[valid]
-    fv = flags[valid]
-    within = _within(c, qv)
-    qv = np.where(within[:, None], np.clip(qv, c.lower, c.upper), qv)
-    nat = c.natural_index
-    ref = q[nat] if qr is None else qr
-    d_all = _wrapped_sq_distance(qv, ref)
-    if qr is None and valid[nat]:
-        d_all = np.where(np.array(labels) == BRANCHES[nat], -1.0, d_all)
-    # dedupe keeps the first of coinciding branches; order by label index already
-    qa, la, wa, fa, da = _dedupe(qv, labels, within, fv, d_all)
+    keep_l = [BRANCHES[i] for i in keep_i]
     if respect_limits:
-        if not wa.any():
+        sel = [t for t, ok in enumerate(keep_w) if ok]
+        if not sel:
             violations = {}
-            for qi, lab in zip(qa, la, strict=True):
+            for qi, lab in zip(keep_q, keep_l, strict=True):
                 items = []
                 for j in range(7):
-                    lo, hi = float(c.lower[j]), float(c.upper[j])
-                    val = float(qi[j])
-                    if val < lo - LIMIT_TOLERANCE:
-                        items.append((c.joint_names[j], val, lo, hi, lo - val))
-                    elif val > hi + LIMIT_TOLERANCE:
-                        items.append((c.joint_names[j], val, lo, hi, val - hi))
+                    if qi[j] < lo[j] - tol:
+                        items.append((c.joint_names[j], qi[j], lo[j], hi[j], lo[j] - qi[j]))
+                    elif qi[j] > hi[j] + tol:
+                        items.append((c.joint_names[j], qi[j], lo[j], hi[j], qi[j] - hi[j]))
                 violations[lab] = items
             raise NoFeasibleSolution(violations)
-        qs, ls, ds = qa[wa], [lab for lab, k in zip(la, wa, strict=True) if k], da[wa]
     else:
-        qs, ls, ds = qa, la, da
-    idx = int(np.argmin(ds))
-    return IKSolution(q=qs[idx].copy(), solutions=qs.copy(), branches=tuple(ls), index=idx,
-                      all_solutions=qa.copy(), all_branches=tuple(la), within_limits=wa.copy(),
-                      flags=fa.copy(), distance=D, p_world_wrist=W.copy(),
-                      p_world_elbow=Pe.copy())
+        sel = list(range(len(keep_q)))
+    best = -1
+    if qr is None:
+        for t, ti in enumerate(sel):
+            if keep_i[ti] == nat:
+                best = t
+                break
+    if best < 0:
+        ref = q[nat] if qr is None else qr
+        dists = [_wrapped_sq(keep_q[ti], ref) for ti in sel]
+        best = dists.index(min(dists))
+    all_q = np.array(keep_q)
+    sols = all_q[sel] if len(sel) != len(keep_q) else all_q
+    return IKSolution(q=sols[best], solutions=sols, branches=tuple(keep_l[t] for t in sel),
+                      index=best, all_solutions=all_q, all_branches=tuple(keep_l),
+                      within_limits=np.array(keep_w), flags=np.array(keep_f, dtype=np.int64),
+                      distance=D, p_world_wrist=np.array(W), p_world_elbow=np.array(Pe))
