@@ -1,0 +1,643 @@
+"""Feasible swivel intervals: the swivel angles for which an IK branch respects the joint limits.
+
+For a fixed tool pose the elbow angle theta4 depends only on the shoulder-wrist
+distance (Eq. 20), and the shoulder rotation is the zero-swivel one turned about
+the shoulder-wrist axis n by the swivel angle phi (Eqs 6-8):
+
+    M(phi) = exp([w1] q1) exp([w2] q2) exp([w3] q3) = C0 + cos(phi) C1 + sin(phi) C2,
+
+and the wrist rotation N(phi) = exp(-[w4] q4) M(phi)^T R_tool R_tool0^T =
+exp([w5] q5) exp([w6] q6) exp([w7] q7) is again affine in (cos phi, sin phi).
+Each of the six joint angles of a branch therefore reaches a value lambda exactly
+where a scalar equation  l^T X(phi) y = k  holds (Shimizu et al. 2008, IKAN), that is
+alpha cos(phi) + beta sin(phi) = gamma, solved in closed form:
+
+- middle joint (q2, q6):  a^T X c = a^T exp([b] lambda) c;
+- first joint (q1, q5):   (exp([a] lambda) b)^T X c = b . c;
+- last joint (q3, q7):    a^T X (exp(-[c] lambda) b) = a . b;
+
+with (a, b, c) the three axes of the group. The same form gives the swivel angles
+where the two shoulder (wrist) solutions merge and stop existing. Between two
+consecutive roots no branch changes feasibility, so one evaluation at each
+sub-interval's midpoint classifies it: the interval ends are the analytic roots,
+exact to rounding (about 1e-15 rad, 1e-8 rad only where a joint touches a
+limit tangentially and the crossing itself is ill-conditioned).
+
+Conventions:
+- Swivel angles as in :mod:`exo_ctrl.swivel` (Eq. 6; phi = 0 lowest elbow).
+- A feasible set of one branch is a tuple of closed arcs ``(start, end)`` with
+  ``start`` in [-pi, pi] and ``start <= end <= start + 2 pi``: the arc runs from
+  ``start`` up to ``end``. An arc through +-pi is reported once, with ``end > pi``
+  (e.g. ``(3.0, 3.5)`` holds 3.1 and -3.0); ``phi`` is in it iff
+  ``(phi - start) mod 2 pi <= end - start``. The whole circle is ``(-pi, pi)``.
+  Arcs are sorted by ``start`` and disjoint.
+- Joint angles are points on the circle: a joint is within limits when some
+  2 pi representative lies in [lower, upper]; passing +-pi is not a crossing.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+import numpy.typing as npt
+
+from exo_ctrl import _validate
+from exo_ctrl.arm import Arm
+from exo_ctrl.exceptions import InvalidInputError, NoFeasibleSolution, UnreachableError
+
+FloatArray = npt.NDArray[np.float64]
+
+TWO_PI = 2.0 * math.pi
+#: Distance tolerance [m] beyond the reach interval still treated as the boundary.
+REACH_TOL = 1e-9
+#: Radius of the elbow circle [m] at or below which the arm counts as fully stretched.
+STRETCHED_RADIUS = 1e-9
+#: Joint-limit tolerance [rad] of the feasibility tests at sub-interval midpoints.
+LIMIT_TOL = 0.0
+
+# Branch labels: elbow, shoulder, wrist signs, in the index order (ie, is, iw) -> 4 ie + 2 is + iw.
+BRANCH_LABELS: tuple[str, ...] = tuple(
+    f"e{e}s{s}w{w}" for e in "+-" for s in "+-" for w in "+-")
+
+
+# --- small geometry helpers (numpy, batched over leading axes) ----------------
+
+
+def _rodrigues(w: FloatArray, theta: FloatArray) -> FloatArray:
+    """exp([w] theta) for a unit axis w (3,) and angles (...,): shape (..., 3, 3)."""
+    c = np.cos(theta)[..., None, None]
+    s = np.sin(theta)[..., None, None]
+    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
+def _rotate(w: FloatArray, theta: FloatArray, p: FloatArray) -> FloatArray:
+    """exp([w] theta) p for unit w (3,), theta (...,) and p (..., 3)."""
+    c = np.cos(theta)[..., None]
+    s = np.sin(theta)[..., None]
+    return p * c + np.cross(w, p) * s + w * ((p @ w)[..., None] * (1.0 - c))
+
+
+def _sp1(w: FloatArray, p: FloatArray, x: FloatArray) -> FloatArray:
+    """Angle about unit w (3,) turning p (..., 3) onto x (..., 3) (Paden-Kahan 1, Eqs 9-12)."""
+    pw = p @ w
+    xw = x @ w
+    return np.arctan2(np.cross(p, x) @ w, np.einsum("...i,...i->...", p, x) - pw * xw)
+
+
+def _trig_roots(alpha: FloatArray, beta: FloatArray, gamma: FloatArray,
+                scale: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Roots phi of alpha cos(phi) + beta sin(phi) = gamma, elementwise.
+
+    Returns (roots (..., 2), valid (..., 2)); a root pair is valid where the equation
+    has real solutions (tangential near-misses within rounding count as a double root)
+    and is not degenerate (alpha = beta = 0 relative to ``scale``).
+    """
+    rho = np.hypot(alpha, beta)
+    base = np.arctan2(beta, alpha)
+    h2 = (rho - gamma) * (rho + gamma)
+    ok = (rho > 1e-13 * scale) & (h2 >= -1e-12 * rho * rho)
+    delta = np.arctan2(np.sqrt(np.maximum(h2, 0.0)), gamma)
+    roots = np.stack([base + delta, base - delta], axis=-1)
+    roots = np.remainder(roots + math.pi, TWO_PI) - math.pi
+    return roots, np.stack([ok, ok], axis=-1)
+
+
+# --- per-arm constants --------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _ArmConstants:
+    """What the interval computation needs from an Arm, precomputed once."""
+
+    S: FloatArray  # shoulder centre (3,)
+    e0: FloatArray  # E0 - S (3,)
+    f0: FloatArray  # W0 - E0 (3,)
+    w4: FloatArray
+    elbow_ab: tuple[float, float]  # |W-S|^2 = U^2 + L^2 + 2 (A cos q4 + B sin q4)
+    UL2: float  # U^2 + L^2
+    R_tool0: FloatArray  # (3, 3)
+    p_tool_wrist: FloatArray  # wrist centre in the tool frame (3,)
+    groups: tuple[tuple[FloatArray, FloatArray, FloatArray], ...]  # (a, b, c) shoulder, wrist
+    group_consts: tuple[tuple[float, float, float, float], ...]  # (ab*bc, P, Q, rho) per group
+    eq_l: FloatArray  # (2 groups, 8, 3) left vectors of the crossing equations
+    eq_y: FloatArray  # (2, 8, 3) right vectors
+    eq_k: FloatArray  # (2, 8) right-hand sides
+    eq_use: npt.NDArray[np.bool_]  # (2, 8): limited joint (span < 2 pi) or merge equation
+    lower: FloatArray
+    upper: FloatArray
+    span: FloatArray  # upper - lower
+    limited: npt.NDArray[np.bool_]  # span < 2 pi
+    reach: tuple[float, float]
+    scale: float  # U + L
+
+
+_CONSTANTS: weakref.WeakKeyDictionary[Arm, _ArmConstants] = weakref.WeakKeyDictionary()
+
+
+def _constants(arm: Arm) -> _ArmConstants:
+    const = _CONSTANTS.get(arm)
+    if const is not None:
+        return const
+    w = np.array(arm.axes, dtype=np.float64)
+    S = np.array(arm.p_world_shoulder)
+    e0 = np.array(arm.p_world_elbow0) - S
+    f0 = np.array(arm.p_world_wrist0) - np.array(arm.p_world_elbow0)
+    w4 = w[3]
+    f_perp = f0 - np.dot(f0, w4) * w4
+    A4 = float(np.dot(e0, f_perp))
+    B4 = float(np.dot(e0, np.cross(w4, f_perp)))
+    T0 = np.array(arm.T_world_tool0)
+    R_tool0 = T0[:3, :3].copy()
+    p_tool_wrist = R_tool0.T @ (np.array(arm.p_world_wrist0) - T0[:3, 3])
+    lower = np.array(arm.lower, dtype=np.float64)
+    upper = np.array(arm.upper, dtype=np.float64)
+    span = upper - lower
+    limited = span < TWO_PI - 1e-12
+    groups = ((w[0], w[1], w[2]), (w[4], w[5], w[6]))
+    joints = ((0, 1, 2), (4, 5, 6))
+    eq_l = np.zeros((2, 8, 3))
+    eq_y = np.zeros((2, 8, 3))
+    eq_k = np.zeros((2, 8))
+    eq_use = np.zeros((2, 8), dtype=bool)
+    gconsts = []
+    for g, ((a, b, c), (ja, jb, jc)) in enumerate(zip(groups, joints, strict=True)):
+        ab, bc, ac = float(a @ b), float(b @ c), float(a @ c)
+        P = ac - ab * bc
+        Q = float(a @ np.cross(b, c))
+        rho = math.hypot(P, Q)
+        gconsts.append((ab * bc, P, Q, rho))
+        rows = []
+        for lam in (lower[jb], upper[jb]):  # middle joint
+            rows.append((a, c, float(a @ _rodrigues(b, np.array(lam)) @ c), limited[jb]))
+        for lam in (lower[ja], upper[ja]):  # first joint
+            rows.append((_rodrigues(a, np.array(lam)) @ b, c, bc, limited[ja]))
+        for lam in (lower[jc], upper[jc]):  # last joint
+            rows.append((a, _rodrigues(c, np.array(-lam)) @ b, ab, limited[jc]))
+        for sign in (1.0, -1.0):  # the two solutions of the middle joint merge
+            rows.append((a, c, ab * bc + sign * rho, rho > 1e-12))
+        for i, (lv, yv, k, use) in enumerate(rows):
+            eq_l[g, i], eq_y[g, i], eq_k[g, i], eq_use[g, i] = lv, yv, k, use
+    const = _ArmConstants(
+        S=S, e0=e0, f0=f0, w4=w4, elbow_ab=(A4, B4),
+        UL2=float(e0 @ e0 + f0 @ f0), R_tool0=R_tool0, p_tool_wrist=p_tool_wrist,
+        groups=groups, group_consts=tuple(gconsts), eq_l=eq_l, eq_y=eq_y, eq_k=eq_k,
+        eq_use=eq_use, lower=lower, upper=upper, span=span, limited=limited,
+        reach=(float(arm.reach[0]), float(arm.reach[1])),
+        scale=float(arm.upper_arm_length + arm.forearm_length))
+    _CONSTANTS[arm] = const
+    return const
+
+
+# --- the self-motion of one pose ----------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _SelfMotion:
+    """Affine-in-(cos phi, sin phi) rotation coefficients of one tool pose.
+
+    Attributes:
+        q4: The two elbow angles (elbow branches +, -), (2,).
+        X: (2 elbow, 2 groups, 3 terms, 3, 3): shoulder M and wrist N as X0 + c X1 + s X2.
+        distance: Shoulder-wrist distance D [m].
+        radius: Elbow circle radius [m].
+    """
+
+    q4: FloatArray
+    X: FloatArray
+    distance: float
+    radius: float
+
+
+def _self_motion(arm: Arm, const: _ArmConstants, T_world_tool: FloatArray) -> _SelfMotion:
+    """Elbow angles and the shoulder / wrist rotation coefficients for one pose (Eqs 1-8, 20)."""
+    R = T_world_tool[:3, :3]
+    W = R @ const.p_tool_wrist + T_world_tool[:3, 3]
+    d = W - const.S
+    D = float(np.linalg.norm(d))
+    lo, hi = const.reach
+    if D > hi + REACH_TOL or D < lo - REACH_TOL:
+        raise UnreachableError(D, const.reach)
+    # swivel frame exactly as exo_ctrl.swivel defines it
+    from exo_ctrl.swivel import swivel_frame
+
+    n, u, v, _flags = swivel_frame(const.S, W, arm.down)
+    # elbow: A cos q4 + B sin q4 = (D^2 - U^2 - L^2) / 2  (Eq. 20 for any elbow axis)
+    A4, B4 = const.elbow_ab
+    rho4 = math.hypot(A4, B4)
+    g4 = min(max(0.5 * (D * D - const.UL2), -rho4), rho4)
+    base4 = math.atan2(B4, A4)
+    delta4 = math.atan2(math.sqrt(max((rho4 - g4) * (rho4 + g4), 0.0)), g4)
+    q4 = np.array([base4 + delta4, base4 - delta4])
+    q4 = np.remainder(q4 + math.pi, TWO_PI) - math.pi
+    # zero-pose frame (b1 along S->W, b2 towards the elbow) for each elbow angle
+    w0 = const.e0 + _rotate(const.w4, q4, np.broadcast_to(const.f0, (2, 3)))
+    b1 = w0 / np.linalg.norm(w0, axis=1)[:, None]
+    e_perp = const.e0 - (b1 @ const.e0)[:, None] * b1
+    r0 = np.linalg.norm(e_perp, axis=1)
+    radius = float(r0.max())
+    if radius <= STRETCHED_RADIUS:
+        # fully stretched: the swivel does not move the elbow; keep the rotation about
+        # n continuous by taking a fixed reference normal to b1.
+        ref = np.eye(3)[int(np.argmin(np.abs(b1[0])))]
+        e_perp = ref - (b1 @ ref)[:, None] * b1
+        r0 = np.linalg.norm(e_perp, axis=1)
+    b2 = e_perp / r0[:, None]
+    b3 = np.cross(b1, b2)
+    C0 = n[None, :, None] * b1[:, None, :]
+    C1 = u[None, :, None] * b2[:, None, :] + v[None, :, None] * b3[:, None, :]
+    C2 = v[None, :, None] * b2[:, None, :] - u[None, :, None] * b3[:, None, :]
+    Ms = np.stack([C0, C1, C2], axis=1)  # (2, 3, 3, 3)
+    G = R @ const.R_tool0.T
+    E4T = np.swapaxes(_rodrigues(const.w4, q4), -1, -2)  # (2, 3, 3)
+    Ns = E4T[:, None] @ np.swapaxes(Ms, -1, -2) @ G  # (2, 3, 3, 3)
+    X = np.stack([Ms, Ns], axis=1)  # (2, 2, 3, 3, 3)
+    return _SelfMotion(q4=q4, X=X, distance=D, radius=radius)
+
+
+def _breakpoints(const: _ArmConstants, sm: _SelfMotion) -> list[FloatArray]:
+    """Per elbow branch, the sorted swivel angles where some joint meets a limit or
+    two solutions merge, in (-pi, pi]."""
+    # alpha_k = l^T X_k y for the equations of each group
+    coeff = np.einsum("gei,bgtij,gej->bget", const.eq_l, sm.X, const.eq_y)  # (2, 2, 8, 3)
+    gamma = const.eq_k[None] - coeff[..., 0]
+    roots, ok = _trig_roots(coeff[..., 1], coeff[..., 2], gamma, 1.0)
+    ok &= const.eq_use[None, :, :, None]
+    out = []
+    for e in range(2):
+        r = roots[e][ok[e]]
+        out.append(np.unique(r))
+    return out
+
+
+def _decompose(X: FloatArray, axes: tuple[FloatArray, FloatArray, FloatArray],
+               gc: tuple[float, float, float, float]) -> tuple[FloatArray, FloatArray]:
+    """Both solutions of X = exp([a] t1) exp([b] t2) exp([c] t3) for X (K, 3, 3).
+
+    Returns (angles (K, 2, 3), exists (K,)); index 1 of axis 1 is the + / - sign of the
+    middle-joint root (the + root first).
+    """
+    a, b, c = axes
+    abbc, P, Q, rho = gc
+    r = np.einsum("i,kij,j->k", a, X, c) - abbc
+    h2 = (rho - r) * (rho + r)
+    exists = h2 >= 0.0
+    base = math.atan2(Q, P)
+    delta = np.arctan2(np.sqrt(np.maximum(h2, 0.0)), r)
+    t2 = np.stack([base + delta, base - delta], axis=1)  # (K, 2)
+    Xc = X @ c  # (K, 3)
+    XTa = np.einsum("kij,i->kj", X, a)
+    y = _rotate(b, t2, np.broadcast_to(c, t2.shape + (3,)))
+    z = _rotate(b, -t2, np.broadcast_to(a, t2.shape + (3,)))
+    t1 = _sp1(a, y, np.broadcast_to(Xc[:, None], y.shape))
+    t3 = _sp1(c, np.broadcast_to(XTa[:, None], z.shape), z)
+    return np.stack([t1, t2, t3], axis=-1), exists
+
+
+def _branch_joints(const: _ArmConstants, sm: _SelfMotion, e: int,
+                   phi: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Joint angles of the four branches of elbow branch ``e`` at swivel angles ``phi`` (K,).
+
+    Returns (q (K, 4, 7) in (-pi, pi], exists (K, 4)) in the order (s+w+, s+w-, s-w+, s-w-).
+    """
+    c = np.cos(phi)[:, None, None]
+    s = np.sin(phi)[:, None, None]
+    K = phi.shape[0]
+    q = np.empty((K, 2, 2, 7))
+    Xs = sm.X[e]
+    M = Xs[0, 0] + c * Xs[0, 1] + s * Xs[0, 2]
+    N = Xs[1, 0] + c * Xs[1, 1] + s * Xs[1, 2]
+    sh, sh_ok = _decompose(M, const.groups[0], const.group_consts[0])
+    wr, wr_ok = _decompose(N, const.groups[1], const.group_consts[1])
+    q[:, :, :, 0:3] = sh[:, :, None, :]
+    q[:, :, :, 3] = sm.q4[e]
+    q[:, :, :, 4:7] = wr[:, None, :, :]
+    q = np.remainder(q + math.pi, TWO_PI) - math.pi
+    ok = sh_ok[:, None, None] & wr_ok[:, None, None]
+    return q.reshape(K, 4, 7), np.broadcast_to(ok, (K, 2, 2)).reshape(K, 4)
+
+
+def _within(const: _ArmConstants, q: FloatArray, tol: float = LIMIT_TOL) -> FloatArray:
+    """Whether each joint angle (any 2 pi representative) is within its limits, (..., 7)."""
+    off = np.remainder(q - const.lower + tol, TWO_PI)
+    return (off <= const.span + 2.0 * tol) | ~const.limited
+
+
+def branch_configurations(arm: Arm, T_world_tool: npt.ArrayLike,
+                          swivel: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Every IK branch at each swivel angle of one tool pose, ignoring the joint limits.
+
+    Args:
+        arm: The arm.
+        T_world_tool: Tool pose in the world frame, shape (4, 4).
+        swivel: Swivel angles [rad] (Eq. 6), shape (K,) or ().
+
+    Returns:
+        (q, exists): joint angles [rad] in (-pi, pi], shape (K, 8, 7), in the order of
+        :data:`BRANCH_LABELS`, and whether each branch exists there, shape (K, 8).
+
+    Raises:
+        InvalidInputError: Bad pose or swivel values.
+        UnreachableError: The wrist centre is out of reach.
+    """
+    T = _pose(T_world_tool)
+    phi = _validate.as_float_array(swivel, "swivel").reshape(-1)
+    _validate.check_finite(phi, "swivel")
+    const = _constants(arm)
+    sm = _self_motion(arm, const, T)
+    parts = [_branch_joints(const, sm, e, phi) for e in range(2)]
+    q = np.concatenate([p[0] for p in parts], axis=1)
+    ok = np.concatenate([p[1] for p in parts], axis=1)
+    return q, ok
+
+
+# --- the result -----------------------------------------------------------------
+
+
+Arc = tuple[float, float]
+
+
+def _arc_contains(arc: Arc, phi: float) -> bool:
+    return (phi - arc[0]) % TWO_PI <= arc[1] - arc[0]
+
+
+def _wrap(phi: float) -> float:
+    """phi wrapped into (-pi, pi]."""
+    x = math.remainder(phi, TWO_PI)
+    return math.pi if x == -math.pi else x
+
+
+def _arc_distance(phi: float, x: float) -> float:
+    return abs(math.remainder(phi - x, TWO_PI))
+
+
+def clamp_to_arcs(arcs: tuple[Arc, ...], swivel: float) -> float | None:
+    """The point of ``arcs`` nearest to ``swivel`` (angle-wrapped), or None if there are none.
+
+    Pure Python: about 1 us per arc. Returns ``swivel`` unchanged when it is inside an arc,
+    else the nearer end of the nearest arc wrapped into (-pi, pi].
+    """
+    best = None
+    best_d = math.inf
+    for arc in arcs:
+        start, end = arc
+        if (swivel - start) % TWO_PI <= end - start:
+            return swivel
+        d0 = abs(math.remainder(swivel - start, TWO_PI))
+        d1 = abs(math.remainder(swivel - end, TWO_PI))
+        if d0 < best_d:
+            best, best_d = start, d0
+        if d1 < best_d:
+            best, best_d = end, d1
+    return None if best is None else _wrap(best)
+
+
+@dataclass(frozen=True)
+class SwivelIntervals:
+    """The feasible swivel arcs of every IK branch for one tool pose.
+
+    Attributes:
+        intervals: Per branch label (:data:`BRANCH_LABELS`, all eight present), the sorted
+            disjoint closed arcs ``(start, end)`` [rad] of swivel angles (Eq. 6) where that
+            branch exists and all seven joints are within limits; empty when none. An arc
+            through +-pi has ``end > pi``; the whole circle is ``(-pi, pi)``.
+        q4: Elbow angle of the elbow branches ``e+`` and ``e-`` [rad], shape (2,).
+        distance: Shoulder-wrist distance of the pose [m].
+        radius: Elbow circle radius of the pose [m]; 0 (<= 1e-9) when fully stretched, where
+            the swivel angle turns the whole arm about the shoulder-wrist line but does not
+            move the elbow.
+    """
+
+    intervals: Mapping[str, tuple[Arc, ...]]
+    q4: tuple[float, float]
+    distance: float
+    radius: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "intervals", MappingProxyType(dict(self.intervals)))
+
+    @property
+    def feasible_branches(self) -> tuple[str, ...]:
+        """Labels of the branches with at least one feasible swivel angle."""
+        return tuple(k for k, v in self.intervals.items() if v)
+
+    def contains(self, swivel: float, branch: str) -> bool:
+        """Whether ``swivel`` [rad] is in a feasible arc of ``branch``."""
+        return any(_arc_contains(a, float(swivel)) for a in self._arcs(branch))
+
+    def measure(self, branch: str) -> float:
+        """Total length [rad] of the feasible arcs of ``branch``."""
+        return float(sum(e - s for s, e in self._arcs(branch)))
+
+    def clamp(self, swivel: float, branch: str) -> float:
+        """The feasible swivel of ``branch`` nearest to ``swivel`` (angle-wrapped) [rad].
+
+        The per-cycle fast path: pure Python, about 1 us per arc.
+
+        Raises:
+            InvalidInputError: Unknown branch label.
+            NoFeasibleSolution: ``branch`` has no feasible swivel angle for this pose.
+        """
+        out = clamp_to_arcs(self._arcs(branch), float(swivel))
+        if out is None:
+            raise NoFeasibleSolution(
+                {branch: []}, f"IK branch {branch} has no swivel angle within the joint limits "
+                f"for this pose (feasible branches: {', '.join(self.feasible_branches) or 'none'})")
+        return out
+
+    def _arcs(self, branch: str) -> tuple[Arc, ...]:
+        try:
+            return self.intervals[branch]
+        except KeyError:
+            raise InvalidInputError(f"unknown IK branch {branch!r}; branches are "
+                                    f"{', '.join(BRANCH_LABELS)}", name="branch",
+                                    value=branch) from None
+
+
+def _pose(T_world_tool: npt.ArrayLike) -> FloatArray:
+    T, batched = _validate.poses(T_world_tool, "T_world_tool")
+    if batched:
+        raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T.shape}; call "
+                                "once per pose", name="T_world_tool", value=T_world_tool)
+    return T[0]
+
+
+def _arcs_from_cells(cuts: FloatArray, feasible: npt.NDArray[np.bool_]) -> tuple[Arc, ...]:
+    """Merge the feasible cells of a circle cut at sorted ``cuts`` into arcs.
+
+    Cell i runs from cuts[i] to cuts[i + 1] (the last one to cuts[0] + 2 pi).
+    """
+    m = len(cuts)
+    if feasible.all():
+        return ((-math.pi, math.pi),)
+    if m == 0:
+        return ()
+    arcs: list[Arc] = []
+    # start at a cell following an infeasible one so that no arc is split
+    i0 = int(np.argmin(feasible)) + 1
+    i = 0
+    while i < m:
+        k = (i0 + i) % m
+        if feasible[k]:
+            j = i
+            while j + 1 < m and feasible[(i0 + j + 1) % m]:
+                j += 1
+            k_end = (i0 + j) % m
+            start = float(cuts[k])
+            end = float(cuts[(k_end + 1) % m])
+            if end < start:
+                end += TWO_PI
+            arcs.append((start, end))
+            i = j + 1
+        else:
+            i += 1
+    arcs.sort()
+    return tuple(arcs)
+
+
+def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIntervals:
+    """The swivel angles of each IK branch that keep every joint within its limits.
+
+    Analytic (Shimizu et al. 2008 style): the ends are closed-form roots of
+    alpha cos(phi) + beta sin(phi) = gamma for each joint limit and each merge of
+    two solutions; see the module docstring. Typical cost: 0.2-0.4 ms per pose.
+
+    Args:
+        arm: The arm.
+        T_world_tool: Tool pose in the world frame, shape (4, 4).
+
+    Returns:
+        :class:`SwivelIntervals`: per branch label, the closed feasible arcs.
+
+    Raises:
+        InvalidInputError: ``T_world_tool`` is not a finite (4, 4) rigid transform.
+        UnreachableError: The wrist centre is out of the arm's reach (carries the distance
+            and the reach interval).
+    """
+    T = _pose(T_world_tool)
+    const = _constants(arm)
+    sm = _self_motion(arm, const, T)
+    cuts_per_elbow = _breakpoints(const, sm)
+    q4_ok = _within(const, np.broadcast_to(sm.q4[:, None], (2, 7)))[:, 3]
+    intervals: dict[str, tuple[Arc, ...]] = {}
+    for e in range(2):
+        cuts = cuts_per_elbow[e]
+        labels = BRANCH_LABELS[4 * e: 4 * e + 4]
+        if not q4_ok[e]:
+            intervals.update(dict.fromkeys(labels, ()))
+            continue
+        if len(cuts) == 0:
+            mids = np.zeros(1)
+        else:
+            nxt = np.append(cuts[1:], cuts[0] + TWO_PI)
+            mids = 0.5 * (cuts + nxt)
+        q, ok = _branch_joints(const, sm, e, mids)
+        feas = ok & _within(const, q).all(axis=-1)  # (cells, 4)
+        for b, label in enumerate(labels):
+            intervals[label] = _arcs_from_cells(cuts, feas[:, b])
+    return SwivelIntervals(intervals=intervals, q4=(float(sm.q4[0]), float(sm.q4[1])),
+                           distance=sm.distance, radius=sm.radius)
+
+
+def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
+                 branch: str | None = None, q_ref: npt.ArrayLike | None = None) -> float:
+    """The feasible swivel angle nearest to ``swivel`` (angle-wrapped) on one IK branch.
+
+    Args:
+        arm: The arm.
+        T_world_tool: Tool pose in the world frame, shape (4, 4).
+        swivel: Desired swivel angle [rad] (Eq. 6).
+        branch: Branch label (:data:`BRANCH_LABELS`). None: the branch of the
+            configuration nearest to ``q_ref`` at ``swivel`` (angle-wrapped joint distance,
+            limits ignored); without ``q_ref``, the natural branch.
+        q_ref: Reference configuration [rad], shape (7,), used only when branch is None.
+
+    Returns:
+        ``swivel`` itself when it is feasible, else the nearest end of a feasible arc,
+        in (-pi, pi] [rad].
+
+    Raises:
+        InvalidInputError: Bad pose, swivel, q_ref or branch label.
+        UnreachableError: The wrist centre is out of reach.
+        NoFeasibleSolution: No swivel angle puts ``branch`` within the joint limits
+            (``violations`` lists the branch's limit violations at ``swivel``).
+    """
+    phi = _scalar(swivel, "swivel")
+    result = feasible_swivel_intervals(arm, T_world_tool)
+    if branch is None:
+        branch = default_branch(arm, T_world_tool, phi, q_ref=q_ref)
+    arcs = result._arcs(branch)
+    out = clamp_to_arcs(arcs, phi)
+    if out is None:
+        raise NoFeasibleSolution(
+            {branch: _violations(arm, T_world_tool, phi, branch)},
+            f"IK branch {branch} has no swivel angle within the joint limits for this pose "
+            f"(feasible branches: {', '.join(result.feasible_branches) or 'none'})")
+    return out
+
+
+def _scalar(x: object, name: str) -> float:
+    arr = _validate.as_float_array(x, name)
+    if arr.shape != ():
+        raise InvalidInputError(f"{name} must be a scalar angle [rad], got shape {arr.shape}",
+                                name=name, value=x)
+    _validate.check_finite(arr, name)
+    return float(arr)
+
+
+def default_branch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
+                   q_ref: npt.ArrayLike | None = None) -> str:
+    """The branch :func:`clamp_swivel` uses when none is given.
+
+    With ``q_ref``: the existing branch at ``swivel`` nearest to ``q_ref`` (angle-wrapped
+    joint distance). Without: the natural branch, :data:`NATURAL_BRANCH` on the elbow
+    branch whose elbow angle is within its limits (the + elbow when both or neither are).
+    """
+    if q_ref is None:
+        const = _constants(arm)
+        sm = _self_motion(arm, const, _pose(T_world_tool))
+        ok = _within(const, np.broadcast_to(sm.q4[:, None], (2, 7)))[:, 3]
+        e = "-" if (ok[1] and not ok[0]) else "+"
+        return f"e{e}{NATURAL_BRANCH}"
+    qr, batched = _validate.joint_vectors(q_ref, 7, "q_ref")
+    if batched:
+        raise InvalidInputError(f"q_ref must have shape (7,), got {qr.shape}", name="q_ref",
+                                value=q_ref)
+    q, ok = branch_configurations(arm, T_world_tool, np.array([swivel]))
+    dist = np.linalg.norm(np.remainder(q[0] - qr[0] + math.pi, TWO_PI) - math.pi, axis=1)
+    dist = np.where(ok[0], dist, np.inf)
+    return BRANCH_LABELS[int(np.argmin(dist))]
+
+
+#: Shoulder and wrist part of the natural branch label (see :func:`default_branch`).
+NATURAL_BRANCH = "s+w+"
+
+
+def _violations(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float,
+                branch: str) -> list[tuple[str, float, float, float, float]]:
+    """(joint, value, lower, upper, excess) of ``branch`` at ``swivel``; [] if it does not exist."""
+    q, ok = branch_configurations(arm, T_world_tool, np.array([swivel]))
+    b = BRANCH_LABELS.index(branch)
+    if not ok[0, b]:
+        return []
+    const = _constants(arm)
+    out = []
+    for j in range(7):
+        if not const.limited[j]:
+            continue
+        lo, hi = float(const.lower[j]), float(const.upper[j])
+        x = float(q[0, b, j])
+        # the representative nearest to the range
+        below = lo - (x - TWO_PI * math.floor((x - lo) / TWO_PI) - TWO_PI)
+        above = (x - TWO_PI * math.floor((x - lo) / TWO_PI)) - hi
+        if above > 0.0:
+            if below < above:
+                out.append((arm.joint_names[j], lo - below, lo, hi, below))
+            else:
+                out.append((arm.joint_names[j], hi + above, lo, hi, above))
+    return out
