@@ -65,43 +65,34 @@ BRANCH_LABELS: tuple[str, ...] = tuple(
     f"e{e}s{s}w{w}" for e in "+-" for s in "+-" for w in "+-")
 
 
-# --- small geometry helpers (numpy, batched over leading axes) ----------------
+# --- small geometry helpers ----------------------------------------------------
 
 
 def _rodrigues(w: FloatArray, theta: FloatArray) -> FloatArray:
     """exp([w] theta) for a unit axis w (3,) and angles (...,): shape (..., 3, 3)."""
     c = np.cos(theta)[..., None, None]
     s = np.sin(theta)[..., None, None]
-    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    K = _skew(w)
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 
-def _rotate(w: FloatArray, theta: FloatArray, p: FloatArray) -> FloatArray:
-    """exp([w] theta) p for unit w (3,), theta (...,) and p (..., 3)."""
-    c = np.cos(theta)[..., None]
-    s = np.sin(theta)[..., None]
-    return p * c + np.cross(w, p) * s + w * ((p @ w)[..., None] * (1.0 - c))
+def _skew(w: FloatArray) -> FloatArray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
-def _sp1(w: FloatArray, p: FloatArray, x: FloatArray) -> FloatArray:
-    """Angle about unit w (3,) turning p (..., 3) onto x (..., 3) (Paden-Kahan 1, Eqs 9-12)."""
-    pw = p @ w
-    xw = x @ w
-    return np.arctan2(np.cross(p, x) @ w, np.einsum("...i,...i->...", p, x) - pw * xw)
-
-
-def _trig_roots(alpha: FloatArray, beta: FloatArray, gamma: FloatArray,
-                scale: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _trig_roots(alpha: FloatArray, beta: FloatArray,
+                gamma: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Roots phi of alpha cos(phi) + beta sin(phi) = gamma, elementwise.
 
-    Returns (roots (..., 2), valid (..., 2)); a root pair is valid where the equation
-    has real solutions (tangential near-misses within rounding count as a double root)
-    and is not degenerate (alpha = beta = 0 relative to ``scale``).
+    Returns (roots (..., 2) in [-pi, pi), valid (..., 2)); a pair is valid where real
+    roots exist (a tangential near-miss within rounding counts as a double root) and
+    the equation depends on phi (rho = |(alpha, beta)| > 1e-13; the coefficients are
+    products of unit vectors, so this is a relative threshold).
     """
     rho = np.hypot(alpha, beta)
     base = np.arctan2(beta, alpha)
     h2 = (rho - gamma) * (rho + gamma)
-    ok = (rho > 1e-13 * scale) & (h2 >= -1e-12 * rho * rho)
+    ok = (rho > 1e-13) & (h2 >= -1e-12 * rho * rho)
     delta = np.arctan2(np.sqrt(np.maximum(h2, 0.0)), gamma)
     roots = np.stack([base + delta, base - delta], axis=-1)
     roots = np.remainder(roots + math.pi, TWO_PI) - math.pi
@@ -113,9 +104,14 @@ def _trig_roots(alpha: FloatArray, beta: FloatArray, gamma: FloatArray,
 
 @dataclass(frozen=True, eq=False)
 class _ArmConstants:
-    """What the interval computation needs from an Arm, precomputed once."""
+    """What the interval computation needs from an Arm, precomputed once per arm.
 
-    S: FloatArray  # shoulder centre (3,)
+    The two joint groups g = 0 (shoulder: axes a, b, c = w1, w2, w3) and g = 1 (wrist:
+    w5, w6, w7) are stacked on a leading axis of length 2.
+    """
+
+    S: tuple[float, float, float]  # shoulder centre
+    down: tuple[float, float, float]
     e0: FloatArray  # E0 - S (3,)
     f0: FloatArray  # W0 - E0 (3,)
     w4: FloatArray
@@ -123,8 +119,11 @@ class _ArmConstants:
     UL2: float  # U^2 + L^2
     R_tool0: FloatArray  # (3, 3)
     p_tool_wrist: FloatArray  # wrist centre in the tool frame (3,)
-    groups: tuple[tuple[FloatArray, FloatArray, FloatArray], ...]  # (a, b, c) shoulder, wrist
-    group_consts: tuple[tuple[float, float, float, float], ...]  # (ab*bc, P, Q, rho) per group
+    A: FloatArray  # (2, 3) first axis of each group
+    C: FloatArray  # (2, 3) last axis
+    dec: dict[str, FloatArray]  # constants of the vectorised decomposition, see _decompose
+    form_l: FloatArray  # (2 groups, 21, 3) left vectors of the per-pose bilinear forms
+    form_r: FloatArray  # (2, 21, 3) right vectors
     eq_l: FloatArray  # (2 groups, 8, 3) left vectors of the crossing equations
     eq_y: FloatArray  # (2, 8, 3) right vectors
     eq_k: FloatArray  # (2, 8) right-hand sides
@@ -134,7 +133,6 @@ class _ArmConstants:
     span: FloatArray  # upper - lower
     limited: npt.NDArray[np.bool_]  # span < 2 pi
     reach: tuple[float, float]
-    scale: float  # U + L
 
 
 _CONSTANTS: weakref.WeakKeyDictionary[Arm, _ArmConstants] = weakref.WeakKeyDictionary()
@@ -145,7 +143,7 @@ def _constants(arm: Arm) -> _ArmConstants:
     if const is not None:
         return const
     w = np.array(arm.axes, dtype=np.float64)
-    S = np.array(arm.p_world_shoulder)
+    S = np.array(arm.p_world_shoulder, dtype=np.float64)
     e0 = np.array(arm.p_world_elbow0) - S
     f0 = np.array(arm.p_world_wrist0) - np.array(arm.p_world_elbow0)
     w4 = w[3]
@@ -159,37 +157,73 @@ def _constants(arm: Arm) -> _ArmConstants:
     upper = np.array(arm.upper, dtype=np.float64)
     span = upper - lower
     limited = span < TWO_PI - 1e-12
-    groups = ((w[0], w[1], w[2]), (w[4], w[5], w[6]))
+    A = np.array([w[0], w[4]])
+    B = np.array([w[1], w[5]])
+    C = np.array([w[2], w[6]])
+    ab = np.einsum("gi,gi->g", A, B)
+    bc = np.einsum("gi,gi->g", B, C)
+    ac = np.einsum("gi,gi->g", A, C)
+    BxC = np.cross(B, C)
+    BxA = np.cross(B, A)
+    AxC = np.cross(A, C)
+    P = ac - ab * bc
+    Q = np.einsum("gi,gi->g", A, BxC)
+    rho = np.hypot(P, Q)
+    dec = {
+        "abbc": ab * bc, "rho": rho, "base": np.arctan2(Q, P),
+        # y = exp([b] t) c = c cos t + (b x c) sin t + b (b.c)(1 - cos t)
+        # a . y = ac cos + Q sin + ab bc (1 - cos);  a x y = (a x c) cos + a x (b x c) sin
+        #   + (a x b)(b.c)(1 - cos)
+        "Ay_c": ac, "Ay_s": Q, "Ay_1": ab * bc,
+        "Axy_c": AxC, "Axy_s": np.cross(A, BxC),
+        "Axy_1": np.cross(A, B) * bc[:, None],
+        "y_c": C, "y_s": BxC, "y_1": B * bc[:, None],
+        # z = exp(-[b] t) a = a cos t - (b x a) sin t + b (b.a)(1 - cos t)
+        # c . z and z x c likewise
+        "Cz_c": ac, "Cz_s": -np.einsum("gi,gi->g", C, BxA), "Cz_1": ab * bc,
+        "zxC_c": AxC, "zxC_s": -np.cross(BxA, C),
+        "zxC_1": BxC * ab[:, None],
+        "z_c": A, "z_s": -BxA, "z_1": B * ab[:, None],
+    }
+    # bilinear forms l^T X r evaluated per pose: 0-5 (y_c, y_s, y_1, Axy_c, Axy_s, Axy_1) . X c,
+    # 6-11 a^T X (z_c, z_s, z_1, zxC_c, zxC_s, zxC_1), 12 a^T X c, 13-20 the crossing equations
+    xc_side = np.stack([dec[k] for k in ("y_c", "y_s", "y_1", "Axy_c", "Axy_s", "Axy_1")],
+                       axis=1)  # (g, 6, 3)
+    xa_side = np.stack([dec[k] for k in ("z_c", "z_s", "z_1", "zxC_c", "zxC_s", "zxC_1")],
+                       axis=1)  # (g, 6, 3)
+    dec["trig_consts"] = np.stack([np.stack([dec["Ay_c"], dec["Ay_s"], dec["Ay_1"]], axis=1),
+                                   np.stack([dec["Cz_c"], dec["Cz_s"], dec["Cz_1"]], axis=1)],
+                                  axis=2)  # (g, 3 trig, 2)
     joints = ((0, 1, 2), (4, 5, 6))
     eq_l = np.zeros((2, 8, 3))
     eq_y = np.zeros((2, 8, 3))
     eq_k = np.zeros((2, 8))
     eq_use = np.zeros((2, 8), dtype=bool)
-    gconsts = []
-    for g, ((a, b, c), (ja, jb, jc)) in enumerate(zip(groups, joints, strict=True)):
-        ab, bc, ac = float(a @ b), float(b @ c), float(a @ c)
-        P = ac - ab * bc
-        Q = float(a @ np.cross(b, c))
-        rho = math.hypot(P, Q)
-        gconsts.append((ab * bc, P, Q, rho))
+    for g, (ja, jb, jc) in enumerate(joints):
+        a, b, c = A[g], B[g], C[g]
         rows = []
-        for lam in (lower[jb], upper[jb]):  # middle joint
+        for lam in (lower[jb], upper[jb]):  # middle joint: a^T X c = a^T exp([b] lam) c
             rows.append((a, c, float(a @ _rodrigues(b, np.array(lam)) @ c), limited[jb]))
-        for lam in (lower[ja], upper[ja]):  # first joint
-            rows.append((_rodrigues(a, np.array(lam)) @ b, c, bc, limited[ja]))
-        for lam in (lower[jc], upper[jc]):  # last joint
-            rows.append((a, _rodrigues(c, np.array(-lam)) @ b, ab, limited[jc]))
-        for sign in (1.0, -1.0):  # the two solutions of the middle joint merge
-            rows.append((a, c, ab * bc + sign * rho, rho > 1e-12))
+        for lam in (lower[ja], upper[ja]):  # first joint: (exp([a] lam) b)^T X c = b . c
+            rows.append((_rodrigues(a, np.array(lam)) @ b, c, bc[g], limited[ja]))
+        for lam in (lower[jc], upper[jc]):  # last joint: a^T X exp(-[c] lam) b = a . b
+            rows.append((a, _rodrigues(c, np.array(-lam)) @ b, ab[g], limited[jc]))
+        for sign in (1.0, -1.0):  # the two middle-joint solutions merge
+            rows.append((a, c, ab[g] * bc[g] + sign * rho[g], rho[g] > 1e-12))
         for i, (lv, yv, k, use) in enumerate(rows):
             eq_l[g, i], eq_y[g, i], eq_k[g, i], eq_use[g, i] = lv, yv, k, use
+    form_l = np.concatenate([xc_side, np.broadcast_to(A[:, None], (2, 7, 3)), eq_l], axis=1)
+    form_r = np.concatenate([np.broadcast_to(C[:, None], (2, 6, 3)), xa_side, C[:, None], eq_y],
+                            axis=1)
     const = _ArmConstants(
-        S=S, e0=e0, f0=f0, w4=w4, elbow_ab=(A4, B4),
+        form_l=np.ascontiguousarray(form_l), form_r=np.ascontiguousarray(form_r),
+        S=(float(S[0]), float(S[1]), float(S[2])),
+        down=tuple(float(x) for x in arm.down),  # type: ignore[arg-type]
+        e0=e0, f0=f0, w4=w4, elbow_ab=(A4, B4),
         UL2=float(e0 @ e0 + f0 @ f0), R_tool0=R_tool0, p_tool_wrist=p_tool_wrist,
-        groups=groups, group_consts=tuple(gconsts), eq_l=eq_l, eq_y=eq_y, eq_k=eq_k,
+        A=A, C=C, dec=dec, eq_l=eq_l, eq_y=eq_y, eq_k=eq_k,
         eq_use=eq_use, lower=lower, upper=upper, span=span, limited=limited,
-        reach=(float(arm.reach[0]), float(arm.reach[1])),
-        scale=float(arm.upper_arm_length + arm.forearm_length))
+        reach=(float(arm.reach[0]), float(arm.reach[1])))
     _CONSTANTS[arm] = const
     return const
 
@@ -203,123 +237,155 @@ class _SelfMotion:
 
     Attributes:
         q4: The two elbow angles (elbow branches +, -), (2,).
-        X: (2 elbow, 2 groups, 3 terms, 3, 3): shoulder M and wrist N as X0 + c X1 + s X2.
+        X: (3 terms, 2 elbow, 2 groups, 3, 3): shoulder M and wrist N as X0 + c X1 + s X2.
+        F: (3 terms, 2 elbow, 2 groups, 21): the bilinear forms ``form_l^T X form_r`` of the
+            decomposition and of the crossing equations, likewise affine in (cos, sin).
         distance: Shoulder-wrist distance D [m].
         radius: Elbow circle radius [m].
     """
 
     q4: FloatArray
     X: FloatArray
+    F: FloatArray
     distance: float
     radius: float
 
 
-def _self_motion(arm: Arm, const: _ArmConstants, T_world_tool: FloatArray) -> _SelfMotion:
+def _swivel_axes(const: _ArmConstants, W: tuple[float, float, float]) -> tuple[
+        tuple[float, float, float], tuple[float, float, float], tuple[float, float, float], float]:
+    """n, u, v of Eqs 1-2 and D, by the rules of :func:`exo_ctrl.swivel.swivel_frame`."""
+    from exo_ctrl import swivel as sw
+
+    a = const.down
+    d = (W[0] - const.S[0], W[1] - const.S[1], W[2] - const.S[2])
+    D = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    n = a if D < sw._EPS_LENGTH else (d[0] / D, d[1] / D, d[2] / D)
+    an = n[0] * a[0] + n[1] * a[1] + n[2] * a[2]
+    u = (a[0] - an * n[0], a[1] - an * n[1], a[2] - an * n[2])
+    un = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    if un < sw._EPS_PARALLEL:
+        b = sw._fallback_reference(np.array(a))
+        nb = n[0] * b[0] + n[1] * b[1] + n[2] * b[2]
+        u = (b[0] - nb * n[0], b[1] - nb * n[1], b[2] - nb * n[2])
+        un = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    u = (u[0] / un, u[1] / un, u[2] / un)
+    v = (n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2], n[0] * u[1] - n[1] * u[0])
+    return n, u, v, D
+
+
+def _self_motion(const: _ArmConstants, T_world_tool: FloatArray) -> _SelfMotion:
     """Elbow angles and the shoulder / wrist rotation coefficients for one pose (Eqs 1-8, 20)."""
     R = T_world_tool[:3, :3]
-    W = R @ const.p_tool_wrist + T_world_tool[:3, 3]
-    d = W - const.S
-    D = float(np.linalg.norm(d))
+    Wa = R @ const.p_tool_wrist + T_world_tool[:3, 3]
+    n, u, v, D = _swivel_axes(const, (float(Wa[0]), float(Wa[1]), float(Wa[2])))
     lo, hi = const.reach
-    if D > hi + REACH_TOL or D < lo - REACH_TOL:
+    if hi + REACH_TOL < D or lo - REACH_TOL > D:
         raise UnreachableError(D, const.reach)
-    # swivel frame exactly as exo_ctrl.swivel defines it
-    from exo_ctrl.swivel import swivel_frame
-
-    n, u, v, _flags = swivel_frame(const.S, W, arm.down)
     # elbow: A cos q4 + B sin q4 = (D^2 - U^2 - L^2) / 2  (Eq. 20 for any elbow axis)
     A4, B4 = const.elbow_ab
     rho4 = math.hypot(A4, B4)
     g4 = min(max(0.5 * (D * D - const.UL2), -rho4), rho4)
     base4 = math.atan2(B4, A4)
     delta4 = math.atan2(math.sqrt(max((rho4 - g4) * (rho4 + g4), 0.0)), g4)
-    q4 = np.array([base4 + delta4, base4 - delta4])
-    q4 = np.remainder(q4 + math.pi, TWO_PI) - math.pi
+    q4 = np.array([math.remainder(base4 + delta4, TWO_PI), math.remainder(base4 - delta4,
+                                                                           TWO_PI)])
     # zero-pose frame (b1 along S->W, b2 towards the elbow) for each elbow angle
-    w0 = const.e0 + _rotate(const.w4, q4, np.broadcast_to(const.f0, (2, 3)))
-    b1 = w0 / np.linalg.norm(w0, axis=1)[:, None]
+    E4 = _rodrigues(const.w4, q4)  # (2, 3, 3)
+    w0 = const.e0 + E4 @ const.f0
+    b1 = w0 / np.sqrt(np.einsum("ei,ei->e", w0, w0))[:, None]
     e_perp = const.e0 - (b1 @ const.e0)[:, None] * b1
-    r0 = np.linalg.norm(e_perp, axis=1)
+    r0 = np.sqrt(np.einsum("ei,ei->e", e_perp, e_perp))
     radius = float(r0.max())
     if radius <= STRETCHED_RADIUS:
         # fully stretched: the swivel does not move the elbow; keep the rotation about
         # n continuous by taking a fixed reference normal to b1.
         ref = np.eye(3)[int(np.argmin(np.abs(b1[0])))]
         e_perp = ref - (b1 @ ref)[:, None] * b1
-        r0 = np.linalg.norm(e_perp, axis=1)
+        r0 = np.sqrt(np.einsum("ei,ei->e", e_perp, e_perp))
     b2 = e_perp / r0[:, None]
-    b3 = np.cross(b1, b2)
-    C0 = n[None, :, None] * b1[:, None, :]
-    C1 = u[None, :, None] * b2[:, None, :] + v[None, :, None] * b3[:, None, :]
-    C2 = v[None, :, None] * b2[:, None, :] - u[None, :, None] * b3[:, None, :]
-    Ms = np.stack([C0, C1, C2], axis=1)  # (2, 3, 3, 3)
+    b3 = np.stack([b1[:, 1] * b2[:, 2] - b1[:, 2] * b2[:, 1],
+                   b1[:, 2] * b2[:, 0] - b1[:, 0] * b2[:, 2],
+                   b1[:, 0] * b2[:, 1] - b1[:, 1] * b2[:, 0]], axis=1)
+    nn = np.array([n, u, v])  # rows n, u, v
+    # M(phi) = n b1^T + (cos u + sin v) b2^T + (cos v - sin u) b3^T
+    coef = np.array([[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+                     [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                     [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]])  # (t, b-row, nuv)
+    Bm = np.stack([b1, b2, b3], axis=1)  # (e, 3 frame vectors, 3)
+    Ms = np.einsum("tkr,ri,ekj->teij", coef, nn, Bm)  # (3, 2, 3, 3)
     G = R @ const.R_tool0.T
-    E4T = np.swapaxes(_rodrigues(const.w4, q4), -1, -2)  # (2, 3, 3)
-    Ns = E4T[:, None] @ np.swapaxes(Ms, -1, -2) @ G  # (2, 3, 3, 3)
-    X = np.stack([Ms, Ns], axis=1)  # (2, 2, 3, 3, 3)
-    return _SelfMotion(q4=q4, X=X, distance=D, radius=radius)
+    Ns = np.einsum("eki,tejk,jl->teil", E4, Ms, G)  # E4^T M^T G
+    X = np.stack([Ms, Ns], axis=2)  # (3, 2, 2, 3, 3)
+    F = np.einsum("gmi,tegij,gmj->tegm", const.form_l, X, const.form_r)
+    return _SelfMotion(q4=q4, X=X, F=F, distance=D, radius=radius)
 
 
 def _breakpoints(const: _ArmConstants, sm: _SelfMotion) -> list[FloatArray]:
     """Per elbow branch, the sorted swivel angles where some joint meets a limit or
-    two solutions merge, in (-pi, pi]."""
-    # alpha_k = l^T X_k y for the equations of each group
-    coeff = np.einsum("gei,bgtij,gej->bget", const.eq_l, sm.X, const.eq_y)  # (2, 2, 8, 3)
-    gamma = const.eq_k[None] - coeff[..., 0]
-    roots, ok = _trig_roots(coeff[..., 1], coeff[..., 2], gamma, 1.0)
+    two solutions merge, in [-pi, pi)."""
+    coeff = sm.F[..., 13:]  # (3, 2, 2, 8)
+    gamma = const.eq_k - coeff[0]
+    roots, ok = _trig_roots(coeff[1], coeff[2], gamma)
     ok &= const.eq_use[None, :, :, None]
     out = []
     for e in range(2):
-        r = roots[e][ok[e]]
-        out.append(np.unique(r))
+        r = np.sort(roots[e][ok[e]])
+        if len(r) > 1:
+            r = r[np.append(True, np.diff(r) > 0.0)]
+        out.append(r)
     return out
 
 
-def _decompose(X: FloatArray, axes: tuple[FloatArray, FloatArray, FloatArray],
-               gc: tuple[float, float, float, float]) -> tuple[FloatArray, FloatArray]:
-    """Both solutions of X = exp([a] t1) exp([b] t2) exp([c] t3) for X (K, 3, 3).
+def _decompose(const: _ArmConstants, F: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Both solutions of X = exp([a] t1) exp([b] t2) exp([c] t3) for both groups.
 
-    Returns (angles (K, 2, 3), exists (K,)); index 1 of axis 1 is the + / - sign of the
-    middle-joint root (the + root first).
+    The middle angle from a^T X c = a^T exp([b] t2) c (Eq. 14 in the form a cos + b sin = c),
+    then t1 and t3 by Paden-Kahan subproblem 1 (Eqs 9-12), all from the bilinear forms of X.
+
+    Args:
+        F: The forms ``form_l^T X form_r`` of the rotations, shape (..., 2 groups, >= 13).
+
+    Returns:
+        (angles (..., 2 groups, 2 signs, 3), exists (..., 2 groups)); sign index 0 is the
+        + root t2 = base + delta of the middle joint.
     """
-    a, b, c = axes
-    abbc, P, Q, rho = gc
-    r = np.einsum("i,kij,j->k", a, X, c) - abbc
+    k = const.dec
+    aXc = F[..., 12]
+    r = aXc - k["abbc"]
+    rho = k["rho"]
     h2 = (rho - r) * (rho + r)
     exists = h2 >= 0.0
-    base = math.atan2(Q, P)
     delta = np.arctan2(np.sqrt(np.maximum(h2, 0.0)), r)
-    t2 = np.stack([base + delta, base - delta], axis=1)  # (K, 2)
-    Xc = X @ c  # (K, 3)
-    XTa = np.einsum("kij,i->kj", X, a)
-    y = _rotate(b, t2, np.broadcast_to(c, t2.shape + (3,)))
-    z = _rotate(b, -t2, np.broadcast_to(a, t2.shape + (3,)))
-    t1 = _sp1(a, y, np.broadcast_to(Xc[:, None], y.shape))
-    t3 = _sp1(c, np.broadcast_to(XTa[:, None], z.shape), z)
+    t2 = np.stack([k["base"] + delta, k["base"] - delta], axis=-1)  # (..., g, 2)
+    ct = np.cos(t2)
+    w = np.stack([ct, np.sin(t2), 1.0 - ct], axis=-1)  # (..., g, 2, 3)
+    shape = F.shape[:-1] + (4, 3)
+    dots = w @ np.swapaxes(F[..., :12].reshape(shape), -1, -2)  # (..., g, 2, 4)
+    cst = w @ k["trig_consts"]  # (..., g, 2, 2): a . y, c . z
+    aXc2 = aXc[..., None]
+    t1 = np.arctan2(dots[..., 1], dots[..., 0] - cst[..., 0] * aXc2)
+    t3 = np.arctan2(dots[..., 3], dots[..., 2] - cst[..., 1] * aXc2)
     return np.stack([t1, t2, t3], axis=-1), exists
 
 
-def _branch_joints(const: _ArmConstants, sm: _SelfMotion, e: int,
+def _branch_joints(const: _ArmConstants, sm: _SelfMotion,
                    phi: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Joint angles of the four branches of elbow branch ``e`` at swivel angles ``phi`` (K,).
+    """Joint angles of all eight branches at swivel angles ``phi`` (K,).
 
-    Returns (q (K, 4, 7) in (-pi, pi], exists (K, 4)) in the order (s+w+, s+w-, s-w+, s-w-).
+    Returns (q (K, 8, 7) in [-pi, pi], exists (K, 8)) in the order of BRANCH_LABELS.
     """
-    c = np.cos(phi)[:, None, None]
-    s = np.sin(phi)[:, None, None]
     K = phi.shape[0]
-    q = np.empty((K, 2, 2, 7))
-    Xs = sm.X[e]
-    M = Xs[0, 0] + c * Xs[0, 1] + s * Xs[0, 2]
-    N = Xs[1, 0] + c * Xs[1, 1] + s * Xs[1, 2]
-    sh, sh_ok = _decompose(M, const.groups[0], const.group_consts[0])
-    wr, wr_ok = _decompose(N, const.groups[1], const.group_consts[1])
-    q[:, :, :, 0:3] = sh[:, :, None, :]
-    q[:, :, :, 3] = sm.q4[e]
-    q[:, :, :, 4:7] = wr[:, None, :, :]
+    c = np.cos(phi)[:, None, None, None]
+    s = np.sin(phi)[:, None, None, None]
+    F = sm.F[0, ..., :13] + c * sm.F[1, ..., :13] + s * sm.F[2, ..., :13]  # (K, 2e, 2g, 13)
+    ang, ok = _decompose(const, F)  # (K, e, g, 2, 3), (K, e, g)
+    q = np.empty((K, 2, 2, 2, 7))
+    q[..., 0:3] = ang[:, :, 0, :, None, :]
+    q[..., 3] = sm.q4[None, :, None, None]
+    q[..., 4:7] = ang[:, :, 1, None, :, :]
     q = np.remainder(q + math.pi, TWO_PI) - math.pi
-    ok = sh_ok[:, None, None] & wr_ok[:, None, None]
-    return q.reshape(K, 4, 7), np.broadcast_to(ok, (K, 2, 2)).reshape(K, 4)
+    exists = ok[:, :, 0, None, None] & ok[:, :, 1, None, None]
+    return q.reshape(K, 8, 7), np.broadcast_to(exists, (K, 2, 2, 2)).reshape(K, 8)
 
 
 def _within(const: _ArmConstants, q: FloatArray, tol: float = LIMIT_TOL) -> FloatArray:
@@ -349,11 +415,8 @@ def branch_configurations(arm: Arm, T_world_tool: npt.ArrayLike,
     phi = _validate.as_float_array(swivel, "swivel").reshape(-1)
     _validate.check_finite(phi, "swivel")
     const = _constants(arm)
-    sm = _self_motion(arm, const, T)
-    parts = [_branch_joints(const, sm, e, phi) for e in range(2)]
-    q = np.concatenate([p[0] for p in parts], axis=1)
-    ok = np.concatenate([p[1] for p in parts], axis=1)
-    return q, ok
+    sm = _self_motion(const, T)
+    return _branch_joints(const, sm, phi)
 
 
 # --- the result -----------------------------------------------------------------
@@ -521,25 +584,27 @@ def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIn
     """
     T = _pose(T_world_tool)
     const = _constants(arm)
-    sm = _self_motion(arm, const, T)
+    sm = _self_motion(const, T)
     cuts_per_elbow = _breakpoints(const, sm)
     q4_ok = _within(const, np.broadcast_to(sm.q4[:, None], (2, 7)))[:, 3]
-    intervals: dict[str, tuple[Arc, ...]] = {}
-    for e in range(2):
-        cuts = cuts_per_elbow[e]
-        labels = BRANCH_LABELS[4 * e: 4 * e + 4]
-        if not q4_ok[e]:
-            intervals.update(dict.fromkeys(labels, ()))
-            continue
+    # one midpoint per cell between consecutive cuts (the circle itself if there are none)
+    mids = []
+    for cuts in cuts_per_elbow:
         if len(cuts) == 0:
-            mids = np.zeros(1)
+            mids.append(np.zeros(1))
         else:
-            nxt = np.append(cuts[1:], cuts[0] + TWO_PI)
-            mids = 0.5 * (cuts + nxt)
-        q, ok = _branch_joints(const, sm, e, mids)
-        feas = ok & _within(const, q).all(axis=-1)  # (cells, 4)
-        for b, label in enumerate(labels):
-            intervals[label] = _arcs_from_cells(cuts, feas[:, b])
+            mids.append(0.5 * (cuts + np.append(cuts[1:], cuts[0] + TWO_PI)))
+    n0 = len(mids[0])
+    q, ok = _branch_joints(const, sm, np.concatenate(mids))
+    feas = ok & _within(const, q).all(axis=-1)  # (cells of both elbows, 8)
+    intervals: dict[str, tuple[Arc, ...]] = {}
+    for i, label in enumerate(BRANCH_LABELS):
+        e = i // 4
+        if not q4_ok[e]:
+            intervals[label] = ()
+            continue
+        cells = feas[:n0, i] if e == 0 else feas[n0:, i]
+        intervals[label] = _arcs_from_cells(cuts_per_elbow[e], cells)
     return SwivelIntervals(intervals=intervals, q4=(float(sm.q4[0]), float(sm.q4[1])),
                            distance=sm.distance, radius=sm.radius)
 
@@ -600,7 +665,7 @@ def default_branch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
     """
     if q_ref is None:
         const = _constants(arm)
-        sm = _self_motion(arm, const, _pose(T_world_tool))
+        sm = _self_motion(const, _pose(T_world_tool))
         ok = _within(const, np.broadcast_to(sm.q4[:, None], (2, 7)))[:, 3]
         e = "-" if (ok[1] and not ok[0]) else "+"
         return f"e{e}{NATURAL_BRANCH}"
