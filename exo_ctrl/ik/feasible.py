@@ -49,20 +49,14 @@ import numpy.typing as npt
 from exo_ctrl import _validate
 from exo_ctrl.arm import Arm
 from exo_ctrl.exceptions import InvalidInputError, NoFeasibleSolution, UnreachableError
+from exo_ctrl.ik.closed_form import BRANCHES, natural_branch
 
 FloatArray = npt.NDArray[np.float64]
 
 TWO_PI = 2.0 * math.pi
-#: Distance tolerance [m] beyond the reach interval still treated as the boundary.
-REACH_TOL = 1e-9
-#: Radius of the elbow circle [m] at or below which the arm counts as fully stretched.
-STRETCHED_RADIUS = 1e-9
-#: Joint-limit tolerance [rad] of the feasibility tests at sub-interval midpoints.
-LIMIT_TOL = 0.0
+#: Distance tolerance [m] beyond the reach interval still treated as the boundary (as the IK).
+REACH_TOL = 1e-12
 
-# Branch labels: elbow, shoulder, wrist signs, in the index order (ie, is, iw) -> 4 ie + 2 is + iw.
-BRANCH_LABELS: tuple[str, ...] = tuple(
-    f"e{e}s{s}w{w}" for e in "+-" for s in "+-" for w in "+-")
 
 
 # --- small geometry helpers ----------------------------------------------------
@@ -112,11 +106,15 @@ class _ArmConstants:
 
     S: tuple[float, float, float]  # shoulder centre
     down: tuple[float, float, float]
-    e0: FloatArray  # E0 - S (3,)
-    f0: FloatArray  # W0 - E0 (3,)
-    w4: FloatArray
-    elbow_ab: tuple[float, float]  # |W-S|^2 = U^2 + L^2 + 2 (A cos q4 + B sin q4)
-    UL2: float  # U^2 + L^2
+    w4: FloatArray  # elbow axis (3,)
+    y: FloatArray  # unit E0 -> S (3,), normal to w4
+    z: FloatArray  # w4 x y
+    U: float  # |E - S| [m]
+    h: float  # offset of W from E along w4 [m]
+    r_w: float  # distance of W from the elbow axis [m]
+    alpha0: float  # angle of W0 - E0 about w4 from y [rad]
+    D2_min: float  # squared reach interval [m^2]
+    D2_max: float
     R_tool0: FloatArray  # (3, 3)
     p_tool_wrist: FloatArray  # wrist centre in the tool frame (3,)
     A: FloatArray  # (2, 3) first axis of each group
@@ -132,6 +130,8 @@ class _ArmConstants:
     upper: FloatArray
     span: FloatArray  # upper - lower
     limited: npt.NDArray[np.bool_]  # span < 2 pi
+    mid: FloatArray  # centre of each joint's range (0 where unlimited)
+    sign_order: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]  # label order of the roots
     reach: tuple[float, float]
 
 
@@ -147,9 +147,15 @@ def _constants(arm: Arm) -> _ArmConstants:
     e0 = np.array(arm.p_world_elbow0) - S
     f0 = np.array(arm.p_world_wrist0) - np.array(arm.p_world_elbow0)
     w4 = w[3]
-    f_perp = f0 - np.dot(f0, w4) * w4
-    A4 = float(np.dot(e0, f_perp))
-    B4 = float(np.dot(e0, np.cross(w4, f_perp)))
+    U = float(np.linalg.norm(e0))
+    y = -e0 / U  # E0 -> S, normal to w4 (E0 is the point of axis 4 nearest to S)
+    y = y - np.dot(y, w4) * w4
+    y /= np.linalg.norm(y)
+    z = np.cross(w4, y)
+    h = float(np.dot(f0, w4))
+    f_perp = f0 - h * w4
+    r_w = float(np.linalg.norm(f_perp))
+    alpha0 = math.atan2(float(np.dot(f_perp, z)), float(np.dot(f_perp, y)))
     T0 = np.array(arm.T_world_tool0)
     R_tool0 = T0[:3, :3].copy()
     p_tool_wrist = R_tool0.T @ (np.array(arm.p_world_wrist0) - T0[:3, 3])
@@ -157,6 +163,11 @@ def _constants(arm: Arm) -> _ArmConstants:
     upper = np.array(arm.upper, dtype=np.float64)
     span = upper - lower
     limited = span < TWO_PI - 1e-12
+    mid = np.where(limited, 0.5 * (lower + upper), 0.0)
+    # Branch labels: sign of gamma in Eq. 14 (subproblem 2 on the point sigma c of the group's
+    # last axis c) = -sigma * (sign of the middle root t2 = base +- delta used here).
+    s3 = float(np.dot(w[2], e0))
+    sign_order = (np.array([1, 0]) if s3 >= 0.0 else np.array([0, 1]), np.array([1, 0]))
     A = np.array([w[0], w[4]])
     B = np.array([w[1], w[5]])
     C = np.array([w[2], w[6]])
@@ -219,11 +230,13 @@ def _constants(arm: Arm) -> _ArmConstants:
         form_l=np.ascontiguousarray(form_l), form_r=np.ascontiguousarray(form_r),
         S=(float(S[0]), float(S[1]), float(S[2])),
         down=tuple(float(x) for x in arm.down),  # type: ignore[arg-type]
-        e0=e0, f0=f0, w4=w4, elbow_ab=(A4, B4),
-        UL2=float(e0 @ e0 + f0 @ f0), R_tool0=R_tool0, p_tool_wrist=p_tool_wrist,
+        w4=w4, y=y, z=z, U=U, h=h, r_w=r_w, alpha0=alpha0,
+        D2_min=(U - r_w) ** 2 + h * h, D2_max=(U + r_w) ** 2 + h * h,
+        R_tool0=R_tool0, p_tool_wrist=p_tool_wrist,
         A=A, C=C, dec=dec, eq_l=eq_l, eq_y=eq_y, eq_k=eq_k,
-        eq_use=eq_use, lower=lower, upper=upper, span=span, limited=limited,
-        reach=(float(arm.reach[0]), float(arm.reach[1])))
+        eq_use=eq_use, lower=lower, upper=upper, span=span, limited=limited, mid=mid,
+        sign_order=sign_order,
+        reach=(math.sqrt((U - r_w) ** 2 + h * h), math.sqrt((U + r_w) ** 2 + h * h)))
     _CONSTANTS[arm] = const
     return const
 
@@ -279,33 +292,39 @@ def _self_motion(const: _ArmConstants, T_world_tool: FloatArray) -> _SelfMotion:
     Wa = R @ const.p_tool_wrist + T_world_tool[:3, 3]
     n, u, v, D = _swivel_axes(const, (float(Wa[0]), float(Wa[1]), float(Wa[2])))
     lo, hi = const.reach
-    if hi + REACH_TOL < D or lo - REACH_TOL > D:
+    if abs(D - 0.5 * (lo + hi)) > 0.5 * (hi - lo) + REACH_TOL:
         raise UnreachableError(D, const.reach)
-    # elbow: A cos q4 + B sin q4 = (D^2 - U^2 - L^2) / 2  (Eq. 20 for any elbow axis)
-    A4, B4 = const.elbow_ab
-    rho4 = math.hypot(A4, B4)
-    g4 = min(max(0.5 * (D * D - const.UL2), -rho4), rho4)
-    base4 = math.atan2(B4, A4)
-    delta4 = math.atan2(math.sqrt(max((rho4 - g4) * (rho4 + g4), 0.0)), g4)
-    q4 = np.array([math.remainder(base4 + delta4, TWO_PI), math.remainder(base4 - delta4,
-                                                                           TWO_PI)])
-    # zero-pose frame (b1 along S->W, b2 towards the elbow) for each elbow angle
-    E4 = _rodrigues(const.w4, q4)  # (2, 3, 3)
-    w0 = const.e0 + E4 @ const.f0
-    b1 = w0 / np.sqrt(np.einsum("ei,ei->e", w0, w0))[:, None]
-    e_perp = const.e0 - (b1 @ const.e0)[:, None] * b1
-    r0 = np.sqrt(np.einsum("ei,ei->e", e_perp, e_perp))
-    radius = float(r0.max())
-    if radius <= STRETCHED_RADIUS:
-        # fully stretched: the swivel does not move the elbow; keep the rotation about
-        # n continuous by taking a fixed reference normal to b1.
-        ref = np.eye(3)[int(np.argmin(np.abs(b1[0])))]
-        e_perp = ref - (b1 @ ref)[:, None] * b1
-        r0 = np.sqrt(np.einsum("ei,ei->e", e_perp, e_perp))
-    b2 = e_perp / r0[:, None]
-    b3 = np.stack([b1[:, 1] * b2[:, 2] - b1[:, 2] * b2[:, 1],
-                   b1[:, 2] * b2[:, 0] - b1[:, 0] * b2[:, 2],
-                   b1[:, 0] * b2[:, 1] - b1[:, 1] * b2[:, 0]], axis=1)
+    # elbow (Eq. 20 for any elbow axis): in the frame (y, z, w4) at E0, with y towards S,
+    # W - E = h w4 + r_w (cos(al) y + sin(al) z) and D^2 = U^2 + r_w^2 + h^2 - 2 U r_w cos(al);
+    # elbow+ has sin(al) <= 0 (the labels of exo_ctrl.ik.closed_form), q4 = al - al0.
+    U, r_w, h = const.U, const.r_w, const.h
+    D2 = D * D
+    two_ur = 2.0 * U * r_w
+    cal = min(max((U * U + r_w * r_w + h * h - D2) / two_ur, -1.0), 1.0)
+    sal_abs = min(math.sqrt(max(D2 - const.D2_min, 0.0) * max(const.D2_max - D2, 0.0)) / two_ur,
+                  1.0)
+    esign = np.array([1.0, -1.0])
+    sal = -esign * sal_abs  # (2,)
+    q4 = np.remainder(np.arctan2(sal, cal) - const.alpha0 + math.pi, TWO_PI) - math.pi
+    # zero-pose triangle after q4 (shoulder joints at 0): frame b1 along S->W, b2 towards the
+    # elbow, b3 = b1 x b2 = -(e0 x w0) / |e0 x w0|, written without cancellation
+    y, z, w4 = const.y, const.z, const.w4
+    w0 = (r_w * cal - U) * y + h * w4 + r_w * sal[:, None] * z  # (2, 3)
+    nw0 = np.sqrt(np.einsum("ei,ei->e", w0, w0))
+    b1 = w0 / nw0[:, None]
+    k_raw = (U * h) * z - (U * r_w) * sal[:, None] * w4  # e0 x w0
+    nk = np.sqrt(np.einsum("ei,ei->e", k_raw, k_raw))
+    radius = float(nk.max() / nw0.min())
+    stretched = nk <= 1e-12 * U * max(r_w, abs(h))
+    # fully stretched: the elbow circle has radius 0 and the triangle's normal is taken as
+    # the limit of the regular case, the elbow axis (as exo_ctrl.ik.closed_form does), so
+    # the swivel still turns the straight arm about the shoulder-wrist line continuously.
+    b3 = np.where(stretched[:, None], -esign[:, None] * w4,
+                  -k_raw / np.where(stretched, 1.0, nk)[:, None])
+    b2 = np.stack([b3[:, 1] * b1[:, 2] - b3[:, 2] * b1[:, 1],
+                   b3[:, 2] * b1[:, 0] - b3[:, 0] * b1[:, 2],
+                   b3[:, 0] * b1[:, 1] - b3[:, 1] * b1[:, 0]], axis=1)
+    E4 = _rodrigues(w4, q4)  # (2, 3, 3)
     nn = np.array([n, u, v])  # rows n, u, v
     # M(phi) = n b1^T + (cos u + sin v) b2^T + (cos v - sin u) b3^T
     coef = np.array([[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
@@ -372,61 +391,40 @@ def _branch_joints(const: _ArmConstants, sm: _SelfMotion,
                    phi: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Joint angles of all eight branches at swivel angles ``phi`` (K,).
 
-    Returns (q (K, 8, 7) in [-pi, pi], exists (K, 8)) in the order of BRANCH_LABELS.
+    Returns (q (K, 8, 7), exists (K, 8)) in the order of ``BRANCHES``, each joint wrapped
+    into (mid - pi, mid + pi] with mid the centre of its range.
     """
     K = phi.shape[0]
     c = np.cos(phi)[:, None, None, None]
     s = np.sin(phi)[:, None, None, None]
     F = sm.F[0, ..., :13] + c * sm.F[1, ..., :13] + s * sm.F[2, ..., :13]  # (K, 2e, 2g, 13)
     ang, ok = _decompose(const, F)  # (K, e, g, 2, 3), (K, e, g)
-    q = np.empty((K, 2, 2, 2, 7))
-    q[..., 0:3] = ang[:, :, 0, :, None, :]
-    q[..., 3] = sm.q4[None, :, None, None]
-    q[..., 4:7] = ang[:, :, 1, None, :, :]
-    q = np.remainder(q + math.pi, TWO_PI) - math.pi
-    exists = ok[:, :, 0, None, None] & ok[:, :, 1, None, None]
+    # assemble in the branch order of exo_ctrl.ik.closed_form.BRANCHES: (shoulder, elbow,
+    # wrist) signs of gamma in Eq. 14, which are the middle-root signs here times -sigma
+    q = np.empty((K, 2, 2, 2, 7))  # (K, shoulder, elbow, wrist, 7)
+    sh = ang[:, :, 0][:, :, const.sign_order[0]]  # (K, e, s, 3)
+    wr = ang[:, :, 1][:, :, const.sign_order[1]]  # (K, e, w, 3)
+    q[..., 0:3] = np.swapaxes(sh, 1, 2)[:, :, :, None, :]
+    q[..., 3] = sm.q4[None, None, :, None]
+    q[..., 4:7] = wr[:, None, :, :, :]
+    x = q - const.mid
+    q = const.mid + x - TWO_PI * np.ceil((x - math.pi) / TWO_PI)
+    exists = ok[:, None, :, 0, None] & ok[:, None, :, 1, None]  # (K, 1, e, 1)
     return q.reshape(K, 8, 7), np.broadcast_to(exists, (K, 2, 2, 2)).reshape(K, 8)
 
 
-def _within(const: _ArmConstants, q: FloatArray, tol: float = LIMIT_TOL) -> FloatArray:
-    """Whether each joint angle (any 2 pi representative) is within its limits, (..., 7)."""
-    off = np.remainder(q - const.lower + tol, TWO_PI)
-    return (off <= const.span + 2.0 * tol) | ~const.limited
-
-
-def branch_configurations(arm: Arm, T_world_tool: npt.ArrayLike,
-                          swivel: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """Every IK branch at each swivel angle of one tool pose, ignoring the joint limits.
-
-    Args:
-        arm: The arm.
-        T_world_tool: Tool pose in the world frame, shape (4, 4).
-        swivel: Swivel angles [rad] (Eq. 6), shape (K,) or ().
-
-    Returns:
-        (q, exists): joint angles [rad] in (-pi, pi], shape (K, 8, 7), in the order of
-        :data:`BRANCH_LABELS`, and whether each branch exists there, shape (K, 8).
-
-    Raises:
-        InvalidInputError: Bad pose or swivel values.
-        UnreachableError: The wrist centre is out of reach.
-    """
-    T = _pose(T_world_tool)
-    phi = _validate.as_float_array(swivel, "swivel").reshape(-1)
-    _validate.check_finite(phi, "swivel")
-    const = _constants(arm)
-    sm = _self_motion(const, T)
-    return _branch_joints(const, sm, phi)
+def _within(const: _ArmConstants, q: FloatArray) -> FloatArray:
+    """Whether each joint angle, wrapped into (mid - pi, mid + pi], is within its limits."""
+    return (q >= const.lower) & (q <= const.upper)
 
 
 # --- the result -----------------------------------------------------------------
 
 
+#: A closed arc of swivel angles (start, end) [rad]: start in [-pi, pi], start <= end <=
+#: start + 2 pi; it holds phi iff (phi - start) mod 2 pi <= end - start.
 Arc = tuple[float, float]
-
-
-def _arc_contains(arc: Arc, phi: float) -> bool:
-    return (phi - arc[0]) % TWO_PI <= arc[1] - arc[0]
+FULL_CIRCLE: Arc = (-math.pi, math.pi)
 
 
 def _wrap(phi: float) -> float:
@@ -435,20 +433,21 @@ def _wrap(phi: float) -> float:
     return math.pi if x == -math.pi else x
 
 
-def _arc_distance(phi: float, x: float) -> float:
-    return abs(math.remainder(phi - x, TWO_PI))
+def arcs_contain(arcs: tuple[Arc, ...], swivel: float) -> bool:
+    """Whether the swivel angle ``swivel`` [rad] lies in one of the closed ``arcs``."""
+    return any((swivel - a) % TWO_PI <= b - a for a, b in arcs)
 
 
 def clamp_to_arcs(arcs: tuple[Arc, ...], swivel: float) -> float | None:
-    """The point of ``arcs`` nearest to ``swivel`` (angle-wrapped), or None if there are none.
+    """The point of ``arcs`` nearest to ``swivel`` (angle-wrapped distance) [rad].
 
-    Pure Python: about 1 us per arc. Returns ``swivel`` unchanged when it is inside an arc,
-    else the nearer end of the nearest arc wrapped into (-pi, pi].
+    The per-cycle fast path once the arcs of a pose are known: pure Python, about
+    0.5 us per arc. Returns ``swivel`` unchanged when it is inside an arc, else the
+    nearer end of the nearest arc, wrapped into (-pi, pi]; None when ``arcs`` is empty.
     """
     best = None
     best_d = math.inf
-    for arc in arcs:
-        start, end = arc
+    for start, end in arcs:
         if (swivel - start) % TWO_PI <= end - start:
             return swivel
         d0 = abs(math.remainder(swivel - start, TWO_PI))
@@ -460,23 +459,34 @@ def clamp_to_arcs(arcs: tuple[Arc, ...], swivel: float) -> float | None:
     return None if best is None else _wrap(best)
 
 
+def _check_branch(branch: str) -> str:
+    if branch not in BRANCHES:
+        raise InvalidInputError(f"unknown IK branch {branch!r}; the branches are "
+                                f"{', '.join(repr(b) for b in BRANCHES)}", name="branch",
+                                value=branch)
+    return branch
+
+
 @dataclass(frozen=True)
 class SwivelIntervals:
     """The feasible swivel arcs of every IK branch for one tool pose.
 
     Attributes:
-        intervals: Per branch label (:data:`BRANCH_LABELS`, all eight present), the sorted
-            disjoint closed arcs ``(start, end)`` [rad] of swivel angles (Eq. 6) where that
-            branch exists and all seven joints are within limits; empty when none. An arc
-            through +-pi has ``end > pi``; the whole circle is ``(-pi, pi)``.
-        q4: Elbow angle of the elbow branches ``e+`` and ``e-`` [rad], shape (2,).
+        intervals: Per branch label (all eight of :data:`~exo_ctrl.ik.closed_form.BRANCHES`,
+            in that order), the sorted disjoint closed :data:`Arc` s of swivel angles [rad]
+            (Eq. 6) where the branch exists and all seven joints are within their limits;
+            ``()`` when there are none, ``((-pi, pi),)`` for the whole circle. An arc
+            through +-pi is one arc with ``end > pi``.
+        natural: The arm's natural branch (:func:`~exo_ctrl.ik.closed_form.natural_branch`).
+        q4: Elbow angle of the elbow+ and elbow- branches [rad] (Eq. 20), (2,).
         distance: Shoulder-wrist distance of the pose [m].
-        radius: Elbow circle radius of the pose [m]; 0 (<= 1e-9) when fully stretched, where
-            the swivel angle turns the whole arm about the shoulder-wrist line but does not
-            move the elbow.
+        radius: Elbow circle radius of the pose [m] (Eq. 5); ~0 when fully stretched, where
+            the swivel angle turns the straight arm about the shoulder-wrist line (the
+            IK's convention) without moving the elbow.
     """
 
     intervals: Mapping[str, tuple[Arc, ...]]
+    natural: str
     q4: tuple[float, float]
     distance: float
     radius: float
@@ -490,44 +500,74 @@ class SwivelIntervals:
         return tuple(k for k, v in self.intervals.items() if v)
 
     def contains(self, swivel: float, branch: str) -> bool:
-        """Whether ``swivel`` [rad] is in a feasible arc of ``branch``."""
-        return any(_arc_contains(a, float(swivel)) for a in self._arcs(branch))
-
-    def measure(self, branch: str) -> float:
-        """Total length [rad] of the feasible arcs of ``branch``."""
-        return float(sum(e - s for s, e in self._arcs(branch)))
-
-    def clamp(self, swivel: float, branch: str) -> float:
-        """The feasible swivel of ``branch`` nearest to ``swivel`` (angle-wrapped) [rad].
-
-        The per-cycle fast path: pure Python, about 1 us per arc.
+        """Whether ``swivel`` [rad] is feasible on ``branch``.
 
         Raises:
             InvalidInputError: Unknown branch label.
-            NoFeasibleSolution: ``branch`` has no feasible swivel angle for this pose.
         """
-        out = clamp_to_arcs(self._arcs(branch), float(swivel))
+        return arcs_contain(self.intervals[_check_branch(branch)], float(swivel))
+
+    def measure(self, branch: str) -> float:
+        """Total length [rad] of the feasible arcs of ``branch``."""
+        return float(sum(e - s for s, e in self.intervals[_check_branch(branch)]))
+
+    def default_branch(self, swivel: float) -> str | None:
+        """The branch :meth:`clamp` uses when none is given (None if no branch is feasible).
+
+        The natural branch if it has a feasible swivel angle, else the feasible branch
+        whose nearest feasible swivel is closest to ``swivel`` (first in ``BRANCHES`` order
+        on ties), as :func:`~exo_ctrl.ik.closed_form.solve_ik` falls back from the
+        natural branch to the available one nearest to it.
+        """
+        if self.intervals[self.natural]:
+            return self.natural
+        best, best_d = None, math.inf
+        for label, arcs in self.intervals.items():
+            x = clamp_to_arcs(arcs, swivel)
+            if x is not None and abs(math.remainder(x - swivel, TWO_PI)) < best_d:
+                best, best_d = label, abs(math.remainder(x - swivel, TWO_PI))
+        return best
+
+    def clamp(self, swivel: float, branch: str | None = None) -> float:
+        """The feasible swivel angle of ``branch`` nearest to ``swivel`` (angle-wrapped) [rad].
+
+        The per-cycle fast path once the intervals of a pose are known: pure Python,
+        a few microseconds.
+
+        Args:
+            swivel: Desired swivel angle [rad].
+            branch: Branch label; None: :meth:`default_branch`.
+
+        Returns:
+            ``swivel`` itself when it is feasible, else the nearest arc end in (-pi, pi].
+
+        Raises:
+            InvalidInputError: Unknown branch label.
+            NoFeasibleSolution: No swivel angle is feasible on ``branch`` (on any branch
+                when ``branch`` is None); ``violations`` maps the branch(es) to [].
+        """
+        phi = float(swivel)
+        label = self.default_branch(phi) if branch is None else _check_branch(branch)
+        out = None if label is None else clamp_to_arcs(self.intervals[label], phi)
         if out is None:
             raise NoFeasibleSolution(
-                {branch: []}, f"IK branch {branch} has no swivel angle within the joint limits "
-                f"for this pose (feasible branches: {', '.join(self.feasible_branches) or 'none'})")
+                {b: [] for b in ((label,) if label else BRANCHES)},
+                _no_swivel_message(label, self.feasible_branches))
         return out
 
-    def _arcs(self, branch: str) -> tuple[Arc, ...]:
-        try:
-            return self.intervals[branch]
-        except KeyError:
-            raise InvalidInputError(f"unknown IK branch {branch!r}; branches are "
-                                    f"{', '.join(BRANCH_LABELS)}", name="branch",
-                                    value=branch) from None
+
+def _no_swivel_message(branch: str | None, feasible: tuple[str, ...]) -> str:
+    which = f"IK branch {branch!r} has" if branch else "no IK branch has"
+    return (f"{which} no swivel angle within the joint limits for this pose (branches with "
+            f"feasible swivel angles: {', '.join(feasible) or 'none'})")
 
 
 def _pose(T_world_tool: npt.ArrayLike) -> FloatArray:
-    T, batched = _validate.poses(T_world_tool, "T_world_tool")
-    if batched:
-        raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T.shape}; call "
-                                "once per pose", name="T_world_tool", value=T_world_tool)
-    return T[0]
+    T = _validate.as_float_array(T_world_tool, "T_world_tool")
+    if T.shape != (4, 4):
+        raise InvalidInputError(f"T_world_tool must be one pose of shape (4, 4), got {T.shape}",
+                                name="T_world_tool", value=T_world_tool)
+    return _validate.poses(T, "T_world_tool")[0][0]
 
 
 def _arcs_from_cells(cuts: FloatArray, feasible: npt.NDArray[np.bool_]) -> tuple[Arc, ...]:
@@ -537,22 +577,20 @@ def _arcs_from_cells(cuts: FloatArray, feasible: npt.NDArray[np.bool_]) -> tuple
     """
     m = len(cuts)
     if feasible.all():
-        return ((-math.pi, math.pi),)
+        return (FULL_CIRCLE,)
     if m == 0:
         return ()
     arcs: list[Arc] = []
-    # start at a cell following an infeasible one so that no arc is split
+    # start after an infeasible cell so that no arc is split at the seam
     i0 = int(np.argmin(feasible)) + 1
     i = 0
     while i < m:
-        k = (i0 + i) % m
-        if feasible[k]:
+        if feasible[(i0 + i) % m]:
             j = i
             while j + 1 < m and feasible[(i0 + j + 1) % m]:
                 j += 1
-            k_end = (i0 + j) % m
-            start = float(cuts[k])
-            end = float(cuts[(k_end + 1) % m])
+            start = float(cuts[(i0 + i) % m])
+            end = float(cuts[(i0 + j + 1) % m])
             if end < start:
                 end += TWO_PI
             arcs.append((start, end))
@@ -563,30 +601,15 @@ def _arcs_from_cells(cuts: FloatArray, feasible: npt.NDArray[np.bool_]) -> tuple
     return tuple(arcs)
 
 
-def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIntervals:
-    """The swivel angles of each IK branch that keep every joint within its limits.
+def _q4_within(const: _ArmConstants, sm: _SelfMotion) -> npt.NDArray[np.bool_]:
+    x = sm.q4 - const.mid[3]
+    q4 = const.mid[3] + x - TWO_PI * np.ceil((x - math.pi) / TWO_PI)
+    return (q4 >= const.lower[3]) & (q4 <= const.upper[3])
 
-    Analytic (Shimizu et al. 2008 style): the ends are closed-form roots of
-    alpha cos(phi) + beta sin(phi) = gamma for each joint limit and each merge of
-    two solutions; see the module docstring. Typical cost: 0.2-0.4 ms per pose.
 
-    Args:
-        arm: The arm.
-        T_world_tool: Tool pose in the world frame, shape (4, 4).
-
-    Returns:
-        :class:`SwivelIntervals`: per branch label, the closed feasible arcs.
-
-    Raises:
-        InvalidInputError: ``T_world_tool`` is not a finite (4, 4) rigid transform.
-        UnreachableError: The wrist centre is out of the arm's reach (carries the distance
-            and the reach interval).
-    """
-    T = _pose(T_world_tool)
-    const = _constants(arm)
-    sm = _self_motion(const, T)
+def _intervals(arm: Arm, const: _ArmConstants, sm: _SelfMotion) -> SwivelIntervals:
     cuts_per_elbow = _breakpoints(const, sm)
-    q4_ok = _within(const, np.broadcast_to(sm.q4[:, None], (2, 7)))[:, 3]
+    q4_ok = _q4_within(const, sm)
     # one midpoint per cell between consecutive cuts (the circle itself if there are none)
     mids = []
     for cuts in cuts_per_elbow:
@@ -598,52 +621,42 @@ def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIn
     q, ok = _branch_joints(const, sm, np.concatenate(mids))
     feas = ok & _within(const, q).all(axis=-1)  # (cells of both elbows, 8)
     intervals: dict[str, tuple[Arc, ...]] = {}
-    for i, label in enumerate(BRANCH_LABELS):
-        e = i // 4
+    for i, label in enumerate(BRANCHES):
+        e = (i >> 1) & 1
         if not q4_ok[e]:
             intervals[label] = ()
             continue
         cells = feas[:n0, i] if e == 0 else feas[n0:, i]
         intervals[label] = _arcs_from_cells(cuts_per_elbow[e], cells)
-    return SwivelIntervals(intervals=intervals, q4=(float(sm.q4[0]), float(sm.q4[1])),
-                           distance=sm.distance, radius=sm.radius)
+    return SwivelIntervals(intervals=intervals, natural=natural_branch(arm),
+                           q4=(float(sm.q4[0]), float(sm.q4[1])), distance=sm.distance,
+                           radius=sm.radius)
 
 
-def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
-                 branch: str | None = None, q_ref: npt.ArrayLike | None = None) -> float:
-    """The feasible swivel angle nearest to ``swivel`` (angle-wrapped) on one IK branch.
+def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIntervals:
+    """The swivel angles of each IK branch that keep every joint within its limits.
+
+    Analytic (Shimizu et al. 2008 style, on the decomposition of Eqs 7-23): the ends are
+    closed-form roots of alpha cos(phi) + beta sin(phi) = gamma for each joint limit and
+    each merge of two solutions (see the module docstring), so they are exact to
+    rounding. About 0.3 ms per pose (see scripts/benchmarks/bench_feasible.py).
 
     Args:
         arm: The arm.
         T_world_tool: Tool pose in the world frame, shape (4, 4).
-        swivel: Desired swivel angle [rad] (Eq. 6).
-        branch: Branch label (:data:`BRANCH_LABELS`). None: the branch of the
-            configuration nearest to ``q_ref`` at ``swivel`` (angle-wrapped joint distance,
-            limits ignored); without ``q_ref``, the natural branch.
-        q_ref: Reference configuration [rad], shape (7,), used only when branch is None.
 
     Returns:
-        ``swivel`` itself when it is feasible, else the nearest end of a feasible arc,
-        in (-pi, pi] [rad].
+        :class:`SwivelIntervals`: for each of the eight branches, the closed feasible arcs
+        (empty where the branch never exists or never fits the limits).
 
     Raises:
-        InvalidInputError: Bad pose, swivel, q_ref or branch label.
-        UnreachableError: The wrist centre is out of reach.
-        NoFeasibleSolution: No swivel angle puts ``branch`` within the joint limits
-            (``violations`` lists the branch's limit violations at ``swivel``).
+        InvalidInputError: ``T_world_tool`` is not a finite (4, 4) rigid transform.
+        UnreachableError: The wrist centre is out of the arm's reach (carries the distance
+            and the reach interval), as for :func:`~exo_ctrl.ik.closed_form.solve_ik`.
     """
-    phi = _scalar(swivel, "swivel")
-    result = feasible_swivel_intervals(arm, T_world_tool)
-    if branch is None:
-        branch = default_branch(arm, T_world_tool, phi, q_ref=q_ref)
-    arcs = result._arcs(branch)
-    out = clamp_to_arcs(arcs, phi)
-    if out is None:
-        raise NoFeasibleSolution(
-            {branch: _violations(arm, T_world_tool, phi, branch)},
-            f"IK branch {branch} has no swivel angle within the joint limits for this pose "
-            f"(feasible branches: {', '.join(result.feasible_branches) or 'none'})")
-    return out
+    const = _constants(arm)
+    sm = _self_motion(const, _pose(T_world_tool))
+    return _intervals(arm, const, sm)
 
 
 def _scalar(x: object, name: str) -> float:
@@ -655,54 +668,107 @@ def _scalar(x: object, name: str) -> float:
     return float(arr)
 
 
-def default_branch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
-                   q_ref: npt.ArrayLike | None = None) -> str:
-    """The branch :func:`clamp_swivel` uses when none is given.
-
-    With ``q_ref``: the existing branch at ``swivel`` nearest to ``q_ref`` (angle-wrapped
-    joint distance). Without: the natural branch, :data:`NATURAL_BRANCH` on the elbow
-    branch whose elbow angle is within its limits (the + elbow when both or neither are).
-    """
-    if q_ref is None:
-        const = _constants(arm)
-        sm = _self_motion(const, _pose(T_world_tool))
-        ok = _within(const, np.broadcast_to(sm.q4[:, None], (2, 7)))[:, 3]
-        e = "-" if (ok[1] and not ok[0]) else "+"
-        return f"e{e}{NATURAL_BRANCH}"
-    qr, batched = _validate.joint_vectors(q_ref, 7, "q_ref")
-    if batched:
-        raise InvalidInputError(f"q_ref must have shape (7,), got {qr.shape}", name="q_ref",
-                                value=q_ref)
-    q, ok = branch_configurations(arm, T_world_tool, np.array([swivel]))
-    dist = np.linalg.norm(np.remainder(q[0] - qr[0] + math.pi, TWO_PI) - math.pi, axis=1)
-    dist = np.where(ok[0], dist, np.inf)
-    return BRANCH_LABELS[int(np.argmin(dist))]
-
-
-#: Shoulder and wrist part of the natural branch label (see :func:`default_branch`).
-NATURAL_BRANCH = "s+w+"
-
-
-def _violations(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float,
-                branch: str) -> list[tuple[str, float, float, float, float]]:
-    """(joint, value, lower, upper, excess) of ``branch`` at ``swivel``; [] if it does not exist."""
-    q, ok = branch_configurations(arm, T_world_tool, np.array([swivel]))
-    b = BRANCH_LABELS.index(branch)
-    if not ok[0, b]:
+def _violations(arm: Arm, const: _ArmConstants, q: FloatArray,
+                ok: bool) -> list[tuple[str, float, float, float, float]]:
+    """(joint, value, lower, upper, excess) of one branch's q (7,); [] if it does not exist."""
+    if not ok:
         return []
-    const = _constants(arm)
     out = []
     for j in range(7):
-        if not const.limited[j]:
-            continue
-        lo, hi = float(const.lower[j]), float(const.upper[j])
-        x = float(q[0, b, j])
-        # the representative nearest to the range
-        below = lo - (x - TWO_PI * math.floor((x - lo) / TWO_PI) - TWO_PI)
-        above = (x - TWO_PI * math.floor((x - lo) / TWO_PI)) - hi
-        if above > 0.0:
-            if below < above:
-                out.append((arm.joint_names[j], lo - below, lo, hi, below))
-            else:
-                out.append((arm.joint_names[j], hi + above, lo, hi, above))
+        x, lo, hi = float(q[j]), float(const.lower[j]), float(const.upper[j])
+        if x < lo or x > hi:
+            out.append((arm.joint_names[j], x, lo, hi, lo - x if x < lo else x - hi))
     return out
+
+
+def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
+                 branch: str | None = None, q_ref: npt.ArrayLike | None = None) -> float:
+    """The feasible swivel angle nearest to ``swivel`` (angle-wrapped) on one IK branch.
+
+    Which branch: ``branch`` if given; else with ``q_ref`` the branch whose solution at
+    ``swivel`` is nearest to ``q_ref`` (angle-wrapped joint distance, limits ignored: the
+    branch a tracking controller is on); else :meth:`SwivelIntervals.default_branch` (the
+    natural branch, or the feasible branch that needs the smallest swivel change).
+
+    Cost: one branch evaluation (about 0.1 ms) when ``swivel`` is feasible, else the
+    full :func:`feasible_swivel_intervals` (about 0.3 ms). For several swivel angles of one
+    pose, compute the intervals once and call :meth:`SwivelIntervals.clamp` (a few us).
+
+    Args:
+        arm: The arm.
+        T_world_tool: Tool pose in the world frame, shape (4, 4).
+        swivel: Desired swivel angle [rad] (Eq. 6).
+        branch: Branch label (:data:`~exo_ctrl.ik.closed_form.BRANCHES`), or None.
+        q_ref: Reference configuration [rad], shape (7,); used only when branch is None.
+
+    Returns:
+        ``swivel`` itself when it is feasible, else the nearest end of a feasible arc,
+        in (-pi, pi] [rad].
+
+    Raises:
+        InvalidInputError: Bad pose, swivel, q_ref or branch label.
+        UnreachableError: The wrist centre is out of reach.
+        NoFeasibleSolution: No swivel angle puts the branch within the joint limits;
+            ``violations`` lists, per branch, the joints violating a limit at ``swivel``
+            and by how much ([] where the branch does not exist at ``swivel``).
+    """
+    phi = _scalar(swivel, "swivel")
+    if branch is not None:
+        _check_branch(branch)
+    qr = None
+    if q_ref is not None:
+        qr = _validate.as_float_array(q_ref, "q_ref")
+        if qr.shape != (7,):
+            raise InvalidInputError(f"q_ref must have shape (7,), got {qr.shape}",
+                                    name="q_ref", value=q_ref)
+        _validate.check_finite(qr, "q_ref")
+    const = _constants(arm)
+    sm = _self_motion(const, _pose(T_world_tool))
+    q, ok = _branch_joints(const, sm, np.array([phi]))
+    q, ok = q[0], ok[0]
+    if branch is None and qr is not None and ok.any():
+        x = q - qr
+        x = x - TWO_PI * np.ceil((x - math.pi) / TWO_PI)
+        branch = BRANCHES[int(np.argmin(np.where(ok, np.einsum("bi,bi->b", x, x), np.inf)))]
+    feasible_now = ok & _within(const, q).all(axis=-1)
+    if branch is not None and feasible_now[BRANCHES.index(branch)]:
+        return phi
+    result = _intervals(arm, const, sm)
+    label = result.default_branch(phi) if branch is None else branch
+    out = None if label is None else clamp_to_arcs(result.intervals[label], phi)
+    if out is None:
+        labels = (label,) if label is not None else BRANCHES
+        raise NoFeasibleSolution(
+            {b: _violations(arm, const, q[BRANCHES.index(b)], bool(ok[BRANCHES.index(b)]))
+             for b in labels}, _no_swivel_message(label, result.feasible_branches))
+    return out
+
+
+def branch_configurations(arm: Arm, T_world_tool: npt.ArrayLike,
+                          swivel: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Every IK branch at many swivel angles of one tool pose, ignoring the joint limits.
+
+    The evaluator behind the intervals (vectorised over the swivel angles): the same
+    solutions as :func:`~exo_ctrl.ik.closed_form.solve_ik_branches_batch` away from the
+    singular sets, computed from the affine-in-(cos, sin) rotations of the module
+    docstring.
+
+    Args:
+        arm: The arm.
+        T_world_tool: Tool pose in the world frame, shape (4, 4).
+        swivel: Swivel angles [rad] (Eq. 6), shape (K,) or ().
+
+    Returns:
+        (q, exists): joint angles [rad], shape (K, 8, 7), in the order of ``BRANCHES`` and
+        wrapped into (mid - pi, mid + pi] per joint; whether each branch exists, (K, 8).
+
+    Raises:
+        InvalidInputError: Bad pose or swivel values.
+        UnreachableError: The wrist centre is out of reach.
+    """
+    T = _pose(T_world_tool)
+    phi = _validate.as_float_array(swivel, "swivel").reshape(-1)
+    _validate.check_finite(phi, "swivel")
+    const = _constants(arm)
+    sm = _self_motion(const, T)
+    return _branch_joints(const, sm, phi)
