@@ -77,6 +77,7 @@ MARKER_NODE = "markers"
 AXIS_RADIUS = 0.004  # [m]
 CIRCLE_TUBE_REL = 0.02
 ARC_TUBE_REL = 0.035
+FEASIBLE_RADIUS_REL = 1.08  # feasible arcs run just outside the circle
 SPOKE_RADIUS_REL = 0.016
 ELBOW_BALL_REL = 0.1
 TARGET_RADIUS = 0.025  # [m]
@@ -397,8 +398,9 @@ def _rot_z(phi: float) -> FloatArray:
 
 
 def _arc_mesh(phi0: float, phi1: float, tube: float, *, closed: bool = False,
-              sides: int = 12, per_rad: float = 16.0) -> tuple[FloatArray, npt.NDArray[np.int64]]:
-    """A tube of radius ``tube`` along the unit circle from phi0 to phi1 in the local xy plane."""
+              radius: float = 1.0, sides: int = 12, per_rad: float = 16.0
+              ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """A tube of radius ``tube`` along the circle of ``radius`` from phi0 to phi1 (local xy)."""
     if phi1 < phi0:
         phi0, phi1 = phi1, phi0
     m = max(4, int(math.ceil(abs(phi1 - phi0) * per_rad)))
@@ -406,7 +408,7 @@ def _arc_mesh(phi0: float, phi1: float, tube: float, *, closed: bool = False,
     s = np.linspace(0.0, 2.0 * math.pi, sides, endpoint=False)
     ct, st = np.cos(t)[:, None], np.sin(t)[:, None]
     cs, ss = np.cos(s)[None, :], np.sin(s)[None, :]
-    radial = 1.0 + tube * cs
+    radial = radius + tube * cs
     x, y = radial * ct, radial * st
     verts = np.stack([x, y, np.broadcast_to(tube * ss, x.shape)], -1)
     verts = verts.reshape(-1, 3)
@@ -721,7 +723,7 @@ class ArmViewer:
 
     def draw_feasible_arcs(self, intervals: Sequence[Sequence[float]],
                            q: npt.ArrayLike | None = None) -> None:
-        """Draw feasible swivel intervals as arcs on the elbow circle.
+        """Draw feasible swivel intervals as arcs just outside the elbow circle.
 
         Args:
             intervals: (lo, hi) swivel intervals [rad] of the shown branch; hi < lo means the
@@ -745,7 +747,7 @@ class ArmViewer:
             lo, hi = float(arr[0]), float(arr[1])
             if hi < lo:
                 hi += 2.0 * math.pi
-            v, f = _arc_mesh(lo, hi, ARC_TUBE_REL * 0.8)
+            v, f = _arc_mesh(lo, hi, ARC_TUBE_REL, radius=FEASIBLE_RADIUS_REL)
             self._set(f"{base}/feasible/{k}", mg.TriangularMeshGeometry(v, f), FEASIBLE_RGBA)
 
     def _arrow(self, name: str, p0: FloatArray, p1: FloatArray, rgba: Sequence[float]) -> None:

@@ -2,7 +2,8 @@
 
 The pose is joint angles (--q, degrees), a wrist-centre target and swivel angle
 (--target X Y Z --swivel-deg PHI, solved by the closed-form IK; every branch is
-shown, the ones not commanded as translucent ghosts), or a recording
+shown, the ones not commanded as translucent ghosts, and the commanded branch's
+feasible swivel arcs in green on the elbow circle), or a recording
 (--trajectory FILE.npz, played as an animation). --html PATH writes a static,
 self-contained page (viewer script and scene inlined; opens from file:// with no
 network); --png PATH screenshots that page in headless Chromium. Without --html
@@ -114,6 +115,13 @@ def load_trajectory(path: Path) -> dict[str, Any]:
     return out
 
 
+def feasible_swivel_intervals(arm: exo_ctrl.Arm, T: np.ndarray) -> Any:
+    """The feasible swivel arcs of every branch for the tool pose T (exo_ctrl.ik.feasible)."""
+    from exo_ctrl.ik.feasible import feasible_swivel_intervals as intervals
+
+    return intervals(arm, T)
+
+
 def _solve_branches(arm: exo_ctrl.Arm, T: np.ndarray, swivel: float
                     ) -> tuple[int, np.ndarray, list[str]]:
     """Every IK branch (k, 7), limits ignored, their labels, and the commanded row."""
@@ -152,6 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-ellipsoid", action="store_true", help="draw no wrist ellipsoid")
     p.add_argument("--marker-offset-m", type=float, nargs=3, default=(0.0, 0.0, 0.0),
                    metavar=("X", "Y", "Z"), help="shift of measured joint centres [m]")
+    p.add_argument("--camera-dir", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="world direction from the scene to the camera (default: front, outer "
+                        "side, above)")
     p.add_argument("--fps", type=float, default=30.0, help="animation frame rate [Hz]")
     p.add_argument("--html", type=Path, help="write a static self-contained page here")
     p.add_argument("--png", type=Path, help="screenshot of the page (headless Chromium)")
@@ -172,6 +183,8 @@ def main(argv: list[str] | None = None) -> int:
         print("error: --target needs --swivel-deg", file=sys.stderr)
         return 2
     arm = exo_ctrl.load_arm(side=args.side)
+    branches: list[str] = []
+    pick = 0
     target = None
     if not args.no_head_target:
         target = (np.array(args.head_target) if args.head_target is not None
@@ -199,6 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             ghosts = None
             labels = None
+            arcs = None
             if args.q is not None:
                 q = np.radians(args.q)
                 rows.append({"label": "q", "q_rad": q.tolist()})
@@ -213,15 +227,27 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append({"label": f"{branches[pick]} (cmd)", "q_rad": q.tolist()})
                 rows += [{"label": branches[k], "q_rad": sols[k].tolist()} for k in others]
                 summary["T_world_tool"] = T.tolist()
+                feasible = feasible_swivel_intervals(arm, T)
+                arcs = feasible.intervals[branches[pick]]
+                summary["feasible_swivel_deg"] = {
+                    b: [[math.degrees(lo), math.degrees(hi)] for lo, hi in v]
+                    for b, v in feasible.intervals.items()}
             viewer.show(q, ghosts=ghosts, ghost_labels=labels, p_world_target=target,
-                        ellipsoid=not args.no_ellipsoid)
+                        swivel_intervals=arcs, ellipsoid=not args.no_ellipsoid)
             for r in rows:
                 qr = np.array(r["q_rad"])
                 r["swivel_rad"] = float(exo_ctrl.swivel_angle(arm, qr))
                 r["within_limits"] = bool(arm.within_limits(qr))
+        if args.camera_dir is not None:
+            extra = [] if target is None or np.asarray(target).shape != (3,) else [target]
+            viewer.frame_camera(extra_points=extra, direction=args.camera_dir)
         summary["configurations"] = rows
         summary["head_target"] = None if target is None else np.asarray(target).tolist()
         print(_table(rows))
+        if "feasible_swivel_deg" in summary:
+            shown = summary["feasible_swivel_deg"][branches[pick]]
+            print(f"feasible swivel of {branches[pick]} (green arcs) [deg]: "
+                  + (", ".join(f"[{lo:.1f}, {hi:.1f}]" for lo, hi in shown) or "none"))
         if target is not None and np.asarray(target).shape == (3,):
             print(f"head target Pm = {np.round(np.asarray(target), 3).tolist()} m")
         if args.html is not None:

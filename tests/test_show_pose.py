@@ -67,6 +67,22 @@ def test_target_solves_every_branch_and_shows_ghosts(show_pose, tmp_path):
     ghosts = {p.split("/")[3] for p in objs if p.startswith("/meshcat/ghosts/")}
     assert len(ghosts) == len(rows) - 1
     assert "/meshcat/overlays/head_target" not in objs
+    summary = json.loads(js.read_text())
+    cmd_branch = rows[0]["label"].removesuffix(" (cmd)")
+    arcs = summary["feasible_swivel_deg"][cmd_branch]
+    assert any(lo <= swivel_deg <= hi for lo, hi in arcs)  # the commanded q is within limits
+    drawn = {p for p in objs if p.startswith("/meshcat/overlays/swivel/feasible/")}
+    assert len(drawn) == len(arcs)
+
+
+def test_left_arm_default_head_target_is_medial(show_pose, tmp_path):
+    """--side left: the default head target is medial for the left arm (-y of its shoulder)."""
+    js = tmp_path / "l.json"
+    assert show_pose.main(["--side", "left", "--q", "0", "20", "0", "60", "0", "0", "0",
+                           "--html", str(tmp_path / "l.html"), "--json", str(js)]) == 0
+    arm = exo_ctrl.load_arm(side="left")
+    Pm = np.array(json.loads(js.read_text())["head_target"])
+    np.testing.assert_allclose(Pm - arm.p_world_shoulder, [-0.05, -0.15, 0.25], atol=1e-12)
 
 
 def test_trajectory_plays_and_bad_files_fail(show_pose, tmp_path, capsys):
