@@ -1029,23 +1029,26 @@ class ArmViewer:
     def play(self, q: npt.ArrayLike, *, t: npt.ArrayLike | None = None, dt: float | None = None,
              fps: float = 30.0, markers: Mapping[str, npt.ArrayLike] | None = None,
              marker_offset: npt.ArrayLike = (0.0, 0.0, 0.0),
+             chain: Sequence[str] = ("shoulder", "elbow", "wrist"),
              p_world_target: npt.ArrayLike | None = None, ellipsoid: bool = True,
              repetitions: int = 1, play: bool = True, progress: bool = False) -> int:
         """Play a trajectory as a meshcat animation (kept in the static page).
 
         The arm, the shoulder-wrist axis, the elbow circle with phi = 0 and the
         current elbow, the tool frame, the ellipsoid and the head target vector follow
-        q; measured joint centres (``markers``) are drawn beside the model as spheres
-        joined in the given order. The trajectory is resampled at ``fps`` (linear in
-        time); marker gaps (NaN) are bridged linearly for display.
+        q; measured joint centres (``markers``) are drawn beside the model as spheres,
+        those named in ``chain`` joined in that order. The trajectory is resampled at
+        ``fps`` (linear in time); gaps (rows of q or markers with NaN) are bridged
+        linearly for display.
 
         Args:
-            q: Joint positions [rad], shape (T, 7), T >= 1.
+            q: Joint positions [rad], shape (T, 7), T >= 1; NaN rows are bridged.
             t: Sample times [s], (T,), strictly increasing; or give ``dt``.
             dt: Sample period [s] (when ``t`` is None; default 1/fps).
             fps: Animation frame rate [Hz].
             markers: Measured points [m] by name (e.g. shoulder, elbow, wrist), each (T, 3).
             marker_offset: Shift [m] (3,) added to the markers so they sit beside the model.
+            chain: Marker names joined by segments, in order (missing names are skipped).
             p_world_target: Head target Pm [m], (3,) or (T, 3), or None.
             ellipsoid: Animate the wrist ellipsoid.
             repetitions: How many times the animation plays.
@@ -1056,16 +1059,26 @@ class ArmViewer:
             The number of animation frames.
 
         Raises:
-            InvalidInputError: Bad shapes, non-finite q or t, t not increasing, a marker
-                without any finite sample.
+            InvalidInputError: Bad shapes, inf in q, q or a marker without any finite row,
+                non-finite or non-increasing t.
         """
         _, mg, animation, _ = _meshcat()
         from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
         from exo_ctrl.kinematics import forward_kinematics
 
-        qs, batched = _validate.joint_vectors(q, 7)
+        qs = _validate.as_float_array(q, "q")
+        if qs.ndim == 1:
+            qs = qs[None]
+        if qs.ndim != 2 or qs.shape[1] != 7 or qs.shape[0] < 1:
+            raise InvalidInputError(f"q must have shape (T, 7), got {qs.shape}", name="q",
+                                    value=q)
+        if np.any(np.isinf(qs)):
+            raise InvalidInputError("q must not contain inf", name="q")
         T = qs.shape[0]
+        q_ok = np.all(np.isfinite(qs), axis=1)
+        if not np.any(q_ok):
+            raise InvalidInputError("q has no finite row", name="q")
         rate = _validate.positive_length(fps, "fps")
         if t is None:
             period = 1.0 / rate if dt is None else _validate.positive_length(dt, "dt")
@@ -1085,6 +1098,8 @@ class ArmViewer:
                 return np.repeat(x[:1], n_frames, axis=0)
             return np.stack([np.interp(tf, times, x[:, j]) for j in range(x.shape[1])], axis=1)
 
+        if not np.all(q_ok):  # rows with NaN (e.g. marker gaps) are bridged for display
+            qs = np.stack([np.interp(times, times[q_ok], qs[q_ok, j]) for j in range(7)], 1)
         qf = resample(qs)
         mk: dict[str, FloatArray] = {}
         offset = _point(marker_offset, "marker_offset")
@@ -1127,9 +1142,10 @@ class ArmViewer:
         if target is not None:
             self.draw_head_target(target[0])
         names = list(mk)
+        links = [(a, b) for a, b in zip(chain, chain[1:], strict=False) if a in mk and b in mk]
         for name in names:
             self._set(f"{MARKER_NODE}/{name}", mg.Sphere(MARKER_RADIUS), MARKER_RGBA)
-        for a, b in zip(names, names[1:], strict=False):
+        for a, b in links:
             self._set(f"{MARKER_NODE}/{a}-{b}", mg.Cylinder(1.0, AXIS_RADIUS * 1.5), MARKER_RGBA)
 
         anim = animation.Animation(default_framerate=rate)
@@ -1173,14 +1189,14 @@ class ArmViewer:
                 ball = np.eye(4)
                 ball[:3, 3] = mk[name][k]
                 put(f"{MARKER_NODE}/{name}", ball)
-            for a, b in zip(names, names[1:], strict=False):
+            for a, b in links:
                 put(f"{MARKER_NODE}/{a}-{b}", segment_matrix(mk[a][k], mk[b][k]))
             if k == 0:
                 for name in names:
                     ball = np.eye(4)
                     ball[:3, 3] = mk[name][0]
                     self.vis[f"{MARKER_NODE}/{name}"].set_transform(ball)
-                for a, b in zip(names, names[1:], strict=False):
+                for a, b in links:
                     self.vis[f"{MARKER_NODE}/{a}-{b}"].set_transform(
                         segment_matrix(mk[a][0], mk[b][0]))
             seen.extend([p["E"], p["W"], forward_kinematics(self.arm, qf[k], data=data)[:3, 3]])

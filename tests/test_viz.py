@@ -278,6 +278,27 @@ def test_trajectory_animation_tracks_swivel_and_markers(arm, rng):
     assert f"{ROOT}/arm/visuals/forearm_0" in clips
 
 
+def test_trajectory_bridges_nan_rows_and_joins_only_the_chain(arm, rng):
+    """A NaN row of q is shown as the mean of its neighbours; only chain markers get segments."""
+    q = arm.neutral() + rng.normal(0.0, 0.1, (5, 7))
+    q_nan = q.copy()
+    q_nan[2] = np.nan
+    c = exo_ctrl.joint_centers(arm, q)
+    viewer = ArmViewer(arm)
+    viewer.play(q_nan, dt=0.1, fps=10.0, markers={"elbow": c.elbow, "wrist": c.wrist,
+                                                  "chest": c.shoulder + 0.2})
+    scene = Scene(viewer.static_html())
+    clips = {a["path"]: a["clip"] for a in scene.animation}
+    keys = {tr["name"]: tr["keys"] for tr in clips[f"{ROOT}/overlays/swivel/current"]["tracks"]}
+    x, y, z, w = keys[".quaternion"][2]["value"]
+    mid = 0.5 * (q[1] + q[3])
+    assert abs(math.remainder(2.0 * math.atan2(z, w) - float(exo_ctrl.swivel_angle(arm, mid)),
+                              2.0 * math.pi)) < 1e-9
+    assert f"{ROOT}/markers/elbow-wrist" in scene.objects
+    assert f"{ROOT}/markers/chest" in scene.objects
+    assert not any("chest-" in p or "-chest" in p for p in scene.objects)
+
+
 def test_root_shift_and_projection_agree(arm):
     """/meshcat is shifted by -target and project() puts the target at the image centre."""
     viewer, scene = _viewer_at(arm, arm.neutral())
@@ -320,6 +341,8 @@ def test_bad_inputs_raise_invalid_input(arm):
         viewer.play(np.zeros((3, 7)), t=[0.0, 0.2, 0.1])
     with pytest.raises(InvalidInputError, match="no finite sample"):
         viewer.play(np.zeros((2, 7)), markers={"elbow": np.full((2, 3), np.nan)})
+    with pytest.raises(InvalidInputError, match="no finite row"):
+        viewer.play(np.full((2, 7), np.nan))
     with pytest.raises(InvalidInputError, match="repetitions"):
         viewer.play(np.zeros((2, 7)), repetitions=0)
     with pytest.raises(InvalidInputError, match="no meshcat scene"):
