@@ -16,7 +16,11 @@ or --png the viewer is served live on 127.0.0.1 and its URL printed.
 A trajectory file is a NumPy .npz with ``q`` (T, 7) [rad], optionally ``t`` (T,) [s]
 (or a scalar ``dt`` [s]; default 0.01 s), measured joint centres ``p_world_<name>``
 (T, 3) [m] (e.g. p_world_shoulder, p_world_elbow, p_world_wrist; drawn beside the
-model) and a head target ``p_world_target`` (3,) or (T, 3) [m].
+model), a head target ``p_world_target`` (3,) or (T, 3) [m], and the subject's
+segment lengths ``upper_arm_length`` and ``forearm_length`` [m] (the arm is scaled to
+them; --upper-arm-m / --forearm-m override). The keys are the attribute names of
+``exo_ctrl.mocap``'s ArmFrameTrajectory and HumanJointAngles (q), so a recording
+saves with ``np.savez(path, q=angles.q, t=t, p_world_elbow=frames.p_world_elbow, ...)``.
 
 The default head target Pm is 0.05 m behind, 0.15 m medial of and 0.25 m above the
 shoulder centre (world x forward, y left, z up), a point near the wearer's head.
@@ -102,7 +106,11 @@ def load_trajectory(path: Path) -> dict[str, Any]:
     if q.ndim != 2 or q.shape[1] != 7 or q.shape[0] < 1:
         raise DataFormatError(f"'q' in {path} must have shape (T, 7) with T >= 1, got {q.shape}",
                               file=str(path))
-    out: dict[str, Any] = {"q": q, "t": None, "dt": DEFAULT_DT, "markers": {}, "target": None}
+    out: dict[str, Any] = {"q": q, "t": None, "dt": DEFAULT_DT, "markers": {}, "target": None,
+                           "upper_arm_length": None, "forearm_length": None}
+    for key in ("upper_arm_length", "forearm_length"):
+        if key in data:
+            out[key] = float(data[key])
     if "t" in data:
         out["t"] = np.asarray(data["t"], dtype=np.float64)
     elif "dt" in data:
@@ -154,6 +162,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="tool orientation for --target, roll-pitch-yaw [deg] "
                         "(default: wrist joints at mid-range)")
     p.add_argument("--side", choices=("right", "left"), default="right", help="which arm")
+    p.add_argument("--upper-arm-m", type=float, help="scale the upper arm to this U [m]")
+    p.add_argument("--forearm-m", type=float, help="scale the forearm to this L [m]")
     p.add_argument("--head-target", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    help="head target Pm [m] (default: behind, medial of, above the shoulder)")
     p.add_argument("--no-head-target", action="store_true", help="draw no head target")
@@ -182,7 +192,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.target is not None and args.swivel_deg is None:
         print("error: --target needs --swivel-deg", file=sys.stderr)
         return 2
-    arm = exo_ctrl.load_arm(side=args.side)
+    try:
+        traj = None if args.trajectory is None else load_trajectory(args.trajectory)
+        U = args.upper_arm_m if args.upper_arm_m is not None else (
+            traj and traj["upper_arm_length"])
+        L = args.forearm_m if args.forearm_m is not None else (traj and traj["forearm_length"])
+        arm = exo_ctrl.load_arm(side=args.side, upper_arm_length=U, forearm_length=L)
+    except ExoCtrlError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     branches: list[str] = []
     pick = 0
     target = None
@@ -191,11 +209,12 @@ def main(argv: list[str] | None = None) -> int:
                   else default_head_target(arm))
     live = args.html is None and args.png is None
     viewer = ArmViewer(arm, serve=live)
-    summary: dict[str, Any] = {"side": args.side, "configurations": []}
+    summary: dict[str, Any] = {"side": args.side, "configurations": [],
+                               "upper_arm_length": arm.upper_arm_length,
+                               "forearm_length": arm.forearm_length}
     try:
         rows: list[dict[str, Any]] = []
-        if args.trajectory is not None:
-            traj = load_trajectory(args.trajectory)
+        if traj is not None:
             if traj["target"] is not None and args.head_target is None and not args.no_head_target:
                 target = traj["target"]
             n = viewer.play(traj["q"], t=traj["t"], dt=traj["dt"], fps=args.fps,

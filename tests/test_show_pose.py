@@ -92,9 +92,15 @@ def test_trajectory_plays_and_bad_files_fail(show_pose, tmp_path, capsys):
     q = arm.neutral() + np.outer(np.sin(t), [0.3, 0.2, 0.0, 0.4, 0.0, 0.0, 0.0])
     c = exo_ctrl.joint_centers(arm, q)
     rec = tmp_path / "rec.npz"
-    np.savez(rec, q=q, t=t, p_world_elbow=c.elbow, p_world_wrist=c.wrist)
-    page = tmp_path / "traj.html"
-    assert show_pose.main(["--trajectory", str(rec), "--html", str(page), "--fps", "10"]) == 0
+    np.savez(rec, q=q, t=t, p_world_elbow=c.elbow, p_world_wrist=c.wrist, upper_arm_length=0.31,
+             forearm_length=0.26)
+    page, js = tmp_path / "traj.html", tmp_path / "traj.json"
+    assert show_pose.main(["--trajectory", str(rec), "--html", str(page), "--fps", "10",
+                           "--json", str(js)]) == 0
+    summary = json.loads(js.read_text())
+    assert summary["frames"] == 11 and summary["samples"] == 21
+    assert summary["upper_arm_length"] == pytest.approx(0.31, abs=1e-12)
+    assert summary["forearm_length"] == pytest.approx(0.26, abs=1e-12)
     cmds = page_commands(page.read_text())
     (anim,) = [c for c in cmds if c["type"] == "set_animation"]
     paths = {a["path"] for a in anim["animations"]}
