@@ -18,8 +18,10 @@ from exo_ctrl.screenshot import CHROMIUM_ENV, find_chromium, screenshot_page
 from exo_ctrl.viz import (
     ARM_RGBA,
     CIRCLE_RGBA,
+    GHOST_SHRINK,
     TARGET_RGBA,
     ArmViewer,
+    SceneRecorder,
     _LoopbackServer,
     arm_geometry,
     page_commands,
@@ -136,6 +138,23 @@ def test_arm_colour_is_the_urdf_segment_colour(arm):
     np.testing.assert_allclose(channels, 255 * np.array(ARM_RGBA[:3]), atol=1.0)
     ghost = scene.objects[f"{ROOT}/ghosts/0/visuals/upper_arm_0"]["materials"][0]
     assert ghost["transparent"] and ghost["opacity"] < 0.5
+    G = scene.world(f"{ROOT}/ghosts/0/visuals/upper_arm_0")[:3, :3]
+    np.testing.assert_allclose(np.linalg.norm(G, axis=0), GHOST_SHRINK, atol=1e-9)
+
+
+def test_drawing_into_a_given_meshcat_visualizer(arm):
+    """With viewer=..., every command reaches that visualizer and is also recorded."""
+    import meshcat
+
+    outer = SceneRecorder()
+    viewer = ArmViewer(arm, viewer=meshcat.Visualizer(window=outer))
+    viewer.show(arm.neutral(), p_world_target=[0.0, 0.1, 0.3])
+    mine = Scene(viewer.static_html())
+    theirs = Scene(outer.static_html())
+    assert mine.objects.keys() == theirs.objects.keys()
+    assert f"{ROOT}/overlays/head_target" in theirs.objects
+    for path, M in mine.matrices.items():
+        np.testing.assert_array_equal(theirs.matrices[path], M)
 
 
 @pytest.mark.parametrize("which", ["arm", "other_arm"])
@@ -416,7 +435,11 @@ def test_live_server_listens_on_loopback_only(arm):
             assert set(addrs) == {"0100007F"}, addrs  # 127.0.0.1, little-endian hex
         with urllib.request.urlopen(url, timeout=10) as resp:
             assert resp.status == 200 and b"MeshCat" in resp.read()
-        assert f"{ROOT}/overlays/swivel/circle" in Scene(viewer.static_html()).objects
+        ours = Scene(viewer.static_html())
+        assert f"{ROOT}/overlays/swivel/circle" in ours.objects
+        # meshcat's own static export (the server's scene) holds the same objects.
+        theirs = Scene(viewer.vis.window.get_scene())
+        assert theirs.objects.keys() == ours.objects.keys()
     assert proc.poll() is not None
 
 
