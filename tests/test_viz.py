@@ -178,6 +178,16 @@ def test_elbow_circle_and_swivel_marks_match_pinocchio(which, request, rng):
         assert zero @ arm.down >= (pts @ arm.down).max() - 1e-12
 
 
+def test_stretched_arm_along_down_gives_a_finite_scene(arm):
+    """q = 0 (arm straight down: R = 0, n along down) draws without NaN or a singular matrix."""
+    _, scene = _viewer_at(arm, np.zeros(7), p_world_target=[0.0, 0.1, 0.3], ellipsoid=True)
+    assert scene.matrices
+    for path, M in scene.matrices.items():
+        assert np.all(np.isfinite(M)), path
+    M = scene.world(f"{ROOT}/overlays/swivel")
+    assert np.linalg.norm(M[:3, 0]) < 1e-6  # zero radius: the circle collapses on its centre
+
+
 def test_axis_target_vector_and_tool_frame_match_pinocchio(arm, rng):
     """The S-W axis joins Pinocchio's S and W; the arrow runs W to Pm; the triad is the tool."""
     q = arm.random_configurations(1, rng)[0]
