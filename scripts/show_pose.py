@@ -86,6 +86,34 @@ def tool_pose_for_wrist(arm: exo_ctrl.Arm, p_world_wrist: np.ndarray, swivel: fl
     return pose(exo_ctrl.forward_kinematics(arm, q)[:3, :3])
 
 
+def head_target(arm: exo_ctrl.Arm, args: argparse.Namespace,
+                traj: dict[str, Any] | None) -> np.ndarray | None:
+    """The head target Pm [m], (3,) or (T, 3), from the options, the recording or the default.
+
+    In order: none with --no-head-target; --head-target; Eq. 38's Pm = Pch + R_chest Po
+    with --po-m (Po forward and up of the chest marker, upright chest facing +x) and the
+    chest point --chest-m or the recording's ``p_world_chest``; the recording's
+    ``p_world_target``; the default point of :func:`default_head_target`.
+
+    Raises:
+        InvalidInputError: --po-m without a chest point.
+    """
+    if args.no_head_target:
+        return None
+    if args.head_target is not None:
+        return np.array(args.head_target, dtype=np.float64)
+    if args.po_m is not None:
+        chest = args.chest_m if args.chest_m is not None else (
+            None if traj is None else traj["markers"].get("chest"))
+        if chest is None:
+            raise InvalidInputError("--po-m needs a chest point: --chest-m X Y Z, or a "
+                                    "trajectory with p_world_chest", name="chest")
+        return np.asarray(exo_ctrl.HeadTarget(*args.po_m).position(chest))
+    if traj is not None and traj["target"] is not None:
+        return traj["target"]
+    return default_head_target(arm)
+
+
 def load_trajectory(path: Path) -> dict[str, Any]:
     """Read a trajectory .npz: q (T, 7) [rad], t (T,) [s], markers and head target.
 
@@ -166,6 +194,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--forearm-m", type=float, help="scale the forearm to this L [m]")
     p.add_argument("--head-target", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    help="head target Pm [m] (default: behind, medial of, above the shoulder)")
+    p.add_argument("--po-m", type=float, nargs=2, metavar=("Y", "Z"),
+                   help="head target as Eq. 38: Po forward and up of the chest marker [m]")
+    p.add_argument("--chest-m", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="chest marker Pch [m] for --po-m (a trajectory's p_world_chest "
+                        "otherwise)")
     p.add_argument("--no-head-target", action="store_true", help="draw no head target")
     p.add_argument("--no-ellipsoid", action="store_true", help="draw no wrist ellipsoid")
     p.add_argument("--marker-offset-m", type=float, nargs=3, default=(0.0, 0.0, 0.0),
@@ -203,10 +236,11 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     branches: list[str] = []
     pick = 0
-    target = None
-    if not args.no_head_target:
-        target = (np.array(args.head_target) if args.head_target is not None
-                  else default_head_target(arm))
+    try:
+        target = head_target(arm, args, traj)
+    except ExoCtrlError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     live = args.html is None and args.png is None
     viewer = ArmViewer(arm, serve=live)
     summary: dict[str, Any] = {"side": args.side, "configurations": [],
@@ -215,8 +249,6 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rows: list[dict[str, Any]] = []
         if traj is not None:
-            if traj["target"] is not None and args.head_target is None and not args.no_head_target:
-                target = traj["target"]
             n = viewer.play(traj["q"], t=traj["t"], dt=traj["dt"], fps=args.fps,
                             markers=traj["markers"], marker_offset=args.marker_offset_m,
                             p_world_target=target, ellipsoid=not args.no_ellipsoid,

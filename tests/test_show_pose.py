@@ -119,3 +119,16 @@ def test_live_mode_serves_on_loopback_and_prints_url(show_pose, capsys):
     assert show_pose.main(["--q", "0", "20", "0", "60", "0", "0", "0", "--serve-for-s", "0"]) == 0
     out = capsys.readouterr().out
     assert "viewer: http://127.0.0.1:" in out
+
+
+def test_head_target_from_chest_and_po(show_pose, tmp_path, capsys):
+    """--po-m/--chest-m give Pm = Pch + R_chest Po (Eq. 38); --po-m alone is an error."""
+    js = tmp_path / "h.json"
+    args = ["--q", "0", "20", "0", "60", "0", "0", "0", "--html", str(tmp_path / "h.html")]
+    assert show_pose.main([*args, "--po-m", "-0.1", "0.3", "--chest-m", "0.05", "0.2", "-0.1",
+                           "--json", str(js)]) == 0
+    Pm = np.array(json.loads(js.read_text())["head_target"])
+    # upright chest facing +x: Po's forward is world +x, its up world +z
+    np.testing.assert_allclose(Pm, [0.05 - 0.1, 0.2, -0.1 + 0.3], atol=1e-12)
+    assert show_pose.main([*args, "--po-m", "-0.1", "0.3"]) == 1
+    assert "needs a chest point" in capsys.readouterr().err
