@@ -680,11 +680,16 @@ class ArmViewer:
         from exo_ctrl.kinematics import joint_centers
 
         c = joint_centers(self.arm, q, data=self._data)
-        circ = elbow_circle(c.shoulder, c.wrist, self.arm.upper_arm_length,
-                            self.arm.forearm_length, self.arm.down)
-        phi = float(swivel_from_points(c.shoulder, c.elbow, c.wrist, self.arm.down))
+        return self._parts_from_points(c.shoulder, c.elbow, c.wrist)
+
+    def _parts_from_points(self, S: FloatArray, E: FloatArray, W: FloatArray,
+                           lengths: tuple[float, float] | None = None) -> dict[str, Any]:
+        U, L = (self.arm.upper_arm_length, self.arm.forearm_length) if lengths is None \
+            else lengths
+        circ = elbow_circle(S, W, U, L, self.arm.down)
+        phi = float(swivel_from_points(S, E, W, self.arm.down))
         M = circle_matrix(circ.center, circ.u, circ.v, circ.n, float(circ.radius))
-        return {"S": c.shoulder, "E": c.elbow, "W": c.wrist, "circle": circ, "phi": phi, "M": M}
+        return {"S": S, "E": E, "W": W, "circle": circ, "phi": phi, "M": M, "UL": (U, L)}
 
     def draw_swivel(self, q: npt.ArrayLike | None = None) -> float:
         """Draw the shoulder-wrist axis, the elbow circle, phi = 0 and the current elbow.
@@ -702,9 +707,10 @@ class ArmViewer:
         Raises:
             InvalidInputError: ``q`` is not a finite (7,) vector, or no configuration yet.
         """
-        qv = self._current(q)
+        return self._draw_swivel_parts(self._swivel_parts(self._current(q)))
+
+    def _draw_swivel_parts(self, p: dict[str, Any]) -> float:
         _, mg, _, _ = _meshcat()
-        p = self._swivel_parts(qv)
         base = f"{OVERLAY_NODE}/swivel"
         self._set(f"{OVERLAY_NODE}/shoulder_wrist_axis", mg.Cylinder(1.0, AXIS_RADIUS), AXIS_RGBA,
                   segment_matrix(p["S"], p["W"]))
@@ -768,8 +774,8 @@ class ArmViewer:
     def _reference_swivel(self, p: dict[str, Any], Pm: FloatArray) -> float:
         from exo_ctrl.estimation.reference import reference_swivel
 
-        return float(reference_swivel(p["S"], p["W"], Pm, self.arm.upper_arm_length,
-                                      self.arm.forearm_length, self.arm.down))
+        U, L = p["UL"]
+        return float(reference_swivel(p["S"], p["W"], Pm, U, L, self.arm.down))
 
     def draw_head_target(self, p_world_target: npt.ArrayLike,
                          q: npt.ArrayLike | None = None) -> float:
@@ -791,9 +797,10 @@ class ArmViewer:
             InvalidInputError: ``p_world_target`` is not a finite (3,) vector.
         """
         Pm = _point(p_world_target, "p_world_target")
-        qv = self._current(q)
+        return self._draw_head_target_parts(self._swivel_parts(self._current(q)), Pm)
+
+    def _draw_head_target_parts(self, p: dict[str, Any], Pm: FloatArray) -> float:
         _, mg, _, _ = _meshcat()
-        p = self._swivel_parts(qv)
         ball = np.eye(4)
         ball[:3, 3] = Pm
         self._set(f"{OVERLAY_NODE}/head_target", mg.Sphere(TARGET_RADIUS), TARGET_RGBA, ball)
@@ -996,17 +1003,23 @@ class ArmViewer:
         """Aim the camera so that the arm (and ``extra_points``) fill the view.
 
         Args:
-            extra_points: More world points [m] to keep in view (e.g. the head target).
+            extra_points: More world points [m] to keep in view (e.g. the head target);
+                the only ones when no configuration is displayed.
             direction: World direction from the scene centre to the camera; default: in
                 front of the arm and more to its outer side, from above (right arm: +x, -y, +z).
             margin: Distance factor over the tightest fit (> 1 leaves a border).
         """
-        q = self._current(None)
-        p = self._swivel_parts(q)
         from exo_ctrl.kinematics import forward_kinematics
 
-        tool = forward_kinematics(self.arm, q, data=self._data)[:3, 3]
-        pts = np.array([p["S"], p["E"], p["W"], tool, *extra_points])
+        pts_list = [np.asarray(x, dtype=np.float64) for x in extra_points]
+        if self.q is not None:
+            p = self._swivel_parts(self.q)
+            tool = forward_kinematics(self.arm, self.q, data=self._data)[:3, 3]
+            pts_list += [p["S"], p["E"], p["W"], tool]
+        if not pts_list:
+            raise InvalidInputError("nothing to frame: display a configuration or give points",
+                                    name="extra_points")
+        pts = np.array(pts_list)
         center = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
         radius = max(float(np.max(np.linalg.norm(pts - center, axis=1))), 0.1) + 0.06
         if direction is None:
@@ -1026,31 +1039,37 @@ class ArmViewer:
 
     # -- trajectories
 
-    def play(self, q: npt.ArrayLike, *, t: npt.ArrayLike | None = None, dt: float | None = None,
-             fps: float = 30.0, markers: Mapping[str, npt.ArrayLike] | None = None,
+    def play(self, q: npt.ArrayLike | None, *, t: npt.ArrayLike | None = None,
+             dt: float | None = None, fps: float = 30.0,
+             markers: Mapping[str, npt.ArrayLike] | None = None,
              marker_offset: npt.ArrayLike = (0.0, 0.0, 0.0),
              chain: Sequence[str] = ("shoulder", "elbow", "wrist"),
              p_world_target: npt.ArrayLike | None = None, ellipsoid: bool = True,
              repetitions: int = 1, play: bool = True, progress: bool = False) -> int:
         """Play a trajectory as a meshcat animation (kept in the static page).
 
-        The arm, the shoulder-wrist axis, the elbow circle with phi = 0 and the
-        current elbow, the tool frame, the ellipsoid and the head target vector follow
-        q; measured joint centres (``markers``) are drawn beside the model as spheres,
-        those named in ``chain`` joined in that order. The trajectory is resampled at
-        ``fps`` (linear in time); gaps (rows of q or markers with NaN) are bridged
-        linearly for display.
+        With ``q``, the arm, the shoulder-wrist axis, the elbow circle with phi = 0 and
+        the current elbow, the tool frame, the ellipsoid and the head target vector
+        follow q; measured joint centres (``markers``) are drawn beside the model as
+        spheres, those named in ``chain`` joined in that order. Without ``q`` (measured
+        joint centres only) the arm is hidden and the axis, circle, swivel and head
+        target are drawn from the markers ``shoulder``, ``elbow`` and ``wrist`` (circle
+        of the measured segment lengths, their median over the recording). The
+        trajectory is resampled at ``fps`` (linear in time); gaps (rows of q or markers
+        with NaN) are bridged linearly for display.
 
         Args:
-            q: Joint positions [rad], shape (T, 7), T >= 1; NaN rows are bridged.
+            q: Joint positions [rad], shape (T, 7), T >= 1; NaN rows are bridged. None:
+                play the markers only.
             t: Sample times [s], (T,), strictly increasing; or give ``dt``.
             dt: Sample period [s] (when ``t`` is None; default 1/fps).
             fps: Animation frame rate [Hz].
             markers: Measured points [m] by name (e.g. shoulder, elbow, wrist), each (T, 3).
             marker_offset: Shift [m] (3,) added to the markers so they sit beside the model.
             chain: Marker names joined by segments, in order (missing names are skipped).
-            p_world_target: Head target Pm [m], (3,) or (T, 3), or None.
-            ellipsoid: Animate the wrist ellipsoid.
+            p_world_target: Head target Pm [m], (3,) or (T, 3), or None (shifted by
+                ``marker_offset`` too when there is no q).
+            ellipsoid: Animate the wrist ellipsoid (needs q).
             repetitions: How many times the animation plays.
             play: Start playing when the page opens.
             progress: Show a tqdm progress bar over the frames.
@@ -1060,25 +1079,35 @@ class ArmViewer:
 
         Raises:
             InvalidInputError: Bad shapes, inf in q, q or a marker without any finite row,
-                non-finite or non-increasing t.
+                non-finite or non-increasing t, no q and not the three joint-centre markers.
         """
         _, mg, animation, _ = _meshcat()
         from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
+        from tqdm import tqdm
 
         from exo_ctrl.kinematics import forward_kinematics
 
-        qs = _validate.as_float_array(q, "q")
-        if qs.ndim == 1:
-            qs = qs[None]
-        if qs.ndim != 2 or qs.shape[1] != 7 or qs.shape[0] < 1:
-            raise InvalidInputError(f"q must have shape (T, 7), got {qs.shape}", name="q",
-                                    value=q)
-        if np.any(np.isinf(qs)):
-            raise InvalidInputError("q must not contain inf", name="q")
-        T = qs.shape[0]
-        q_ok = np.all(np.isfinite(qs), axis=1)
-        if not np.any(q_ok):
-            raise InvalidInputError("q has no finite row", name="q")
+        qs: FloatArray | None = None
+        if q is not None:
+            qs = _validate.as_float_array(q, "q")
+            if qs.ndim == 1:
+                qs = qs[None]
+            if qs.ndim != 2 or qs.shape[1] != 7 or qs.shape[0] < 1:
+                raise InvalidInputError(f"q must have shape (T, 7), got {qs.shape}", name="q",
+                                        value=q)
+            if np.any(np.isinf(qs)):
+                raise InvalidInputError("q must not contain inf", name="q")
+            T = qs.shape[0]
+        else:
+            need = ("shoulder", "elbow", "wrist")
+            if markers is None or any(k not in markers for k in need):
+                raise InvalidInputError("without q, markers must hold 'shoulder', 'elbow' and "
+                                        f"'wrist' (T, 3); got {sorted(markers or {})}",
+                                        name="markers")
+            T = int(np.shape(markers["wrist"])[0]) if np.ndim(markers["wrist"]) == 2 else 0
+            if T < 1:
+                raise InvalidInputError("markers['wrist'] must have shape (T, 3) with T >= 1",
+                                        name="markers")
         rate = _validate.positive_length(fps, "fps")
         if t is None:
             period = 1.0 / rate if dt is None else _validate.positive_length(dt, "dt")
@@ -1093,14 +1122,16 @@ class ArmViewer:
         n_frames = max(1, int(math.floor((times[-1] - times[0]) * rate + 1e-9)) + 1)
         tf = times[0] + np.arange(n_frames) / rate
 
-        def resample(x: FloatArray) -> FloatArray:
+        def bridge(x: FloatArray, name: str) -> FloatArray:
+            """Resample (T, d) at the frame times, bridging NaN rows linearly."""
+            ok = np.all(np.isfinite(x), axis=1)
+            if not np.any(ok):
+                raise InvalidInputError(f"{name} has no finite row", name=name)
             if T == 1:
                 return np.repeat(x[:1], n_frames, axis=0)
-            return np.stack([np.interp(tf, times, x[:, j]) for j in range(x.shape[1])], axis=1)
+            return np.stack([np.interp(tf, times[ok], x[ok, j]) for j in range(x.shape[1])], 1)
 
-        if not np.all(q_ok):  # rows with NaN (e.g. marker gaps) are bridged for display
-            qs = np.stack([np.interp(times, times[q_ok], qs[q_ok, j]) for j in range(7)], 1)
-        qf = resample(qs)
+        qf = None if qs is None else bridge(qs, "q")
         mk: dict[str, FloatArray] = {}
         offset = _point(marker_offset, "marker_offset")
         for name, val in (markers or {}).items():
@@ -1108,14 +1139,12 @@ class ArmViewer:
             if arr.shape != (T, 3):
                 raise InvalidInputError(f"markers[{name!r}] must have shape ({T}, 3), got "
                                         f"{arr.shape}", name="markers")
-            ok = np.all(np.isfinite(arr), axis=1)
-            if not np.any(ok):
-                raise InvalidInputError(f"markers[{name!r}] has no finite sample", name="markers")
+            if np.any(np.isinf(arr)):
+                raise InvalidInputError(f"markers[{name!r}] must not contain inf", name="markers")
             if not re.fullmatch(r"[A-Za-z0-9_.-]+", str(name)):
                 raise InvalidInputError(f"marker name {name!r} must be letters, digits, _ . -",
                                         name="markers")
-            filled = np.stack([np.interp(times, times[ok], arr[ok, j]) for j in range(3)], 1)
-            mk[str(name)] = resample(filled) + offset
+            mk[str(name)] = bridge(arr, f"markers[{name!r}]") + offset
         target: FloatArray | None = None
         if p_world_target is not None:
             tg = _validate.as_float_array(p_world_target, "p_world_target")
@@ -1125,36 +1154,51 @@ class ArmViewer:
                 raise InvalidInputError(f"p_world_target must be (3,) or ({T}, 3), got "
                                         f"{tg.shape}", name="p_world_target")
             _validate.check_finite(tg, "p_world_target")
-            target = resample(np.array(tg))
+            target = bridge(np.array(tg), "p_world_target") + (0.0 if qf is not None else offset)
         reps = int(repetitions)
         if reps < 1:
             raise InvalidInputError(f"repetitions must be >= 1, got {repetitions!r}",
                                     name="repetitions")
+        lengths = None
+        if qf is None:
+            lengths = (float(np.median(np.linalg.norm(mk["elbow"] - mk["shoulder"], axis=1))),
+                       float(np.median(np.linalg.norm(mk["wrist"] - mk["elbow"], axis=1))))
+
+        def parts(k: int) -> dict[str, Any]:
+            if qf is not None:
+                return self._swivel_parts(qf[k])
+            return self._parts_from_points(mk["shoulder"][k], mk["elbow"][k], mk["wrist"][k],
+                                           lengths)
 
         # Static scene at the first frame (what the page shows before it plays).
         self.clear_overlays()
         self.show_ghosts(np.zeros((0, 7)))
-        self.display(qf[0])
-        self.draw_swivel()
-        self.draw_tool_frame()
-        if ellipsoid:
-            self.draw_ellipsoid()
+        if qf is not None:
+            self.display(qf[0])
+            self.draw_tool_frame()
+            if ellipsoid:
+                self.draw_ellipsoid()
+        else:
+            self.q = None
+        self.vis[ARM_NODE].set_property("visible", qf is not None)
+        self._draw_swivel_parts(parts(0))
         if target is not None:
-            self.draw_head_target(target[0])
+            self._draw_head_target_parts(parts(0), target[0])
         names = list(mk)
         links = [(a, b) for a, b in zip(chain, chain[1:], strict=False) if a in mk and b in mk]
         for name in names:
-            self._set(f"{MARKER_NODE}/{name}", mg.Sphere(MARKER_RADIUS), MARKER_RGBA)
+            ball = np.eye(4)
+            ball[:3, 3] = mk[name][0]
+            self._set(f"{MARKER_NODE}/{name}", mg.Sphere(MARKER_RADIUS), MARKER_RGBA, ball)
         for a, b in links:
-            self._set(f"{MARKER_NODE}/{a}-{b}", mg.Cylinder(1.0, AXIS_RADIUS * 1.5), MARKER_RGBA)
+            self._set(f"{MARKER_NODE}/{a}-{b}", mg.Cylinder(1.0, AXIS_RADIUS * 1.5), MARKER_RGBA,
+                      segment_matrix(mk[a][0], mk[b][0]))
 
         anim = animation.Animation(default_framerate=rate)
         model, data = self.arm.model, self._data
         gdata = self.geometry.createData()
         base = f"{OVERLAY_NODE}/swivel"
         seen: list[FloatArray] = []
-        from tqdm import tqdm
-
         for k in tqdm(range(n_frames), desc="frames", unit="frame", disable=not progress):
             fv = anim.at_frame(self.vis, k)
 
@@ -1165,18 +1209,22 @@ class ArmViewer:
                 node.set_property("quaternion", "quaternion", quat)
                 node.set_property("scale", "vector3", scale)
 
-            pin.forwardKinematics(model, data, qf[k])
-            pin.updateGeometryPlacements(model, data, self.geometry, gdata)
-            for gid, g in enumerate(self.geometry.geometryObjects):
-                M = applyScalingOnHomegeneousTransform(gdata.oMg[gid].homogeneous, g.meshScale)
-                put(self._viz.getViewerNodeName(g, pin.GeometryType.VISUAL), M)
-            p = self._swivel_parts(qf[k])
+            p = parts(k)
+            if qf is not None:
+                pin.forwardKinematics(model, data, qf[k])
+                pin.updateGeometryPlacements(model, data, self.geometry, gdata)
+                for gid, g in enumerate(self.geometry.geometryObjects):
+                    M = applyScalingOnHomegeneousTransform(gdata.oMg[gid].homogeneous,
+                                                           g.meshScale)
+                    put(self._viz.getViewerNodeName(g, pin.GeometryType.VISUAL), M)
+                T_tool = forward_kinematics(self.arm, qf[k], data=data)
+                put(f"{OVERLAY_NODE}/tool_frame", T_tool)
+                if ellipsoid:
+                    put(f"{OVERLAY_NODE}/ellipsoid", self._ellipsoid_matrix(qf[k]))
+                seen.append(T_tool[:3, 3])
             put(f"{OVERLAY_NODE}/shoulder_wrist_axis", segment_matrix(p["S"], p["W"]))
             put(base, p["M"])
             put(f"{base}/current", _rot_z(p["phi"]))
-            put(f"{OVERLAY_NODE}/tool_frame", forward_kinematics(self.arm, qf[k], data=data))
-            if ellipsoid:
-                put(f"{OVERLAY_NODE}/ellipsoid", self._ellipsoid_matrix(qf[k]))
             if target is not None:
                 ball = np.eye(4)
                 ball[:3, 3] = target[k]
@@ -1191,20 +1239,11 @@ class ArmViewer:
                 put(f"{MARKER_NODE}/{name}", ball)
             for a, b in links:
                 put(f"{MARKER_NODE}/{a}-{b}", segment_matrix(mk[a][k], mk[b][k]))
-            if k == 0:
-                for name in names:
-                    ball = np.eye(4)
-                    ball[:3, 3] = mk[name][0]
-                    self.vis[f"{MARKER_NODE}/{name}"].set_transform(ball)
-                for a, b in links:
-                    self.vis[f"{MARKER_NODE}/{a}-{b}"].set_transform(
-                        segment_matrix(mk[a][0], mk[b][0]))
-            seen.extend([p["E"], p["W"], forward_kinematics(self.arm, qf[k], data=data)[:3, 3]])
+            seen.extend([p["S"], p["E"], p["W"]])
         self.vis.set_animation(anim, play=play, repetitions=reps)
         for m in mk.values():
             seen.extend([m.min(axis=0), m.max(axis=0)])
         if target is not None:
             seen.extend([target.min(axis=0), target.max(axis=0)])
-        lo, hi = np.min(seen, axis=0), np.max(seen, axis=0)
-        self.frame_camera(extra_points=[lo, hi])
+        self.frame_camera(extra_points=[np.min(seen, axis=0), np.max(seen, axis=0)])
         return n_frames

@@ -13,7 +13,9 @@ or --png the viewer is served live on 127.0.0.1 and its URL printed.
     python scripts/show_pose.py --target 0.25 -0.2 -0.3 --swivel-deg -40 --html ik.html
     python scripts/show_pose.py --trajectory rec.npz            # live, Ctrl-C to stop
 
-A trajectory file is a NumPy .npz with ``q`` (T, 7) [rad], optionally ``t`` (T,) [s]
+A trajectory file is a NumPy .npz with ``q`` (T, 7) [rad] (or, for measured joint
+centres only, no q: the arm is hidden and the swivel drawn from the centres),
+optionally ``t`` (T,) [s]
 (or a scalar ``dt`` [s]; default 0.01 s), measured joint centres ``p_world_<name>``
 (T, 3) [m] (e.g. p_world_shoulder, p_world_elbow, p_world_wrist; drawn beside the
 model), a head target ``p_world_target`` (3,) or (T, 3) [m], and the subject's
@@ -126,14 +128,18 @@ def load_trajectory(path: Path) -> dict[str, Any]:
     except (OSError, ValueError) as err:
         raise DataFormatError(f"cannot read trajectory {path} as a NumPy .npz: {err}",
                               file=str(path)) from err
-    if "q" not in data:
+    centres = {"p_world_shoulder", "p_world_elbow", "p_world_wrist"}
+    if "q" not in data and not centres <= set(data):
         raise DataFormatError(f"trajectory {path} has no 'q' array (T, 7) of joint positions "
-                              f"[rad]; it has: {', '.join(sorted(data)) or 'nothing'}",
+                              "[rad] nor the measured centres p_world_shoulder, p_world_elbow, "
+                              f"p_world_wrist; it has: {', '.join(sorted(data)) or 'nothing'}",
                               file=str(path))
-    q = np.asarray(data["q"], dtype=np.float64)
-    if q.ndim != 2 or q.shape[1] != 7 or q.shape[0] < 1:
-        raise DataFormatError(f"'q' in {path} must have shape (T, 7) with T >= 1, got {q.shape}",
-                              file=str(path))
+    q = None
+    if "q" in data:
+        q = np.asarray(data["q"], dtype=np.float64)
+        if q.ndim != 2 or q.shape[1] != 7 or q.shape[0] < 1:
+            raise DataFormatError(f"'q' in {path} must have shape (T, 7) with T >= 1, got "
+                                  f"{q.shape}", file=str(path))
     out: dict[str, Any] = {"q": q, "t": None, "dt": DEFAULT_DT, "markers": {}, "target": None,
                            "upper_arm_length": None, "forearm_length": None}
     for key in ("upper_arm_length", "forearm_length"):
@@ -253,13 +259,28 @@ def main(argv: list[str] | None = None) -> int:
                             markers=traj["markers"], marker_offset=args.marker_offset_m,
                             p_world_target=target, ellipsoid=not args.no_ellipsoid,
                             progress=True)
-            q0 = traj["q"][0]
-            rows.append({"label": "first frame", "q_rad": q0.tolist(),
-                         "swivel_rad": float(exo_ctrl.swivel_angle(arm, q0)),
-                         "within_limits": bool(arm.within_limits(q0))})
+            mk = traj["markers"]
+            if traj["q"] is not None:
+                ok = np.flatnonzero(np.all(np.isfinite(traj["q"]), axis=1))
+                q0 = traj["q"][ok[0]]
+                rows.append({"label": "first frame", "q_rad": q0.tolist(),
+                             "swivel_rad": float(exo_ctrl.swivel_angle(arm, q0)),
+                             "within_limits": bool(arm.within_limits(q0))})
+            samples = len(traj["q"]) if traj["q"] is not None else len(mk["wrist"])
             summary["frames"] = n
-            summary["samples"] = int(traj["q"].shape[0])
-            summary["markers"] = sorted(traj["markers"])
+            summary["samples"] = int(samples)
+            summary["markers"] = sorted(mk)
+            if {"shoulder", "elbow", "wrist"} <= set(mk):
+                S, E, W = (mk[k] for k in ("shoulder", "elbow", "wrist"))
+                ok = np.all(np.isfinite(np.hstack([S, E, W])), axis=1)
+                phi = np.full(samples, np.nan)
+                if np.any(ok):
+                    phi[ok] = exo_ctrl.swivel_from_points(S[ok], E[ok], W[ok], arm.down)
+                    print(f"measured swivel over {int(ok.sum())} of {samples} samples: "
+                          f"{np.degrees(np.nanmin(phi)):.1f} .. "
+                          f"{np.degrees(np.nanmax(phi)):.1f} deg")
+                summary["measured_swivel_deg"] = [None if np.isnan(x) else math.degrees(x)
+                                                  for x in phi]
         else:
             ghosts = None
             labels = None
@@ -294,7 +315,8 @@ def main(argv: list[str] | None = None) -> int:
             viewer.frame_camera(extra_points=extra, direction=args.camera_dir)
         summary["configurations"] = rows
         summary["head_target"] = None if target is None else np.asarray(target).tolist()
-        print(_table(rows))
+        if rows:
+            print(_table(rows))
         if "feasible_swivel_deg" in summary:
             shown = summary["feasible_swivel_deg"][branches[pick]]
             print(f"feasible swivel of {branches[pick]} (green arcs) [deg]: "

@@ -110,6 +110,13 @@ def test_trajectory_plays_and_bad_files_fail(show_pose, tmp_path, capsys):
     np.savez(bad, t=t)
     assert show_pose.main(["--trajectory", str(bad), "--html", str(page)]) == 1
     assert "has no 'q'" in capsys.readouterr().err
+    centres = tmp_path / "centres.npz"
+    np.savez(centres, t=t, p_world_shoulder=c.shoulder, p_world_elbow=c.elbow,
+             p_world_wrist=c.wrist)
+    assert show_pose.main(["--trajectory", str(centres), "--html", str(page), "--json",
+                           str(js)]) == 0
+    measured = json.loads(js.read_text())["measured_swivel_deg"]
+    np.testing.assert_allclose(np.radians(measured), exo_ctrl.swivel_angle(arm, q), atol=1e-9)
     assert show_pose.main(["--trajectory", str(tmp_path / "none.npz"), "--html", str(page)]) == 1
     assert show_pose.main(["--target", "0.3", "0", "0", "--html", str(page)]) == 2
 

@@ -328,6 +328,30 @@ def test_trajectory_bridges_nan_rows_and_joins_only_the_chain(arm, rng):
     assert not any("chest-" in p or "-chest" in p for p in scene.objects)
 
 
+def test_markers_only_playback_draws_the_swivel_of_the_measured_centres(arm, rng):
+    """Without q the arm is hidden; the circle and swivel come from the measured S, E, W."""
+    q = arm.neutral() + np.cumsum(rng.normal(0.0, 0.08, (6, 7)), axis=0)
+    c = exo_ctrl.joint_centers(arm, q)
+    offset = np.array([0.0, -0.3, 0.0])
+    viewer = ArmViewer(arm)
+    viewer.play(None, dt=0.1, fps=10.0, marker_offset=offset,
+                markers={"shoulder": c.shoulder, "elbow": c.elbow, "wrist": c.wrist})
+    scene = Scene(viewer.static_html())
+    assert scene.properties[f"{ROOT}/arm"]["visible"] is False
+    S0, W0 = c.shoulder[0] + offset, c.wrist[0] + offset
+    M = scene.world(f"{ROOT}/overlays/swivel")
+    ring = np.array([_point(M, (math.cos(a), math.sin(a), 0.0)) for a in np.linspace(0, 6, 13)])
+    np.testing.assert_allclose(np.linalg.norm(ring - S0, axis=1), arm.upper_arm_length, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(ring - W0, axis=1), arm.forearm_length, atol=1e-9)
+    clips = {a["path"]: a["clip"] for a in scene.animation}
+    keys = {tr["name"]: tr["keys"] for tr in clips[f"{ROOT}/overlays/swivel/current"]["tracks"]}
+    for k in range(6):
+        x, y, z, w = keys[".quaternion"][k]["value"]
+        phi = float(exo_ctrl.swivel_angle(arm, q[k]))
+        assert abs(math.remainder(2.0 * math.atan2(z, w) - phi, 2.0 * math.pi)) < 1e-9
+    assert not any(p.startswith(f"{ROOT}/arm/") for p in clips)
+
+
 def test_root_shift_and_projection_agree(arm):
     """/meshcat is shifted by -target and project() puts the target at the image centre."""
     viewer, scene = _viewer_at(arm, arm.neutral())
@@ -368,10 +392,12 @@ def test_bad_inputs_raise_invalid_input(arm):
         viewer.look_at([0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
     with pytest.raises(InvalidInputError, match="increasing"):
         viewer.play(np.zeros((3, 7)), t=[0.0, 0.2, 0.1])
-    with pytest.raises(InvalidInputError, match="no finite sample"):
+    with pytest.raises(InvalidInputError, match="no finite row"):
         viewer.play(np.zeros((2, 7)), markers={"elbow": np.full((2, 3), np.nan)})
     with pytest.raises(InvalidInputError, match="no finite row"):
         viewer.play(np.full((2, 7), np.nan))
+    with pytest.raises(InvalidInputError, match="without q, markers must hold"):
+        viewer.play(None, markers={"elbow": np.zeros((2, 3))})
     with pytest.raises(InvalidInputError, match="repetitions"):
         viewer.play(np.zeros((2, 7)), repetitions=0)
     with pytest.raises(InvalidInputError, match="no meshcat scene"):
