@@ -172,12 +172,12 @@ def _solve_branches(arm: exo_ctrl.Arm, T: np.ndarray, swivel: float
 
 
 def _table(rows: list[dict[str, Any]]) -> str:
-    head = f"{'config':<26}" + "".join(f"{f'q{i + 1}':>8}" for i in range(7)) + \
+    head = f"{'config':<30}" + "".join(f"{f'q{i + 1}':>8}" for i in range(7)) + \
         f"{'swivel':>9}{'limits':>8}"
     lines = [head + "   [deg]", "-" * len(head)]
     for r in rows:
         q = "".join(f"{math.degrees(x):8.1f}" for x in r["q_rad"])
-        lines.append(f"{r['label']:<26}{q}{math.degrees(r['swivel_rad']):9.1f}"
+        lines.append(f"{r['label']:<30}{q}{math.degrees(r['swivel_rad']):9.1f}"
                      f"{'ok' if r['within_limits'] else 'OUT':>8}")
     return "\n".join(lines)
 
