@@ -343,3 +343,61 @@ def test_fit_errors(rng):
         fit_head_target(S, E, W, C, np.tile(np.eye(3), (7, 1, 1)))
     with pytest.raises(InvalidInputError):
         fit_head_target(S, E, W, C, 2 * np.eye(3))
+
+
+def test_left_arm_is_the_mirror_image(rng):
+    """Mirroring a right-arm scene about the sagittal plane negates phi_ref (the left arm)."""
+    s = sample_reaching_workspace(2000, rng)
+    M = np.diag([1.0, -1.0, 1.0])
+    phi = reference_swivel(s.p_shoulder, s.p_wrist, s.p_target, U, L)
+    phim = reference_swivel(s.p_shoulder @ M, s.p_wrist @ M, s.p_target @ M, U, L)
+    np.testing.assert_allclose(wrap(phim + phi), 0.0, atol=1e-9)
+    phin, _ = reference_swivel_numeric(s.p_shoulder[:50] @ M, s.p_wrist[:50] @ M,
+                                       s.p_target[:50] @ M, U, L, grid=24)
+    np.testing.assert_allclose(wrap(phin - phim[:50]), 0.0, atol=2e-6)
+
+
+def test_empty_batch():
+    """A batch of zero frames gives empty results, not an error."""
+    phi, fl = reference_swivel(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(3), U, L,
+                               return_flags=True)
+    assert phi.shape == (0,) and fl.shape == (0,)
+
+
+def test_evaluate_reference_script_smoke(tmp_path):
+    """scripts/evaluate_reference.py runs on a small sample and writes its JSON and figure."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "evaluate_reference.py"
+    spec = importlib.util.spec_from_file_location("evaluate_reference", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)  # type: ignore[union-attr]
+    out = tmp_path / "r.json"
+    assert mod.main(["--n", "40", "--grid", "24", "--exo-configs", "30", "--json", str(out),
+                     "--plots", str(tmp_path)]) == 0
+    res = json.loads(out.read_text())
+    assert res["swivel"]["n"] == 40 and res["swivel"]["n_diff_above_1e-5_rad"] == 0
+    assert (tmp_path / "reference_swivel_check.png").is_file()
+
+
+def test_bench_reference_smoke():
+    """The reference benchmark module runs under scripts/bench.py --quick."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "bench.py"
+    import sys
+
+    spec = importlib.util.spec_from_file_location("bench", path)
+    mod = importlib.util.module_from_spec(spec)
+    saved = sys.modules.get("bench")
+    sys.modules["bench"] = mod
+    try:
+        spec.loader.exec_module(mod)  # type: ignore[union-attr]
+        assert mod.main(["--only", "reference", "--quick"]) == 0
+    finally:
+        if saved is None:
+            sys.modules.pop("bench", None)
+        else:
+            sys.modules["bench"] = saved
