@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -31,7 +33,7 @@ def check_finite(arr: FloatArray, name: str) -> None:
 
 
 def vectors(value: object, name: str, dim: int) -> tuple[FloatArray, bool]:
-    """Validate a vector (dim,) or a batch (N, dim); return a (N, dim) array and whether it was batched."""
+    """Validate a vector (dim,) or batch (N, dim); return (N, dim) and whether it was batched."""
     arr = as_float_array(value, name)
     if arr.ndim == 1 and arr.shape[0] == dim:
         check_finite(arr, name)
@@ -46,6 +48,18 @@ def vectors(value: object, name: str, dim: int) -> tuple[FloatArray, bool]:
 def joint_vectors(value: object, nq: int, name: str = "q") -> tuple[FloatArray, bool]:
     """Validate joint positions of shape (nq,) or (N, nq)."""
     return vectors(value, name, nq)
+
+
+def joint_vector_fast(value: object, nq: int, name: str = "q") -> FloatArray:
+    """Validate one joint vector (nq,) cheaply (the control-loop path); same errors as vectors()."""
+    if (type(value) is np.ndarray and value.shape == (nq,) and value.dtype == np.float64
+            and math.isfinite(value.dot(value))):
+        return value
+    arr, batched = vectors(value, name, nq)
+    if batched:
+        raise InvalidInputError(f"{name} must have shape ({nq},), got {arr.shape}", name=name,
+                                value=value)
+    return arr[0]
 
 
 def unit_vector(value: object, name: str) -> FloatArray:
@@ -76,7 +90,7 @@ def positive_length(value: object, name: str) -> float:
 
 
 def poses(value: object, name: str = "T", *, tol: float = 1e-6) -> tuple[FloatArray, bool]:
-    """Validate homogeneous transforms (4, 4) or (N, 4, 4): finite, orthonormal rotation, last row 0 0 0 1."""
+    """Validate transforms (4, 4) or (N, 4, 4): finite, orthonormal rotation, last row 0 0 0 1."""
     arr = as_float_array(value, name)
     if arr.shape == (4, 4):
         batched = False

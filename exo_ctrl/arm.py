@@ -86,6 +86,7 @@ class Arm:
             [N m], shape (7,) (both from the URDF ``<dynamics>``).
         tool_frame: Name of the tool frame; ``tool_frame_id`` its index in ``model``.
         T_flange_tool: Pose of the tool in the frame of joint 7 (4x4).
+        M_flange_tool: The same as a ``pin.SE3`` (do not modify it).
         axes: Joint axes in the world frame at q = 0, unit, shape (7, 3).
         points: Joint origins in the world frame at q = 0 (a point on each axis) [m], (7, 3).
         p_world_shoulder: Shoulder centre S [m], fixed in the world, shape (3,).
@@ -115,6 +116,7 @@ class Arm:
     tool_frame: str
     tool_frame_id: int
     T_flange_tool: FloatArray
+    M_flange_tool: pin.SE3
     axes: FloatArray
     points: FloatArray
     p_world_shoulder: FloatArray
@@ -509,6 +511,7 @@ def load_arm(
         tool_frame=tool_frame,
         tool_frame_id=tool_id,
         T_flange_tool=_readonly(T_flange_tool),
+        M_flange_tool=pin.SE3(model.frames[tool_id].placement),
         axes=_readonly(axes),
         points=_readonly(points),
         p_world_shoulder=_readonly(S),

@@ -22,6 +22,10 @@ class JointCenters(NamedTuple):
     wrist: FloatArray
 
 
+def _is_single(q: npt.ArrayLike) -> bool:
+    return np.ndim(q) == 1
+
+
 def forward_kinematics(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None) -> FloatArray:
     """Pose of the tool frame in the world, T_world_tool.
 
@@ -36,15 +40,18 @@ def forward_kinematics(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = No
     Raises:
         InvalidInputError: ``q`` has the wrong shape or is not finite.
     """
-    qs, batched = _validate.joint_vectors(q, 7)
     data = arm.default_data() if data is None else data
-    model = arm.model
-    X = model.frames[arm.tool_frame_id].placement
+    model, X = arm.model, arm.M_flange_tool
+    if _is_single(q):
+        qv = _validate.joint_vector_fast(q, 7)
+        pin.forwardKinematics(model, data, qv)
+        return (data.oMi[7] * X).homogeneous
+    qs, _ = _validate.joint_vectors(q, 7)
     out = np.empty((qs.shape[0], 4, 4))
     for k in range(qs.shape[0]):
         pin.forwardKinematics(model, data, qs[k])
         out[k] = (data.oMi[7] * X).homogeneous
-    return out if batched else out[0]
+    return out
 
 
 def joint_centers(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None) -> JointCenters:
@@ -61,18 +68,22 @@ def joint_centers(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None) -
     Raises:
         InvalidInputError: ``q`` has the wrong shape or is not finite.
     """
-    qs, batched = _validate.joint_vectors(q, 7)
     data = arm.default_data() if data is None else data
     model = arm.model
+    pe, pw = arm.p_j3_elbow, arm.p_j4_wrist
+    if _is_single(q):
+        qv = _validate.joint_vector_fast(q, 7)
+        pin.forwardKinematics(model, data, qv)
+        oMi = data.oMi
+        return JointCenters(arm.p_world_shoulder.copy(), oMi[3].act(pe), oMi[4].act(pw))
+    qs, _ = _validate.joint_vectors(q, 7)
     n = qs.shape[0]
     elbow = np.empty((n, 3))
     wrist = np.empty((n, 3))
-    pe, pw = arm.p_j3_elbow, arm.p_j4_wrist
     for k in range(n):
         pin.forwardKinematics(model, data, qs[k])
-        elbow[k] = data.oMi[3].act(pe)
-        wrist[k] = data.oMi[4].act(pw)
+        oMi = data.oMi
+        elbow[k] = oMi[3].act(pe)
+        wrist[k] = oMi[4].act(pw)
     shoulder = np.broadcast_to(arm.p_world_shoulder, (n, 3)).copy()
-    if batched:
-        return JointCenters(shoulder, elbow, wrist)
-    return JointCenters(shoulder[0], elbow[0], wrist[0])
+    return JointCenters(shoulder, elbow, wrist)

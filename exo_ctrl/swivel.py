@@ -32,6 +32,7 @@ never a NaN:
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,6 +98,41 @@ def _frame(S: FloatArray, W: FloatArray, a: FloatArray) -> tuple[FloatArray, ...
     flags[np.abs(an) > ILL_CONDITIONED_COS] |= SwivelFlag.ILL_CONDITIONED
     v = np.cross(n, u)
     return n, u, v, D, flags
+
+
+def _swivel_scalar(S: FloatArray, E: FloatArray, W: FloatArray,
+                   a: FloatArray) -> tuple[float, int]:
+    """Scalar swivel angle and flags in plain floats (the control-loop path of Eq. 6 inverted)."""
+    sx, sy, sz = float(S[0]), float(S[1]), float(S[2])
+    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
+    dx, dy, dz = float(W[0]) - sx, float(W[1]) - sy, float(W[2]) - sz
+    wx, wy, wz = float(E[0]) - sx, float(E[1]) - sy, float(E[2]) - sz
+    flags = 0
+    D = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if D < _EPS_LENGTH:
+        nx, ny, nz = ax, ay, az
+        flags |= SwivelFlag.WRIST_AT_SHOULDER
+    else:
+        nx, ny, nz = dx / D, dy / D, dz / D
+    an = ax * nx + ay * ny + az * nz
+    ux, uy, uz = ax - an * nx, ay - an * ny, az - an * nz
+    un = math.sqrt(ux * ux + uy * uy + uz * uz)
+    if un < _EPS_PARALLEL:
+        b = _fallback_reference(np.asarray(a, dtype=np.float64))
+        bn = float(b[0]) * nx + float(b[1]) * ny + float(b[2]) * nz
+        ux, uy, uz = float(b[0]) - bn * nx, float(b[1]) - bn * ny, float(b[2]) - bn * nz
+        un = math.sqrt(ux * ux + uy * uy + uz * uz)
+        flags |= SwivelFlag.AXIS_ALONG_DOWN
+    ux, uy, uz = ux / un, uy / un, uz / un
+    if abs(an) > ILL_CONDITIONED_COS:
+        flags |= SwivelFlag.ILL_CONDITIONED
+    vx, vy, vz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
+    x = wx * ux + wy * uy + wz * uz
+    y = wx * vx + wy * vy + wz * vz
+    if math.hypot(x, y) <= 1e-12 * max(1.0, math.sqrt(wx * wx + wy * wy + wz * wz)):
+        return 0.0, flags | SwivelFlag.ELBOW_ON_AXIS
+    phi = math.atan2(y, x)
+    return (math.pi if phi == -math.pi else phi), flags
 
 
 def swivel_frame(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
@@ -192,11 +228,11 @@ def elbow_circle(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike, upper_arm_le
         cos_omega = (U * U + D * D - L * L) / (2.0 * U * D)
     cos_omega = np.where(D < _EPS_LENGTH, 1.0 if U < L else -1.0, cos_omega)
     tol = 1e-12
-    unreachable = (D > U + L + tol) | (D < abs(U - L) - tol)
+    unreachable = (U + L + tol < D) | (abs(U - L) - tol > D)
     flags[unreachable] |= SwivelFlag.UNREACHABLE
     cos_omega = np.clip(cos_omega, -1.0, 1.0)
     R = U * np.sqrt(np.maximum(0.0, 1.0 - cos_omega * cos_omega))
-    flags[R <= 1e-12 * max(U, L)] |= SwivelFlag.STRETCHED
+    flags[1e-12 * max(U, L) >= R] |= SwivelFlag.STRETCHED
     center = S + (U * cos_omega)[:, None] * n
     out = _squeeze(bs or bw, n, u, v, center, R, D, flags)
     return ElbowCircle(*out)
@@ -227,6 +263,9 @@ def swivel_from_points(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike,
     E, be = _points(p_elbow, "p_elbow")
     W, bw = _points(p_wrist, "p_wrist")
     a = _validate.unit_vector(down, "down")
+    if not (bs or be or bw):
+        phi_s, flags_s = _swivel_scalar(S[0], E[0], W[0], a)
+        return (phi_s, flags_s) if return_flags else phi_s
     S, E, W = np.broadcast_arrays(S, E, W)
     n, u, v, _D, flags = _frame(S, W, a)
     w = E - S
@@ -263,5 +302,8 @@ def swivel_angle(arm: object, q: npt.ArrayLike, *, return_flags: bool = False,
     from exo_ctrl.kinematics import joint_centers
 
     c = joint_centers(arm, q, data=data)  # type: ignore[arg-type]
+    if np.ndim(c.elbow) == 1:  # validated centres and a unit down: skip re-validation
+        phi, flags = _swivel_scalar(c.shoulder, c.elbow, c.wrist, arm.down)  # type: ignore[attr-defined]
+        return (phi, flags) if return_flags else phi
     return swivel_from_points(c.shoulder, c.elbow, c.wrist, arm.down,  # type: ignore[attr-defined]
                               return_flags=return_flags)

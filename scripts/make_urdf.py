@@ -69,24 +69,104 @@ class LinkSpec:
 
 
 d2r = math.pi / 180.0
-U, L = UPPER_ARM, FOREARM
 
-JOINTS = [
-    JointSpec("shoulder_abduction", "base_link", "shoulder_link1", (0, 0, 0), A1,
-              -140 * d2r, 140 * d2r, 60.0, 3.0, 0.60, 0.40),
-    JointSpec("shoulder_flexion", "shoulder_link1", "shoulder_link2", (0, 0, 0), A2,
-              -140 * d2r, 140 * d2r, 60.0, 3.0, 0.50, 0.35),
-    JointSpec("shoulder_rotation", "shoulder_link2", "upper_arm", (0, 0, 0), (0, 0, 1),
-              -90 * d2r, 90 * d2r, 30.0, 3.0, 0.30, 0.25),
-    JointSpec("elbow_flexion", "upper_arm", "forearm", (0, 0, -U), (0, -1, 0),
-              0 * d2r, 150 * d2r, 30.0, 3.0, 0.30, 0.25),
-    JointSpec("wrist_pronation", "forearm", "wrist_link1", (0, 0, -L), (0, 0, 1),
-              -85 * d2r, 85 * d2r, 8.0, 4.0, 0.08, 0.06),
-    JointSpec("wrist_flexion", "wrist_link1", "wrist_link2", (0, 0, 0), (0, -1, 0),
-              -75 * d2r, 85 * d2r, 6.0, 4.0, 0.05, 0.04),
-    JointSpec("wrist_deviation", "wrist_link2", "hand_link", (0, 0, 0), (1, 0, 0),
-              -25 * d2r, 35 * d2r, 6.0, 4.0, 0.05, 0.04),
-]
+
+def joint_table(U: float = UPPER_ARM, L: float = FOREARM) -> list[JointSpec]:
+    """The seven joints for segment lengths U, L [m]."""
+    return [
+        JointSpec(
+            "shoulder_abduction",
+            "base_link",
+            "shoulder_link1",
+            (0, 0, 0),
+            A1,
+            -140 * d2r,
+            140 * d2r,
+            60.0,
+            3.0,
+            0.60,
+            0.40,
+        ),
+        JointSpec(
+            "shoulder_flexion",
+            "shoulder_link1",
+            "shoulder_link2",
+            (0, 0, 0),
+            A2,
+            -140 * d2r,
+            140 * d2r,
+            60.0,
+            3.0,
+            0.50,
+            0.35,
+        ),
+        JointSpec(
+            "shoulder_rotation",
+            "shoulder_link2",
+            "upper_arm",
+            (0, 0, 0),
+            (0, 0, 1),
+            -90 * d2r,
+            90 * d2r,
+            30.0,
+            3.0,
+            0.30,
+            0.25,
+        ),
+        JointSpec(
+            "elbow_flexion",
+            "upper_arm",
+            "forearm",
+            (0, 0, -U),
+            (0, -1, 0),
+            0 * d2r,
+            150 * d2r,
+            30.0,
+            3.0,
+            0.30,
+            0.25,
+        ),
+        JointSpec(
+            "wrist_pronation",
+            "forearm",
+            "wrist_link1",
+            (0, 0, -L),
+            (0, 0, 1),
+            -85 * d2r,
+            85 * d2r,
+            8.0,
+            4.0,
+            0.08,
+            0.06,
+        ),
+        JointSpec(
+            "wrist_flexion",
+            "wrist_link1",
+            "wrist_link2",
+            (0, 0, 0),
+            (0, -1, 0),
+            -75 * d2r,
+            85 * d2r,
+            6.0,
+            4.0,
+            0.05,
+            0.04,
+        ),
+        JointSpec(
+            "wrist_deviation",
+            "wrist_link2",
+            "hand_link",
+            (0, 0, 0),
+            (1, 0, 0),
+            -25 * d2r,
+            35 * d2r,
+            6.0,
+            4.0,
+            0.05,
+            0.04,
+        ),
+    ]
+
 
 _GREY, _BLUE, _ORANGE = "0.55 0.58 0.62 1", "0.20 0.45 0.85 1", "0.95 0.55 0.15 1"
 
@@ -95,34 +175,87 @@ def _cyl(r, h):
     return f'<cylinder radius="{r}" length="{h}"/>'
 
 
-LINKS = [
-    # Shoulder arc with its motor, behind and above the shoulder.
-    LinkSpec("shoulder_link1", 3.5, (-0.08, -0.06, 0.10), (0.16, 0.10, 0.12),
-             '<sphere radius="0.055"/>', (0, 0, 0), _GREY),
-    LinkSpec("shoulder_link2", 2.0, (-0.02, -0.10, 0.04), (0.10, 0.12, 0.10),
-             '<box size="0.05 0.05 0.08"/>', (0, -0.09, 0.02), _GREY),
-    # Upper-arm rail with the cuff and the rotation bearing.
-    LinkSpec("upper_arm", 3.0, (0, -0.05, -0.5 * U), (0.07, 0.07, 0.30),
-             _cyl(0.025, U), (0, 0, -0.5 * U), _BLUE),
-    LinkSpec("forearm", 1.6, (0, -0.04, -0.5 * L), (0.06, 0.06, 0.28),
-             _cyl(0.02, L), (0, 0, -0.5 * L), _BLUE),
-    LinkSpec("wrist_link1", 1.0, (0, 0, 0.06), (0.08, 0.08, 0.06),
-             '<sphere radius="0.03"/>', (0, 0, 0), _GREY),
-    LinkSpec("wrist_link2", 0.6, (0, -0.05, -0.02), (0.04, 0.08, 0.05),
-             '<box size="0.02 0.09 0.02"/>', (0, -0.045, 0), _GREY),
-    LinkSpec("hand_link", 0.5, (0, 0, -0.07), (0.05, 0.05, 0.10),
-             _cyl(0.015, HAND), (0, 0, -0.5 * HAND), _ORANGE),
-]
+def link_table(U: float = UPPER_ARM, L: float = FOREARM) -> list[LinkSpec]:
+    """The seven moving links for segment lengths U, L [m] (inertias use the nominal lengths)."""
+    return [
+        # Shoulder arc with its motor, behind and above the shoulder.
+        LinkSpec(
+            "shoulder_link1",
+            3.5,
+            (-0.08, -0.06, 0.10),
+            (0.16, 0.10, 0.12),
+            '<sphere radius="0.055"/>',
+            (0, 0, 0),
+            _GREY,
+        ),
+        LinkSpec(
+            "shoulder_link2",
+            2.0,
+            (-0.02, -0.10, 0.04),
+            (0.10, 0.12, 0.10),
+            '<box size="0.05 0.05 0.08"/>',
+            (0, -0.09, 0.02),
+            _GREY,
+        ),
+        # Upper-arm rail with the cuff and the rotation bearing.
+        LinkSpec(
+            "upper_arm",
+            3.0,
+            (0, -0.05, -0.5 * U),
+            (0.07, 0.07, 0.30),
+            _cyl(0.025, U),
+            (0, 0, -0.5 * U),
+            _BLUE,
+        ),
+        LinkSpec(
+            "forearm",
+            1.6,
+            (0, -0.04, -0.5 * L),
+            (0.06, 0.06, 0.28),
+            _cyl(0.02, L),
+            (0, 0, -0.5 * L),
+            _BLUE,
+        ),
+        LinkSpec(
+            "wrist_link1",
+            1.0,
+            (0, 0, 0.06),
+            (0.08, 0.08, 0.06),
+            '<sphere radius="0.03"/>',
+            (0, 0, 0),
+            _GREY,
+        ),
+        LinkSpec(
+            "wrist_link2",
+            0.6,
+            (0, -0.05, -0.02),
+            (0.04, 0.08, 0.05),
+            '<box size="0.02 0.09 0.02"/>',
+            (0, -0.045, 0),
+            _GREY,
+        ),
+        LinkSpec(
+            "hand_link",
+            0.5,
+            (0, 0, -0.07),
+            (0.05, 0.05, 0.10),
+            _cyl(0.015, HAND),
+            (0, 0, -0.5 * HAND),
+            _ORANGE,
+        ),
+    ]
 
-# Named frames: (name, parent link, xyz in the parent link frame)
-FRAMES = [
-    ("shoulder_center", "base_link", (0, 0, 0)),
-    ("upper_arm_cuff", "upper_arm", (0, -0.05, -0.5 * U)),
-    ("elbow_center", "upper_arm", (0, 0, -U)),
-    ("forearm_cuff", "forearm", (0, -0.04, -0.5 * L)),
-    ("wrist_center", "forearm", (0, 0, -L)),
-    ("hand", "hand_link", (0, 0, -HAND)),
-]
+
+def frame_table(U: float = UPPER_ARM, L: float = FOREARM) -> list[tuple[str, str, tuple]]:
+    """Named frames: (name, parent link, xyz in the parent link frame [m])."""
+    return [
+        ("shoulder_center", "base_link", (0, 0, 0)),
+        ("upper_arm_cuff", "upper_arm", (0, -0.05, -0.5 * U)),
+        ("elbow_center", "upper_arm", (0, 0, -U)),
+        ("forearm_cuff", "forearm", (0, -0.04, -0.5 * L)),
+        ("wrist_center", "forearm", (0, 0, -L)),
+        ("hand", "hand_link", (0, 0, -HAND)),
+    ]
 
 
 def _box_inertia(m, box):
@@ -143,27 +276,28 @@ def _mirror_axis(a, mirror):
     return (-a[0], a[1], -a[2]) if mirror else tuple(a)
 
 
-def build_urdf(side: str = "right") -> str:
-    """URDF text of the UL-EXO7 for one side ("right" or "left")."""
+def build_urdf(side: str = "right", upper_arm: float = UPPER_ARM, forearm: float = FOREARM) -> str:
+    """URDF text of the UL-EXO7 for one side ("right" or "left") and segment lengths [m]."""
     mirror = side == "left"
     name = f"ul_exo7_{side}"
     out = [
         '<?xml version="1.0"?>',
-        f"<!-- Generated by scripts/make_urdf.py; edit the table there, not this file. -->",
+        "<!-- Generated by scripts/make_urdf.py; edit the table there, not this file. -->",
         f'<robot name="{name}">',
     ]
     for rgba_name, rgba in (("grey", _GREY), ("blue", _BLUE), ("orange", _ORANGE)):
         out.append(f'  <material name="{rgba_name}"><color rgba="{rgba}"/></material>')
     colors = {_GREY: "grey", _BLUE: "blue", _ORANGE: "orange"}
     out.append('  <link name="base_link"/>')
-    for link in LINKS:
+    for link in link_table(upper_arm, forearm):
         ixx, iyy, izz = _box_inertia(link.mass, link.box)
         out += [
             f'  <link name="{link.name}">',
             "    <inertial>",
             f'      <origin xyz="{_fmt(_mirror_p(link.com, mirror))}" rpy="0 0 0"/>',
             f'      <mass value="{link.mass}"/>',
-            f'      <inertia ixx="{ixx:.9g}" ixy="0" ixz="0" iyy="{iyy:.9g}" iyz="0" izz="{izz:.9g}"/>',
+            f'      <inertia ixx="{ixx:.9g}" ixy="0" ixz="0" iyy="{iyy:.9g}" iyz="0" '
+            f'izz="{izz:.9g}"/>',
             "    </inertial>",
             "    <visual>",
             f'      <origin xyz="{_fmt(_mirror_p(link.visual_xyz, mirror))}" rpy="0 0 0"/>',
@@ -172,7 +306,7 @@ def build_urdf(side: str = "right") -> str:
             "    </visual>",
             "  </link>",
         ]
-    for j in JOINTS:
+    for j in joint_table(upper_arm, forearm):
         out += [
             f'  <joint name="{j.name}" type="revolute">',
             f'    <parent link="{j.parent}"/>',
@@ -184,7 +318,7 @@ def build_urdf(side: str = "right") -> str:
             f'    <dynamics damping="{j.damping}" friction="{j.friction}"/>',
             "  </joint>",
         ]
-    for fname, parent, xyz in FRAMES:
+    for fname, parent, xyz in frame_table(upper_arm, forearm):
         out += [
             f'  <link name="{fname}"/>',
             f'  <joint name="{fname}_joint" type="fixed">',
@@ -199,7 +333,9 @@ def build_urdf(side: str = "right") -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="only check that the files are current")
+    parser.add_argument(
+        "--check", action="store_true", help="only check that the files are current"
+    )
     parser.add_argument("--out-dir", type=Path, default=URDF_DIR)
     args = parser.parse_args(argv)
     stale = []
