@@ -22,8 +22,9 @@ never a NaN:
   AXIS_ALONG_DOWN. Within ``ILL_CONDITIONED_COS`` of that the angle is
   defined but sensitive; flag ILL_CONDITIONED.
 - D = 0 (wrist on the shoulder): n is taken as a; flag WRIST_AT_SHOULDER.
-- R = 0 (arm fully stretched or folded): every phi gives the same elbow;
-  flag STRETCHED, and UNREACHABLE when D is outside [|U - L|, U + L]
+- R = 0 (arm fully stretched or folded; within R <= 1e-6 U, the rounding
+  of Eq. 5): every phi gives the same elbow; flag STRETCHED, and
+  UNREACHABLE when D is outside [|U - L|, U + L]
   (the circle is then the nearest reachable one).
 - Elbow on the shoulder-wrist line when measuring phi: phi = 0; flag
   ELBOW_ON_AXIS.
@@ -70,6 +71,16 @@ def _fallback_reference(a: FloatArray) -> FloatArray:
 
 def _points(p: npt.ArrayLike, name: str) -> tuple[FloatArray, bool]:
     return _validate.vectors(p, name, 3)
+
+
+def _broadcast(*arrays: FloatArray) -> list[FloatArray]:
+    try:
+        return list(np.broadcast_arrays(*arrays))
+    except ValueError as err:
+        shapes = ", ".join(str(a.shape) for a in arrays)
+        raise _validate.InvalidInputError(
+            f"point batches must have the same length N (or be single points), got {shapes}"
+        ) from err
 
 
 def _squeeze(batched: bool, *arrays: FloatArray) -> tuple[FloatArray, ...]:
@@ -154,7 +165,7 @@ def swivel_frame(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
     S, bs = _points(p_shoulder, "p_shoulder")
     W, bw = _points(p_wrist, "p_wrist")
     a = _validate.unit_vector(down, "down")
-    S, W = np.broadcast_arrays(S, W)
+    S, W = _broadcast(S, W)
     n, u, v, _D, flags = _frame(S, W, a)
     return _squeeze(bs or bw, n, u, v, flags)
 
@@ -222,7 +233,7 @@ def elbow_circle(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike, upper_arm_le
     U = _validate.positive_length(upper_arm_length, "upper_arm_length")
     L = _validate.positive_length(forearm_length, "forearm_length")
     a = _validate.unit_vector(down, "down")
-    S, W = np.broadcast_arrays(S, W)
+    S, W = _broadcast(S, W)
     n, u, v, D, flags = _frame(S, W, a)
     with np.errstate(divide="ignore", invalid="ignore"):
         cos_omega = (U * U + D * D - L * L) / (2.0 * U * D)
@@ -231,8 +242,9 @@ def elbow_circle(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike, upper_arm_le
     unreachable = (U + L + tol < D) | (abs(U - L) - tol > D)
     flags[unreachable] |= SwivelFlag.UNREACHABLE
     cos_omega = np.clip(cos_omega, -1.0, 1.0)
-    R = U * np.sqrt(np.maximum(0.0, 1.0 - cos_omega * cos_omega))
-    flags[1e-12 * max(U, L) >= R] |= SwivelFlag.STRETCHED
+    sin2 = np.maximum(0.0, 1.0 - cos_omega * cos_omega)
+    R = U * np.sqrt(sin2)
+    flags[sin2 <= 1e-12] |= SwivelFlag.STRETCHED  # R <= 1e-6 U: Eq. 5 rounding at the ends
     center = S + (U * cos_omega)[:, None] * n
     out = _squeeze(bs or bw, n, u, v, center, R, D, flags)
     return ElbowCircle(*out)
@@ -266,7 +278,7 @@ def swivel_from_points(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike,
     if not (bs or be or bw):
         phi_s, flags_s = _swivel_scalar(S[0], E[0], W[0], a)
         return (phi_s, flags_s) if return_flags else phi_s
-    S, E, W = np.broadcast_arrays(S, E, W)
+    S, E, W = _broadcast(S, E, W)
     n, u, v, _D, flags = _frame(S, W, a)
     w = E - S
     x = np.einsum("ij,ij->i", w, u)
