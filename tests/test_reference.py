@@ -94,6 +94,23 @@ def test_scalar_matches_batched(rng):
     assert np.all(np.isfinite(phi)) and np.all((phi > -np.pi) & (phi <= np.pi))
 
 
+def test_reach_flags_match_elbow_circle(rng):
+    """STRETCHED and UNREACHABLE bits agree with elbow_circle's (batched and scalar paths)."""
+    S = np.zeros((400, 3))
+    dirs = rng.normal(size=(400, 3))
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    D = np.concatenate([rng.uniform(0.0, 0.7, 396), [U + L, U - L, 0.0, U + L + 1e-3]])
+    W = D[:, None] * dirs
+    P = np.array([0.0, 0.2, 0.1])
+    _, fl = reference_swivel(S, W, P, U, L, return_flags=True)
+    cf = elbow_circle(S, W, U, L).flags
+    mask = int(ReferenceFlag.STRETCHED | ReferenceFlag.UNREACHABLE)
+    np.testing.assert_array_equal(fl & mask, cf & mask)
+    assert np.count_nonzero(fl & ReferenceFlag.STRETCHED) >= 3
+    for k in range(396, 400):
+        assert reference_swivel_scalar(S[k], W[k], P, U, L)[1] == fl[k]
+
+
 def test_degenerate_and_tie_inputs():
     """Target at the wrist, on the axis, and a tie (f . n = 0) get defined values and flags."""
     S, W = np.zeros(3), np.array([0.3, -0.1, -0.2])

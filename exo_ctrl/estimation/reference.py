@@ -148,8 +148,10 @@ def _kernel(S: FloatArray, W: FloatArray, P: FloatArray, a: FloatArray, c_w: flo
         D = np.sqrt(DD)
         tol = 1e-12
         fl[(U + L + tol < D) | (abs(U - L) - tol > D)] |= ReferenceFlag.UNREACHABLE
-        fl[(U + L - 1e-12 * max(U, L) <= D) | (abs(U - L) + 1e-12 * max(U, L) >= D)] |= \
-            ReferenceFlag.STRETCHED
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cos_om = np.clip((U * U + DD - L * L) / (2.0 * U * D), -1.0, 1.0)
+        cos_om[D < _EPS_LENGTH] = 1.0
+        fl[1.0 - cos_om * cos_om <= 1e-12] |= ReferenceFlag.STRETCHED  # as elbow_circle
         flags[:] = fl
     return fallback
 
@@ -172,7 +174,8 @@ def _fallback_rows(S: FloatArray, W: FloatArray, P: FloatArray, a: FloatArray, U
     on_axis = x * x + y * y <= _EPS_TARGET**2 * ff
     phi = np.where(on_axis, 0.0, np.arctan2(y, x))
     phi[phi == -np.pi] = np.pi
-    flags = fl.astype(np.int64)
+    flags = fl.astype(np.int64) | (elbow_circle(S, W, U, L, a).flags.astype(np.int64)
+                                   & (ReferenceFlag.UNREACHABLE | ReferenceFlag.STRETCHED))
     flags[on_axis] |= ReferenceFlag.TARGET_ON_AXIS
     tie = np.abs(sgn) <= _EPS_TIE * 2.0 * L * np.maximum(DD, 1e-300) * np.sqrt(ff)
     flags[tie & ~on_axis] |= ReferenceFlag.AMBIGUOUS
@@ -246,8 +249,7 @@ def reference_swivel(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
         phib, flb = _fallback_rows(Sb, Wb, Pb, a, U, L)
         phi[idx] = phib
         if flags is not None:
-            keep = flags[idx] & (ReferenceFlag.UNREACHABLE | ReferenceFlag.STRETCHED)
-            flags[idx] = flb | keep
+            flags[idx] = flb
     if not batched:
         return (phi[0], flags[0]) if flags is not None else phi[0]
     return (phi, flags) if flags is not None else phi
@@ -327,7 +329,8 @@ def reference_swivel_scalar(p_shoulder: Sequence[float], p_wrist: Sequence[float
     D = math.sqrt(DD)
     if D > U + L + 1e-12 or abs(U - L) - 1e-12 > D:
         flags |= ReferenceFlag.UNREACHABLE
-    if U + L - 1e-12 * max(U, L) <= D or abs(U - L) + 1e-12 * max(U, L) >= D:
+    cos_om = min(1.0, max(-1.0, (U * U + DD - L * L) / (2.0 * U * D)))
+    if 1.0 - cos_om * cos_om <= 1e-12:
         flags |= ReferenceFlag.STRETCHED
     return phi, int(flags)
 
