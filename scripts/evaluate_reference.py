@@ -8,7 +8,8 @@ model, and reports: the distribution of their difference; which of the two
 coplanar elbows wins and why; how far the printed Eq. 28 is off; the angle alpha
 between Pm - W and plane S at the argmax (the paper claims 0); the sign of phi_ref.
 It also compares the UL-EXO7's wrist manipulability ellipsoid with the wearer's over
-exoskeleton configurations whose wrist is in front of the shoulder.
+exoskeleton configurations whose wrist is in front of the shoulder, and how far the
+argmax of Eq. 26 moves when the exoskeleton's own ellipsoid replaces the wearer's.
 
     python scripts/evaluate_reference.py [--n 10000] [--json out.json] [--plots DIR]
 """
@@ -121,6 +122,73 @@ def evaluate_swivel(n: int, grid: int, rng: np.random.Generator, chunk: int = 50
     }
 
 
+def exo_wrist_jjt(axis1: np.ndarray, S: np.ndarray, E: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """J J^T of the UL-EXO7's wrist centre (joints 1-4) from S, E, W alone, (N, 3, 3).
+
+    On the UL-EXO7 axis 1 is fixed in the world, axis 2 is normal to axes 1 and 3, and
+    axis 3 runs along the upper arm, so the shoulder axes are omega1, +-unit(omega1 x e1),
+    e1 = (E - S)/|E - S| whatever the IK branch; the elbow axis is normal to plane S.
+    Checked against Pinocchio in tests/test_manipulability.py.
+    """
+    e1 = (E - S) / np.linalg.norm(E - S, axis=1)[:, None]
+    w2 = np.cross(axis1, e1)
+    w2 /= np.linalg.norm(w2, axis=1)[:, None]
+    w4 = np.cross(E - S, W - S)
+    w4 /= np.linalg.norm(w4, axis=1)[:, None]
+    r = W - S
+    J = np.stack([np.cross(np.broadcast_to(axis1, r.shape), r), np.cross(w2, r),
+                  np.cross(e1, r), np.cross(w4, W - E)], axis=2)
+    return J @ np.swapaxes(J, 1, 2)
+
+
+def _exo_argmax(axis1: np.ndarray, S: np.ndarray, W: np.ndarray, P: np.ndarray, U: float,
+                L: float, grid: int = 72, tol: float = 1e-6) -> np.ndarray:
+    """argmax over phi of |u1_exo . (Pm - W)| / |Pm - W| (Eq. 26 with the exo's ellipsoid)."""
+    circ = elbow_circle(S, W, U, L)
+    dh = (P - W) / np.linalg.norm(P - W, axis=1)[:, None]
+
+    def crit(idx: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        E = circ.center[idx] + circ.radius[idx][:, None] * (
+            np.cos(phi)[:, None] * circ.u[idx] + np.sin(phi)[:, None] * circ.v[idx])
+        _, vec = np.linalg.eigh(exo_wrist_jjt(axis1, S[idx], E, W[idx]))
+        return np.abs(np.einsum("ij,ij->i", vec[:, :, 2], dh[idx]))
+
+    n = S.shape[0]
+    phis = -np.pi + 2.0 * np.pi * np.arange(grid) / grid
+    idx = np.repeat(np.arange(n), grid)
+    c = crit(idx, np.tile(phis, n)).reshape(n, grid)
+    best = phis[np.argmax(c, axis=1)]
+    h = 2.0 * np.pi / grid
+    lo, hi = best - h, best + h
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+    all_idx = np.arange(n)
+    x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+    f1, f2 = crit(all_idx, x1), crit(all_idx, x2)
+    while np.max(hi - lo) > tol:
+        left = f1 >= f2
+        hi, lo = np.where(left, x2, hi), np.where(left, lo, x1)
+        xn = np.where(left, hi - g * (hi - lo), lo + g * (hi - lo))
+        fn = crit(all_idx, xn)
+        x2, f2, x1, f1 = (np.where(left, x1, xn), np.where(left, f1, fn),
+                          np.where(left, xn, x2), np.where(left, fn, f2))
+    return _wrap(0.5 * (lo + hi))
+
+
+def evaluate_exo_reference(arm: exo_ctrl.Arm, n: int, rng: np.random.Generator) -> dict:
+    """How far Eq. 26 evaluated with the UL-EXO7's own ellipsoid moves phi_ref."""
+    U, L = arm.upper_arm_length, arm.forearm_length
+    s = sample_reaching_workspace(n, rng, U, L)
+    S = np.broadcast_to(arm.p_world_shoulder, (n, 3)).copy()
+    W = s.p_wrist - s.p_shoulder + S
+    P = s.p_target - s.p_shoulder + S
+    phi_h = reference_swivel(S, W, P, U, L)
+    phi_x = _exo_argmax(np.asarray(arm.axes[0]), S, W, P, U, L)
+    d = np.abs(_wrap(phi_x - phi_h))
+    return {"n": n, "shift_deg": _pct(np.degrees(d)),
+            "fraction_within_5deg": float(np.mean(d < np.radians(5.0))),
+            "_arrays": {"shift": d}}
+
+
 def evaluate_exo(arm: exo_ctrl.Arm, n: int, rng: np.random.Generator) -> dict:
     """UL-EXO7 versus human wrist ellipsoid on exoskeleton configurations in front of the body."""
     q = arm.random_configurations(4 * n, rng)
@@ -148,7 +216,7 @@ def evaluate_exo(arm: exo_ctrl.Arm, n: int, rng: np.random.Generator) -> dict:
     }
 
 
-def _table(sw: dict, ex: dict) -> str:
+def _table(sw: dict, ex: dict, xr: dict) -> str:
     d, p, a = sw["diff_rad"], sw["printed_eq28_error_deg"], sw["alpha_at_argmax_deg"]
     ang, angd = ex["major_axis_angle_deg"], ex["major_axis_angle_deg_where_sigma1_gt_1.2_sigma2"]
     rat, oop = ex["sigma1_ratio_exo_over_human"], ex["exo_u1_out_of_plane_deg"]
@@ -179,12 +247,16 @@ def _table(sw: dict, ex: dict) -> str:
         ("exo/human sigma1 median [min, max]",
          f"{rat['median']:.3f} [{rat['min']:.3f}, {rat['max']:.3f}]"),
         ("exo u1 out of plane S median / max [deg]", f"{oop['median']:.1f} / {oop['max']:.1f}"),
+        (f"phi_ref with the exo's ellipsoid - human phi_ref (N={xr['n']:,})",
+         f"median {xr['shift_deg']['median']:.1f} / p90 {xr['shift_deg']['p90']:.1f} / max "
+         f"{xr['shift_deg']['max']:.1f} deg"),
+        ("  within 5 deg", f"{xr['fraction_within_5deg']:.3f}"),
     ]
     w = max(len(r[0]) for r in rows)
     return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
 
 
-def _plots(sw: dict, ex: dict, out: Path) -> list[Path]:
+def _plots(sw: dict, ex: dict, xr: dict, out: Path) -> list[Path]:
     try:
         import matplotlib
     except ImportError as err:  # pragma: no cover - matplotlib is a dependency
@@ -194,7 +266,7 @@ def _plots(sw: dict, ex: dict, out: Path) -> list[Path]:
 
     out.mkdir(parents=True, exist_ok=True)
     r, e = sw["_arrays"], ex["_arrays"]
-    fig, axs = plt.subplots(1, 3, figsize=(14, 4))
+    fig, axs = plt.subplots(1, 4, figsize=(18, 4))
     axs[0].hist(np.log10(np.maximum(r["diff"], 1e-12)), bins=60)
     axs[0].set(xlabel="log10 |closed form - numeric argmax| [rad]", ylabel="geometries",
                title=f"Eq. 28 vs argmax of Eq. 26 (N={sw['n']:,})")
@@ -205,6 +277,9 @@ def _plots(sw: dict, ex: dict, out: Path) -> list[Path]:
     axs[2].set(xlabel="angle between exo and human major axes [deg]",
                title="UL-EXO7 vs wearer wrist ellipsoid")
     axs[2].legend()
+    axs[3].hist(np.degrees(xr["_arrays"]["shift"]), bins=60)
+    axs[3].set(xlabel="|phi_ref(exo ellipsoid) - phi_ref(human)| [deg]",
+               title="Eq. 26 with the exoskeleton's own Jacobian")
     fig.tight_layout()
     path = out / "reference_swivel_check.png"
     fig.savefig(path, dpi=110)
@@ -226,14 +301,17 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--n must be >= {len(ARM_SIZES)} and --exo-configs >= 1")
     rng = np.random.default_rng(args.seed)
     sw = evaluate_swivel(args.n, args.grid, rng)
-    ex = evaluate_exo(exo_ctrl.load_arm(), args.exo_configs, rng)
-    print(_table(sw, ex))
+    arm = exo_ctrl.load_arm()
+    ex = evaluate_exo(arm, args.exo_configs, rng)
+    xr = evaluate_exo_reference(arm, args.exo_configs, rng)
+    print(_table(sw, ex, xr))
     if args.json:
         clean = {"swivel": {k: v for k, v in sw.items() if not k.startswith("_")},
-                 "exo_vs_human": {k: v for k, v in ex.items() if not k.startswith("_")}}
+                 "exo_vs_human": {k: v for k, v in ex.items() if not k.startswith("_")},
+                 "exo_reference_shift": {k: v for k, v in xr.items() if not k.startswith("_")}}
         args.json.write_text(json.dumps(clean, indent=2))
     if args.plots:
-        for p in _plots(sw, ex, args.plots):
+        for p in _plots(sw, ex, xr, args.plots):
             print(f"wrote {p}")
     return 0
 

@@ -242,3 +242,19 @@ def test_errors(arm, human):
     z = Ellipsoid(np.zeros((2, 3)), np.tile(np.eye(3), (2, 1, 1)), np.zeros((2, 3)))
     with pytest.raises(InvalidInputError):
         compare_ellipsoids(a, z, np.zeros(3), np.ones(3))
+
+
+def test_exo_wrist_jjt_depends_only_on_the_centres(arm, rng):
+    """The UL-EXO7 wrist J J^T from S, E, W alone (exo_wrist_jjt of the script) is Pinocchio's."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "evaluate_reference.py"
+    spec = importlib.util.spec_from_file_location("evaluate_reference", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)  # type: ignore[union-attr]
+    q = arm.random_configurations(300, rng)
+    c = joint_centers(arm, q)
+    J, _, _ = frame_jacobians(arm, q, joints=arm.joint_names[:4])
+    np.testing.assert_allclose(mod.exo_wrist_jjt(np.asarray(arm.axes[0]), c.shoulder, c.elbow,
+                                                 c.wrist), J @ np.swapaxes(J, 1, 2), atol=1e-12)

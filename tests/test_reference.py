@@ -395,6 +395,7 @@ def test_evaluate_reference_script_smoke(tmp_path):
                      "--plots", str(tmp_path)]) == 0
     res = json.loads(out.read_text())
     assert res["swivel"]["n"] == 40 and res["swivel"]["n_diff_above_1e-5_rad"] == 0
+    assert res["exo_reference_shift"]["n"] == 30
     assert (tmp_path / "reference_swivel_check.png").is_file()
 
 
