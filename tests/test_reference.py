@@ -419,3 +419,27 @@ def test_bench_reference_smoke():
             sys.modules.pop("bench", None)
         else:
             sys.modules["bench"] = saved
+
+
+def test_real_head_centre_lies_in_the_sagittal_search_region(data_dir):
+    """Real head centre (ktk, 4 head markers) lies in the chest sagittal plane, in the Po region."""
+    ezc3d = pytest.importorskip("ezc3d")
+    from exo_ctrl.estimation.reference import DEFAULT_Y_RANGE, DEFAULT_Z_RANGE
+
+    c = ezc3d.c3d(str(data_dir / "ktk" / "kinematics_tennis_serve.c3d"))
+    labels = [name.split(":")[-1] for name in c["parameters"]["POINT"]["LABELS"]["value"]]
+    pts = np.asarray(c["data"]["points"][:3]).transpose(2, 1, 0)  # frames, markers, xyz [m]
+
+    def marker(name: str) -> np.ndarray:
+        return pts[:, labels.index(name)]
+
+    head = sum(marker(n) for n in ("LFHD", "RFHD", "LBHD", "RBHD")) / 4.0
+    up = (marker("CLAV") + marker("C7")) / 2 - (marker("STRN") + marker("T10")) / 2
+    forward = (marker("CLAV") + marker("STRN")) / 2 - (marker("C7") + marker("T10")) / 2
+    R = chest_rotation(forward, up)
+    po = np.einsum("nji,nj->ni", R, head - marker("STRN"))
+    x, y, z = np.median(po, axis=0)
+    assert abs(x) < 0.03  # Eq. 38's sagittal-plane assumption
+    assert DEFAULT_Y_RANGE[0] < y < DEFAULT_Y_RANGE[1]
+    assert DEFAULT_Z_RANGE[0] < z < DEFAULT_Z_RANGE[1]
+    print(f"ktk head centre from STRN in the chest frame: x {x:+.3f}, y {y:+.3f}, z {z:+.3f} m")
