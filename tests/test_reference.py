@@ -443,3 +443,17 @@ def test_real_head_centre_lies_in_the_sagittal_search_region(data_dir):
     assert DEFAULT_Y_RANGE[0] < y < DEFAULT_Y_RANGE[1]
     assert DEFAULT_Z_RANGE[0] < z < DEFAULT_Z_RANGE[1]
     print(f"ktk head centre from STRN in the chest frame: x {x:+.3f}, y {y:+.3f}, z {z:+.3f} m")
+
+
+def test_fit_at_the_region_boundary_and_nan_orientations(rng):
+    """A true Po outside the region gives the nearest boundary point; all-NaN chest frames raise."""
+    import warnings
+
+    S, E, W, C = synthetic_recording(3000, rng, Po=(-0.12, 0.45), noise_deg=0.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit = fit_head_target(S, E, W, C, z_range=(0.0, 0.40))
+    assert abs(fit.target.z - 0.40) < 1e-9 and abs(fit.target.y + 0.12) < 0.02
+    R = np.full((3000, 3, 3), np.nan)
+    with pytest.raises(InvalidInputError, match="usable"):
+        fit_head_target(S, E, W, C, R)

@@ -55,7 +55,13 @@ import pinocchio as pin
 from exo_ctrl import _validate
 from exo_ctrl.exceptions import InvalidInputError, ParameterFileError
 from exo_ctrl.manipulability import HumanArm, build_human_arm
-from exo_ctrl.swivel import ILL_CONDITIONED_COS, SwivelFlag, elbow_circle, swivel_frame
+from exo_ctrl.swivel import (
+    ILL_CONDITIONED_COS,
+    SwivelFlag,
+    elbow_circle,
+    swivel_frame,
+    swivel_from_points,
+)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -118,7 +124,7 @@ def _kernel(S: FloatArray, W: FloatArray, P: FloatArray, a: FloatArray, c_w: flo
     ez = _lin((ay, -ax, 0.0), (dx, dy, dz))
     ex, ey, ez = (zero if t is None else t for t in (ex, ey, ez))
     DD = dx * dx + dy * dy + dz * dz
-    k2 = ex * ex + ey * ey + ez * ez  # |d x a|^2 = D^2 |u~|^2 / D^4
+    k2 = ex * ex + ey * ey + ez * ez  # |d x a|^2 = |u~|^2 / D^2, u~ = D^2 a - (a.d) d
     ad = _lin((ax, ay, az), (dx, dy, dz))
     fa = _lin((ax, ay, az), (fx, fy, fz))
     fd = fx * dx + fy * dy + fz * dz
@@ -820,8 +826,11 @@ def fit_head_target(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike, p_wrist: 
         if batched:
             R = np.full((stop - start, 3, 3), np.nan)
             R[finite_R] = Rv
-            Um, _, Vt = np.linalg.svd(Rv.mean(axis=0))
-            R_fixed = Um @ np.diag([1.0, 1.0, np.linalg.det(Um @ Vt)]) @ Vt
+            if Rv.shape[0]:  # chordal mean of the window's chest orientations
+                Um, _, Vt = np.linalg.svd(Rv.mean(axis=0))
+                R_fixed = Um @ np.diag([1.0, 1.0, np.linalg.det(Um @ Vt)]) @ Vt
+            else:
+                R_fixed = R_WORLD_CHEST_UPRIGHT.copy()
         else:
             R_fixed = Rv[0]
             R = np.broadcast_to(R_fixed, (stop - start, 3, 3))
@@ -830,8 +839,6 @@ def fit_head_target(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike, p_wrist: 
     n_missing = int(np.count_nonzero(~finite))
     S, E, W, C, R = S[finite], E[finite], W[finite], C[finite], R[finite]
     if S.shape[0]:
-        from exo_ctrl.swivel import swivel_from_points
-
         phi_act, sw_flags = swivel_from_points(S, E, W, a, return_flags=True)
     else:
         phi_act, sw_flags = np.zeros(0), np.zeros(0, dtype=np.int64)
@@ -863,7 +870,9 @@ def fit_head_target(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike, p_wrist: 
     if refine:
         x0 = np.array([y0, z0])
         h = 0.5 * grid_step
-        simplex = np.array([x0, x0 + (h, 0.0), x0 + (0.0, h)])
+        hy = h if y0 + h <= y_range[1] else -h  # keep the first simplex inside the region
+        hz = h if z0 + h <= z_range[1] else -h
+        simplex = np.array([x0, x0 + (hy, 0.0), x0 + (0.0, hz)])
         res = minimize(lambda x: model.error(float(x[0]), float(x[1])), x0, method="Nelder-Mead",
                        bounds=(tuple(y_range), tuple(z_range)),
                        options={"initial_simplex": simplex, "xatol": 1e-5, "fatol": 1e-10,
