@@ -284,19 +284,21 @@ def reference_swivel_scalar(p_shoulder: Sequence[float], p_wrist: Sequence[float
         InvalidInputError: Non-finite values, non-positive lengths, zero ``down``.
     """
     try:
-        sx, sy, sz = (float(t) for t in p_shoulder)
-        wx, wy, wz = (float(t) for t in p_wrist)
-        px, py, pz = (float(t) for t in p_target)
-        ax, ay, az = (float(t) for t in down)
+        sx, sy, sz = p_shoulder.tolist() if isinstance(p_shoulder, np.ndarray) else p_shoulder
+        wx, wy, wz = p_wrist.tolist() if isinstance(p_wrist, np.ndarray) else p_wrist
+        px, py, pz = p_target.tolist() if isinstance(p_target, np.ndarray) else p_target
+        ax, ay, az = down.tolist() if isinstance(down, np.ndarray) else down
         U, L = float(upper_arm_length), float(forearm_length)
+        # one test for all: x - x is 0 for finite x, nan for nan and inf
+        total = float(sx + sy + sz + wx + wy + wz + px + py + pz + ax + ay + az + U + L)
     except (TypeError, ValueError) as err:
         raise InvalidInputError(f"reference_swivel_scalar takes three 3-vectors of floats and "
                                 f"two lengths: {err}") from err
-    vals = (sx, sy, sz, wx, wy, wz, px, py, pz, ax, ay, az)
-    if not all(map(math.isfinite, vals)):
+    if total - total != 0.0:
         raise InvalidInputError("reference_swivel_scalar inputs must be finite, got "
-                                f"S={p_shoulder}, W={p_wrist}, Pm={p_target}, down={down}")
-    if not (U > 0.0 and L > 0.0 and math.isfinite(U) and math.isfinite(L)):
+                                f"S={p_shoulder}, W={p_wrist}, Pm={p_target}, down={down}, "
+                                f"U={U!r}, L={L!r}")
+    if not (U > 0.0 and L > 0.0):
         raise InvalidInputError(f"lengths must be finite and > 0 m, got U={U!r}, L={L!r}")
     na = math.sqrt(ax * ax + ay * ay + az * az)
     if na < 1e-12:
