@@ -6,6 +6,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from exo_ctrl.estimation.reference import (
     R_WORLD_CHEST_UPRIGHT,
@@ -457,3 +459,31 @@ def test_fit_at_the_region_boundary_and_nan_orientations(rng):
     R = np.full((3000, 3, 3), np.nan)
     with pytest.raises(InvalidInputError, match="usable"):
         fit_head_target(S, E, W, C, R)
+
+_angle = st.floats(-np.pi, np.pi, allow_nan=False)
+
+
+@settings(max_examples=150, deadline=None)
+@given(az=_angle, el=st.floats(-1.4, 1.4), frac=st.floats(0.2, 0.99),
+       px=st.floats(-0.4, 0.4), py=st.floats(-0.4, 0.4), pz=st.floats(-0.4, 0.5))
+def test_property_coplanar_and_better_than_the_other_elbow(az, el, frac, px, py, pz):
+    """For any reachable geometry plane S at phi_ref holds Pm and beats the other coplanar elbow."""
+    from exo_ctrl.manipulability import lemma1_ellipsoid
+
+    S = np.zeros(3)
+    W = frac * (U + L) * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    P = np.array([px, py, pz])
+    if np.linalg.norm(W - S) < abs(U - L) + 1e-3 or np.linalg.norm(P - W) < 1e-3:
+        return
+    phi, fl = reference_swivel(S, W, P, U, L, return_flags=True)
+    assert np.isfinite(phi) and -np.pi < phi <= np.pi
+    if fl & (ReferenceFlag.TARGET_ON_AXIS | ReferenceFlag.AXIS_ALONG_DOWN):
+        return
+    circ = elbow_circle(S, W, U, L)
+    E, E2 = circ.elbow(phi), circ.elbow(phi + np.pi)
+    normal = np.cross(E - S, W - S)
+    assert abs(np.dot(normal, P - S)) <= 1e-9 * np.linalg.norm(normal) * np.linalg.norm(P - S)
+    d = (P - W) / np.linalg.norm(P - W)
+    crit = abs(np.dot(lemma1_ellipsoid(S, E, W).u1, d))
+    other = abs(np.dot(lemma1_ellipsoid(S, E2, W).u1, d))
+    assert crit >= other - 1e-12
