@@ -86,10 +86,12 @@ def test_scalar_matches_batched(rng):
     P[2] = S[2] + 0.3 * (W[2] - S[2])  # target on the shoulder-wrist line
     W[3] = S[3] + [0.7, 0.0, 0.0]  # unreachable
     W[4] = S[4] + [0.05, 0.0, -0.5]  # ill-conditioned
-    phi, fl = reference_swivel(S, W, P, U, L, return_flags=True)
-    for k in range(S.shape[0]):
-        pk, fk = reference_swivel_scalar(tuple(S[k]), tuple(W[k]), tuple(P[k]), U, L)
-        assert abs(pk - phi[k]) < 1e-12 and fk == fl[k], k
+    for side in ("away", "criterion"):
+        phi, fl = reference_swivel(S, W, P, U, L, return_flags=True, elbow_side=side)
+        for k in range(S.shape[0]):
+            pk, fk = reference_swivel_scalar(tuple(S[k]), tuple(W[k]), tuple(P[k]), U, L,
+                                             elbow_side=side)
+            assert abs(pk - phi[k]) < 1e-12 and fk == fl[k], (side, k)
     assert fl[0] & ReferenceFlag.AXIS_ALONG_DOWN and fl[1] & ReferenceFlag.WRIST_AT_SHOULDER
     assert fl[2] & ReferenceFlag.TARGET_ON_AXIS and phi[2] == 0.0
     assert fl[3] & ReferenceFlag.UNREACHABLE and fl[4] & ReferenceFlag.ILL_CONDITIONED
@@ -487,3 +489,46 @@ def test_property_coplanar_and_better_than_the_other_elbow(az, el, frac, px, py,
     crit = abs(np.dot(lemma1_ellipsoid(S, E, W).u1, d))
     other = abs(np.dot(lemma1_ellipsoid(S, E2, W).u1, d))
     assert crit >= other - 1e-12
+
+
+def test_elbow_side_away_is_continuous_where_the_criterion_jumps():
+    """Hand passing the head along n: "criterion" jumps by pi where the elbows tie, "away" not."""
+    S = np.zeros(3)
+    P = np.array([-0.05, 0.18, 0.25])
+    t = np.linspace(0.0, 1.0, 2001)[:, None]
+    W = (1 - t) * np.array([0.30, 0.05, 0.0]) + t * np.array([0.0, 0.14, 0.20])
+    crit = reference_swivel(S, W, P, U, L)
+    away = reference_swivel(S, W, P, U, L, elbow_side="away")
+    n, u, v, _ = swivel_frame(S, W)
+    f = W - P
+    np.testing.assert_allclose(away, np.arctan2(np.einsum("ij,ij->i", f, v),
+                                                np.einsum("ij,ij->i", f, u)), atol=1e-12)
+    fn = np.einsum("ij,ij->i", f, n)
+    assert fn[0] > 0 > fn[-1]  # the hand passes the head along n
+    np.testing.assert_allclose(wrap(crit - away)[fn > 0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.abs(wrap(crit - away))[fn < 0], np.pi, atol=1e-12)
+    assert np.max(np.abs(wrap(np.diff(away)))) < 0.01
+    assert np.max(np.abs(wrap(np.diff(crit)))) > 3.0
+    for k in (0, 1500, 2000):
+        assert reference_swivel_scalar(S, W[k], P, U, L, elbow_side="away")[0] == \
+            pytest.approx(away[k], abs=1e-12)
+
+
+def test_fit_away_recovers_target_and_bad_side_raises(rng):
+    """fit_head_target(elbow_side="away") recovers Po from "away" data; unknown sides raise."""
+    s = sample_reaching_workspace(8000, rng, U, L)
+    C = s.p_shoulder + np.array([0.07, 0.18, -0.20])
+    P = HeadTarget(-0.10, 0.25).position(C)
+    phi = reference_swivel(s.p_shoulder, s.p_wrist, P, U, L, elbow_side="away")
+    E = elbow_circle(s.p_shoulder, s.p_wrist, U, L).elbow(phi + np.radians(1.0) *
+                                                          rng.normal(size=8000))
+    fit = fit_head_target(s.p_shoulder, E, s.p_wrist, C, elbow_side="away")
+    assert 1000 * np.hypot(fit.target.y + 0.10, fit.target.z - 0.25) < 5.0
+    for call in (lambda: reference_swivel(S0, W0, P0, U, L, elbow_side="toward"),
+                 lambda: reference_swivel_scalar(S0, W0, P0, U, L, elbow_side="x"),
+                 lambda: fit_head_target(s.p_shoulder, E, s.p_wrist, C, elbow_side="")):
+        with pytest.raises(InvalidInputError, match="elbow_side"):
+            call()
+
+
+S0, W0, P0 = np.zeros(3), np.array([0.3, 0.0, -0.2]), np.array([0.0, 0.2, 0.1])

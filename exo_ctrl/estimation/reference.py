@@ -29,6 +29,11 @@ With f = W - Pm and f' its part normal to n (Eq. 28):
   or an obtuse wrist angle): the elbow points toward the target, phi_ref + pi;
 - = 0: a tie (the two candidates are equally good), flagged AMBIGUOUS.
 
+So the literal argmax jumps by pi where the two elbows tie, e.g. when the hand
+passes the head along n (drinking, combing). ``elbow_side="away"`` keeps the
+f' elbow everywhere (the paper's "f' parallel to Pe - Pc", continuous); the two
+agree on 99.8 % of the reaching workspace of :func:`sample_reaching_workspace`.
+
 The printed Eq. 28, atan2(n . (f' x u), f' . u), equals atan2(-f' . v, f' . u):
 it measures the angle with the opposite orientation to Eq. 6, i.e. it is the
 mirror image -phi of the first case; it is not used.
@@ -71,6 +76,21 @@ _EPS_LENGTH = 1e-12  # [m]
 _EPS_TARGET = 1e-9  # |f'| / |f| at or below which the target is on the shoulder-wrist line
 _EPS_TIE = 1e-9  # |cos(wrist angle) * cos(f, n)| at or below which the two candidates tie
 
+#: Which of the two elbows whose plane S contains Pm is phi_ref: "criterion" (the one that
+#: maximises Eq. 26; jumps by pi where the two tie, e.g. when the hand passes the head along
+#: n) or "away" (always the elbow on the side of f' = W - Pm, away from the target: the
+#: paper's "f' parallel to Pe - Pc"; continuous; equal to "criterion" in 99.8 % of the
+#: reaching workspace of :func:`sample_reaching_workspace`).
+ELBOW_SIDES = ("criterion", "away")
+
+
+def _elbow_side(elbow_side: str) -> bool:
+    """True for "criterion"; InvalidInputError for an unknown side."""
+    if elbow_side not in ELBOW_SIDES:
+        raise InvalidInputError(f"elbow_side must be one of {ELBOW_SIDES}, got {elbow_side!r}",
+                                name="elbow_side", value=elbow_side)
+    return elbow_side == "criterion"
+
 
 class ReferenceFlag(enum.IntFlag):
     """Conditions met while computing phi_ref (bit flags; bits 1-16 are :class:`SwivelFlag`'s)."""
@@ -110,7 +130,8 @@ def _lin(coeffs: Sequence[float], comps: Sequence[FloatArray]) -> FloatArray | N
 
 
 def _kernel(S: FloatArray, W: FloatArray, P: FloatArray, a: FloatArray, c_w: float,
-            phi: FloatArray, flags: FloatArray | None, U: float, L: float) -> FloatArray:
+            phi: FloatArray, flags: FloatArray | None, U: float, L: float,
+            criterion: bool = True) -> FloatArray:
     """phi_ref for (n, 3) chunks (rows broadcast); writes ``phi`` (n,), returns fallback mask."""
     Sx, Sy, Sz = S[:, 0], S[:, 1], S[:, 2]
     Wx, Wy, Wz = W[:, 0], W[:, 1], W[:, 2]
@@ -132,9 +153,10 @@ def _kernel(S: FloatArray, W: FloatArray, P: FloatArray, a: FloatArray, c_w: flo
     X = DD * fa - ad * fd
     Y = np.sqrt(DD) * (fx * ex + fy * ey + fz * ez)
     sgn = fd * (DD + c_w)  # sign of cos(wrist angle) * (f . n): < 0 -> elbow toward Pm
-    m = np.where(sgn < 0.0, -1.0, 1.0)
-    X *= m
-    Y *= m
+    if criterion:
+        m = np.where(sgn < 0.0, -1.0, 1.0)
+        X *= m
+        Y *= m
     out = np.arctan2(Y, X)
     ff = fx * fx + fy * fy + fz * fz
     # |f'|^2 = ff - fd^2 / DD; X^2 + Y^2 = DD k2 |f'|^2
@@ -150,7 +172,8 @@ def _kernel(S: FloatArray, W: FloatArray, P: FloatArray, a: FloatArray, c_w: flo
         fl[ill] |= ReferenceFlag.ILL_CONDITIONED
         with np.errstate(divide="ignore", invalid="ignore"):
             tie = np.abs(sgn) <= _EPS_TIE * 2.0 * L * DD * np.sqrt(ff)
-        fl[tie & ~on_axis] |= ReferenceFlag.AMBIGUOUS
+        if criterion:
+            fl[tie & ~on_axis] |= ReferenceFlag.AMBIGUOUS
         D = np.sqrt(DD)
         tol = 1e-12
         fl[(U + L + tol < D) | (abs(U - L) - tol > D)] |= ReferenceFlag.UNREACHABLE
@@ -163,7 +186,7 @@ def _kernel(S: FloatArray, W: FloatArray, P: FloatArray, a: FloatArray, c_w: flo
 
 
 def _fallback_rows(S: FloatArray, W: FloatArray, P: FloatArray, a: FloatArray, U: float,
-                   L: float) -> tuple[FloatArray, FloatArray]:
+                   L: float, criterion: bool = True) -> tuple[FloatArray, FloatArray]:
     """phi_ref and flags for rows whose axis n is (nearly) along ``down`` or D = 0."""
     n, u, v, fl = swivel_frame(S, W, a)
     d = W - S
@@ -174,7 +197,7 @@ def _fallback_rows(S: FloatArray, W: FloatArray, P: FloatArray, a: FloatArray, U
     x = np.einsum("ij,ij->i", fp, u)
     y = np.einsum("ij,ij->i", fp, v)
     sgn = fn * (DD + L * L - U * U)
-    flip = sgn < 0.0
+    flip = (sgn < 0.0) & criterion
     x, y = np.where(flip, -x, x), np.where(flip, -y, y)
     ff = np.einsum("ij,ij->i", f, f)
     on_axis = x * x + y * y <= _EPS_TARGET**2 * ff
@@ -184,7 +207,8 @@ def _fallback_rows(S: FloatArray, W: FloatArray, P: FloatArray, a: FloatArray, U
                                    & (ReferenceFlag.UNREACHABLE | ReferenceFlag.STRETCHED))
     flags[on_axis] |= ReferenceFlag.TARGET_ON_AXIS
     tie = np.abs(sgn) <= _EPS_TIE * 2.0 * L * np.maximum(DD, 1e-300) * np.sqrt(ff)
-    flags[tie & ~on_axis] |= ReferenceFlag.AMBIGUOUS
+    if criterion:
+        flags[tie & ~on_axis] |= ReferenceFlag.AMBIGUOUS
     return phi, flags
 
 
@@ -203,13 +227,14 @@ def _rows(arrs: Sequence[tuple[FloatArray, bool]], names: Sequence[str]) -> int:
 def reference_swivel(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
                      p_target: npt.ArrayLike, upper_arm_length: float, forearm_length: float,
                      down: npt.ArrayLike = (0.0, 0.0, -1.0), *, return_flags: bool = False,
+                     elbow_side: str = "criterion",
                      ) -> FloatArray | tuple[FloatArray, FloatArray]:
     """phi_ref, the closed form of Eq. 28 with the elbow side chosen by the criterion (Eq. 26).
 
     phi_ref = atan2(f' . v, f' . u) with f = W - Pm, f' its part normal to n, u and v the
     elbow-circle frame of Eqs 2 and 6; plus pi when (f . n)(D^2 + L^2 - U^2) < 0 (the elbow
-    toward the target maximises Eq. 26 there; see the module docstring). Pure numpy,
-    vectorised over the frames in cache-sized chunks.
+    toward the target maximises Eq. 26 there; see the module docstring) unless
+    ``elbow_side="away"``. Pure numpy, vectorised over the frames in cache-sized chunks.
 
     Args:
         p_shoulder: Shoulder centre S [m], world, shape (3,) or (N, 3).
@@ -219,6 +244,8 @@ def reference_swivel(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
         forearm_length: L [m], > 0.
         down: Swivel reference vector a of Eq. 2, shape (3,).
         return_flags: Also return the :class:`ReferenceFlag` bits.
+        elbow_side: "criterion" (argmax of Eq. 26) or "away" (no pi flip; see
+            :data:`ELBOW_SIDES`).
 
     Returns:
         phi_ref [rad] in (-pi, pi], shape () or (N,); with ``return_flags``, (phi, flags).
@@ -228,8 +255,9 @@ def reference_swivel(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
 
     Raises:
         InvalidInputError: Wrong shapes, batches of different sizes, non-finite values,
-            non-positive lengths, zero ``down``.
+            non-positive lengths, zero ``down``, unknown ``elbow_side``.
     """
+    criterion = _elbow_side(elbow_side)
     arrs = [_validate.vectors(p_shoulder, "p_shoulder", 3),
             _validate.vectors(p_wrist, "p_wrist", 3), _validate.vectors(p_target, "p_target", 3)]
     U = _validate.positive_length(upper_arm_length, "upper_arm_length")
@@ -246,13 +274,14 @@ def reference_swivel(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
         stop = min(n, start + _CHUNK)
         sl = slice(start, stop)
         Sc, Wc, Pc = (x if x.shape[0] == 1 else x[sl] for x in (S, W, P))
-        fb = _kernel(Sc, Wc, Pc, a, c_w, phi[sl], None if flags is None else flags[sl], U, L)
+        fb = _kernel(Sc, Wc, Pc, a, c_w, phi[sl], None if flags is None else flags[sl], U, L,
+                     criterion)
         if np.any(fb):
             fb_all.append(start + np.flatnonzero(np.broadcast_to(fb, (stop - start,))))
     if fb_all:
         idx = np.concatenate(fb_all)
         Sb, Wb, Pb = (np.broadcast_to(x, (n, 3))[idx] for x in (S, W, P))
-        phib, flb = _fallback_rows(Sb, Wb, Pb, a, U, L)
+        phib, flb = _fallback_rows(Sb, Wb, Pb, a, U, L, criterion)
         phi[idx] = phib
         if flags is not None:
             flags[idx] = flb
@@ -264,7 +293,8 @@ def reference_swivel(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
 def reference_swivel_scalar(p_shoulder: Sequence[float], p_wrist: Sequence[float],
                             p_target: Sequence[float], upper_arm_length: float,
                             forearm_length: float,
-                            down: Sequence[float] = (0.0, 0.0, -1.0)) -> tuple[float, int]:
+                            down: Sequence[float] = (0.0, 0.0, -1.0),
+                            elbow_side: str = "criterion") -> tuple[float, int]:
     """phi_ref for one frame with ``math`` on floats (the 1 kHz control-cycle path).
 
     Same result and flags as :func:`reference_swivel` (down is normalised here too).
@@ -276,13 +306,16 @@ def reference_swivel_scalar(p_shoulder: Sequence[float], p_wrist: Sequence[float
         upper_arm_length: U [m], > 0.
         forearm_length: L [m], > 0.
         down: Reference vector a of Eq. 2, three floats, non-zero.
+        elbow_side: "criterion" or "away" (:data:`ELBOW_SIDES`).
 
     Returns:
         (phi_ref [rad] in (-pi, pi], :class:`ReferenceFlag` bits as int).
 
     Raises:
-        InvalidInputError: Non-finite values, non-positive lengths, zero ``down``.
+        InvalidInputError: Non-finite values, non-positive lengths, zero ``down``, unknown
+            ``elbow_side``.
     """
+    criterion = True if elbow_side == "criterion" else _elbow_side(elbow_side)
     try:
         sx, sy, sz = p_shoulder.tolist() if isinstance(p_shoulder, np.ndarray) else p_shoulder
         wx, wy, wz = p_wrist.tolist() if isinstance(p_wrist, np.ndarray) else p_wrist
@@ -311,7 +344,7 @@ def reference_swivel_scalar(p_shoulder: Sequence[float], p_wrist: Sequence[float
     k2 = ex * ex + ey * ey + ez * ez
     if k2 <= _EPS_PARALLEL2 * DD or DD == 0.0:
         phi_a, fl_a = reference_swivel((sx, sy, sz), (wx, wy, wz), (px, py, pz), U, L,
-                                       (ax, ay, az), return_flags=True)
+                                       (ax, ay, az), return_flags=True, elbow_side=elbow_side)
         return float(phi_a), int(fl_a)
     ad = ax * dx + ay * dy + az * dz
     fa = ax * fx + ay * fy + az * fz
@@ -319,7 +352,7 @@ def reference_swivel_scalar(p_shoulder: Sequence[float], p_wrist: Sequence[float
     X = DD * fa - ad * fd
     Y = math.sqrt(DD) * (fx * ex + fy * ey + fz * ez)
     sgn = fd * (DD + L * L - U * U)
-    if sgn < 0.0:
+    if sgn < 0.0 and criterion:
         X, Y = -X, -Y
     ff = fx * fx + fy * fy + fz * fz
     flags = 0
@@ -330,7 +363,7 @@ def reference_swivel_scalar(p_shoulder: Sequence[float], p_wrist: Sequence[float
         phi = math.atan2(Y, X)
         if phi == -math.pi:
             phi = math.pi
-        if abs(sgn) <= _EPS_TIE * 2.0 * L * DD * math.sqrt(ff):
+        if criterion and abs(sgn) <= _EPS_TIE * 2.0 * L * DD * math.sqrt(ff):
             flags |= ReferenceFlag.AMBIGUOUS
     if ad * ad > ILL_CONDITIONED_COS * ILL_CONDITIONED_COS * DD:
         flags |= ReferenceFlag.ILL_CONDITIONED
@@ -709,7 +742,9 @@ class _SwivelErrorModel:
     """
 
     def __init__(self, S: FloatArray, E: FloatArray, W: FloatArray, C: FloatArray,
-                 R: FloatArray, U: float, L: float, a: FloatArray, phi_act: FloatArray) -> None:
+                 R: FloatArray, U: float, L: float, a: FloatArray, phi_act: FloatArray,
+                 criterion: bool = True) -> None:
+        self.criterion = criterion
         d = W - S
         DD = np.einsum("ij,ij->i", d, d)
         ad = d @ a
@@ -734,7 +769,8 @@ class _SwivelErrorModel:
         Pv = np.abs((c[0] + z * c[2]) + yy * c[1])
         Qv = (c[3] + z * c[5]) + yy * c[4]
         Sv = (c[6] + z * c[8]) + yy * c[7]
-        np.negative(Qv, out=Qv, where=Sv < 0.0)
+        if self.criterion:
+            np.negative(Qv, out=Qv, where=Sv < 0.0)
         return np.arctan2(Pv, Qv).mean(axis=1)
 
     def error(self, y: float, z: float) -> float:
@@ -749,7 +785,7 @@ def fit_head_target(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike, p_wrist: 
                     window: tuple[int, int] | None = None,
                     y_range: tuple[float, float] = DEFAULT_Y_RANGE,
                     z_range: tuple[float, float] = DEFAULT_Z_RANGE, grid_step: float = 0.02,
-                    refine: bool = True) -> HeadTargetFit:
+                    refine: bool = True, elbow_side: str = "criterion") -> HeadTargetFit:
     """Fit the head-target offset Po = (y, z) by Eq. 39 on a calibration window.
 
     Po minimises the mean absolute difference between the measured swivel phi_act (Eq. 6
@@ -778,15 +814,19 @@ def fit_head_target(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike, p_wrist: 
         z_range: (min, max) of Po's z [m] (up +).
         grid_step: Grid spacing [m], > 0.
         refine: Refine the best grid point by a local search.
+        elbow_side: Which phi_ref is fitted, "criterion" or "away" (:data:`ELBOW_SIDES`).
 
     Returns:
         :class:`HeadTargetFit`.
 
     Raises:
         InvalidInputError: Shapes that differ, bad ranges, step, fraction or window, a
-            non-rotation R_chest, or fewer than 10 usable calibration frames.
+            non-rotation R_chest, an unknown ``elbow_side``, or fewer than 10 usable
+            calibration frames.
     """
     from scipy.optimize import minimize
+
+    criterion = _elbow_side(elbow_side)
 
     S_all = _points_allow_nan(p_shoulder, "p_shoulder", None)
     n = S_all.shape[0]
@@ -859,7 +899,7 @@ def fit_head_target(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike, p_wrist: 
          else _validate.positive_length(upper_arm_length, "upper_arm_length"))
     L = (float(np.median(np.linalg.norm(W - E, axis=1))) if forearm_length is None
          else _validate.positive_length(forearm_length, "forearm_length"))
-    model = _SwivelErrorModel(S, E, W, C, np.ascontiguousarray(R), U, L, a, phi_act)
+    model = _SwivelErrorModel(S, E, W, C, np.ascontiguousarray(R), U, L, a, phi_act, criterion)
     ny = int(math.floor((y_range[1] - y_range[0]) / grid_step + 1e-9)) + 1
     nz = int(math.floor((z_range[1] - z_range[0]) / grid_step + 1e-9)) + 1
     y_grid = y_range[0] + grid_step * np.arange(ny)
