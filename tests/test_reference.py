@@ -458,6 +458,11 @@ def test_fit_at_the_region_boundary_and_nan_orientations(rng):
         warnings.simplefilter("error")
         fit = fit_head_target(S, E, W, C, z_range=(0.0, 0.40))
     assert abs(fit.target.z - 0.40) < 1e-9 and abs(fit.target.y + 0.12) < 0.02
+    S, E, W, C = synthetic_recording(3000, rng, Po=(0.20, 0.30), noise_deg=0.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # -0.30 + 20 * 0.02 overshoots 0.10 in floating point
+        fit = fit_head_target(S, E, W, C, y_range=(-0.30, 0.10))
+    assert abs(fit.target.y - 0.10) < 1e-9 and fit.y_grid.max() <= 0.10
     R = np.full((3000, 3, 3), np.nan)
     with pytest.raises(InvalidInputError, match="usable"):
         fit_head_target(S, E, W, C, R)

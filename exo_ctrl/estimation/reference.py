@@ -902,8 +902,8 @@ def fit_head_target(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike, p_wrist: 
     model = _SwivelErrorModel(S, E, W, C, np.ascontiguousarray(R), U, L, a, phi_act, criterion)
     ny = int(math.floor((y_range[1] - y_range[0]) / grid_step + 1e-9)) + 1
     nz = int(math.floor((z_range[1] - z_range[0]) / grid_step + 1e-9)) + 1
-    y_grid = y_range[0] + grid_step * np.arange(ny)
-    z_grid = z_range[0] + grid_step * np.arange(nz)
+    y_grid = np.minimum(y_range[0] + grid_step * np.arange(ny), y_range[1])  # no overshoot
+    z_grid = np.minimum(z_range[0] + grid_step * np.arange(nz), z_range[1])
     surface = np.empty((ny, nz))
     for j, zj in enumerate(z_grid):
         surface[:, j] = model.errors(y_grid, float(zj))
