@@ -5,10 +5,11 @@ the URDF's visual geometry (or primitive segments when the URDF has none) plus
 cuffs on the upper arm and forearm, and overlays of Section 2-3 of Kim & Rosen
 2015: the shoulder-wrist axis n (Eq. 1), the elbow circle (Eqs 3-5) with the
 swivel reference phi = 0 (Eq. 2) and the current elbow Pe(phi) (Eq. 6), the
-head target Pm and the vector Pm - Pw (Eqs 26-28, 38), the wrist's translational
-manipulability ellipsoid (Eq. 25), the tool frame and feasible swivel arcs.
-Several configurations can be shown at once (IK branches as ghosts) and
-trajectories play as meshcat animations.
+head target Pm (Eq. 38), the vector Pm - Pw of the criterion (Eq. 26) and the
+reference elbow at phi_ref (Eq. 28), the wrist's translational manipulability
+ellipsoid (Section 3.1.1, Lemma 1 / Eq. 25), the tool frame and the feasible
+swivel arcs. Several configurations can be shown at once (the IK branches of
+Eqs 7-23 as ghosts) and trajectories play as meshcat animations.
 
 Every command sent to meshcat is also recorded in-process, so
 :meth:`ArmViewer.static_html` writes a self-contained page (meshcat's viewer
@@ -836,7 +837,7 @@ class ArmViewer:
 
     def draw_ellipsoid(self, q: npt.ArrayLike | None = None, *, ellipsoid: Any = None
                        ) -> FloatArray:
-        """Draw the wrist's translational manipulability ellipsoid (Section 3.1.1, Eq. 25).
+        """Draw the wrist's translational manipulability ellipsoid (Section 3.1.1).
 
         Args:
             q: Configuration [rad], (7,); None uses the last display.
