@@ -137,7 +137,7 @@ class _SceneNode:
     def __init__(self) -> None:
         self.children: dict[str, _SceneNode] = {}
         self.object: bytes | None = None
-        self.properties: list[bytes] = []
+        self.properties: dict[str, bytes] = {}  # the last value of each property
         self.transform: bytes | None = None
 
 
@@ -145,8 +145,9 @@ class SceneRecorder:
     """Records the meshcat commands sent to a scene and writes them as a static page.
 
     It stands in for meshcat's server window (``meshcat.Visualizer(window=...)``)
-    and keeps, per scene path, the last object, its properties and the last
-    transform, plus the last animation, as the meshcat server does.
+    and keeps, per scene path, the last object, the last value of each of its
+    properties and the last transform, plus the last animation (the meshcat
+    server keeps the same, with every property value in turn).
     """
 
     web_url: str | None = None
@@ -176,11 +177,12 @@ class SceneRecorder:
         node = self._find(parts)
         if kind == "set_object":
             node.object = packed
-            node.properties = []
+            node.properties = {}
         elif kind == "set_transform":
             node.transform = packed
         elif kind == "set_property":
-            node.properties.append(packed)
+            node.properties.pop(data["property"], None)
+            node.properties[data["property"]] = packed
 
     def _find(self, parts: Sequence[str]) -> _SceneNode:
         node = self._root
@@ -196,7 +198,7 @@ class SceneRecorder:
             node = stack.pop()
             if node.object is not None:
                 out.append(node.object)
-            out.extend(node.properties)
+            out.extend(node.properties.values())
             if node.transform is not None:
                 out.append(node.transform)
             stack.extend(reversed(list(node.children.values())))
@@ -638,6 +640,7 @@ class ArmViewer:
         """
         self.q = _joint_vector(q)
         self._viz.display(self.q)
+        self.vis[ARM_NODE].set_property("visible", True)  # a markers-only playback hides it
 
     def show_ghosts(self, qs: npt.ArrayLike, labels: Sequence[str] | None = None,
                     rgba: Sequence[float] = GHOST_RGBA) -> None:

@@ -350,6 +350,8 @@ def test_markers_only_playback_draws_the_swivel_of_the_measured_centres(arm, rng
         phi = float(exo_ctrl.swivel_angle(arm, q[k]))
         assert abs(math.remainder(2.0 * math.atan2(z, w) - phi, 2.0 * math.pi)) < 1e-9
     assert not any(p.startswith(f"{ROOT}/arm/") for p in clips)
+    viewer.show(q[0])  # showing a configuration afterwards brings the arm back
+    assert Scene(viewer.static_html()).properties[f"{ROOT}/arm"]["visible"] is True
 
 
 def test_root_shift_and_projection_agree(arm):
