@@ -67,3 +67,8 @@ __all__ = [
     "swivel_frame",
     "swivel_from_points",
 ]
+
+# --- QP IK, the independent check of the closed form (issue 4) ---
+from exo_ctrl.ik.qp import QPIKResult, QPIKWorkspace, solve_ik_qp, swivel_jacobian  # noqa: E402
+
+__all__ += ["QPIKResult", "QPIKWorkspace", "solve_ik_qp", "swivel_jacobian"]

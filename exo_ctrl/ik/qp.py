@@ -1,0 +1,445 @@
+"""Numerical IK as a sequence of proxsuite QPs: the independent check of the closed form.
+
+Each iteration linearises two tasks at the current configuration q and solves one
+dense QP with proxsuite for the step dq:
+
+- the tool pose error e(q) = log6(T_des_tool) in the desired (target) frame,
+  T_des_tool = T_world_des^-1 T_world_tool, whose exact first-order change is
+  Jlog6(T_des_tool) J_tool dq with J_tool the Pinocchio frame Jacobian of the tool in
+  its LOCAL frame (right perturbation T_tool exp(J dq));
+- the swivel error phi(q) - phi_des of Eq. 6, with d(phi)/dq derived in closed form
+  from the Pinocchio Jacobians of the elbow and wrist centres
+  (:func:`swivel_jacobian`).
+
+The QP is ``min 1/2 |A dq + b|^2_W + 1/2 lambda |dq|^2`` subject to the box
+``max(lower - q, -max_step) <= dq <= min(upper - q, max_step)`` (joint position limits
+and a step bound), with a small Levenberg-Marquardt damping lambda that shrinks with
+the error, so the last steps are Gauss-Newton steps and converge quadratically.
+The proxsuite workspace is built once (``dense.QP.init``) and every further QP is an
+``update`` warm-started from the previous result.
+
+This module shares nothing with the closed-form IK beyond :class:`~exo_ctrl.arm.Arm`
+and the swivel convention of :mod:`exo_ctrl.swivel` (Eqs 1-6): it is the independent
+check of the closed form.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import warnings
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+import proxsuite
+
+from exo_ctrl import _validate
+from exo_ctrl.arm import Arm
+from exo_ctrl.exceptions import InvalidInputError, SolverError
+from exo_ctrl.swivel import _EPS_PARALLEL, _fallback_reference
+
+FloatArray = npt.NDArray[np.float64]
+
+_LOCAL = pin.ReferenceFrame.LOCAL
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+frame_placement = pin.updateFramePlacement
+_TWO_PI = 2.0 * math.pi
+
+
+def _wrap(angle: float) -> float:
+    """``angle`` wrapped to [-pi, pi)."""
+    return (angle + math.pi) % _TWO_PI - math.pi
+
+
+@dataclass(frozen=True)
+class QPIKResult:
+    """Outcome of :func:`solve_ik_qp`.
+
+    Attributes:
+        q: Final joint positions [rad], shape (7,), always inside the joint limits.
+        converged: Whether all three errors below are at most the tolerance.
+        iterations: Number of QPs solved (0 when the start already met the tolerance).
+        position_error: |p_world_tool - p_world_des| at ``q`` [m].
+        rotation_error: Angle of R_world_des^T R_world_tool at ``q`` [rad].
+        swivel_error: |phi(q) - phi_des| wrapped to [0, pi] [rad].
+    """
+
+    q: FloatArray
+    converged: bool
+    iterations: int
+    position_error: float
+    rotation_error: float
+    swivel_error: float
+
+    def __post_init__(self) -> None:
+        self.q.setflags(write=False)
+
+
+# --- swivel angle and its Jacobian ------------------------------------------
+
+
+def _swivel_and_gradients(
+    p_shoulder: FloatArray, p_elbow: FloatArray, p_wrist: FloatArray, down: FloatArray,
+) -> tuple[float, float, FloatArray, FloatArray]:
+    """phi (Eq. 6 inverted), the elbow's distance r from the axis, d(phi)/dE, d(phi)/dW.
+
+    The shoulder S is fixed in the world.
+
+    With w = E - S, d = W - S, n = d / |d|, the reference u = b / |b|, b = a - (a.n) n,
+    v = n x u and x = w.u, y = w.v, z = w.n, r^2 = x^2 + y^2, phi = atan2(y, x) and
+
+        d(phi)/dE = t / r^2,       t = x v - y u   (t / r is the unit tangent of the circle)
+        d(phi)/dW = (-z t / r^2 + (a.n) / |b| v) / |d|,
+
+    the second term coming from the rotation of the reference u about n when n moves
+    (du = -(u.dn) n - (a.n)/|b| (v.dn) v, dv = -(v.dn) n + (a.n)/|b| (v.dn) u).
+    When n is along a, the swivel module's fallback reference replaces a in both.
+
+    Returns:
+        (phi [rad], r [m], d(phi)/dE [rad/m] (3,), d(phi)/dW [rad/m] (3,)); phi = 0 and
+        zero gradients when the elbow is on the shoulder-wrist axis (r < 1e-12 m).
+    """
+    # Scalar float arithmetic: this runs once per QP iteration, where numpy's per-call
+    # overhead (np.cross about 10 us) would dominate.
+    sx, sy, sz = float(p_shoulder[0]), float(p_shoulder[1]), float(p_shoulder[2])
+    wx, wy, wz = float(p_elbow[0]) - sx, float(p_elbow[1]) - sy, float(p_elbow[2]) - sz
+    dx, dy, dz = float(p_wrist[0]) - sx, float(p_wrist[1]) - sy, float(p_wrist[2]) - sz
+    D = math.sqrt(dx * dx + dy * dy + dz * dz)
+    nx, ny, nz = dx / D, dy / D, dz / D
+    ax, ay, az = float(down[0]), float(down[1]), float(down[2])
+    c = ax * nx + ay * ny + az * nz
+    bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
+    beta = math.sqrt(bx * bx + by * by + bz * bz)
+    if beta < _EPS_PARALLEL:
+        ax, ay, az = (float(e) for e in _fallback_reference(np.asarray(down, dtype=float)))
+        c = ax * nx + ay * ny + az * nz
+        bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
+        beta = math.sqrt(bx * bx + by * by + bz * bz)
+    ux, uy, uz = bx / beta, by / beta, bz / beta
+    vx, vy, vz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
+    x = wx * ux + wy * uy + wz * uz
+    y = wx * vx + wy * vy + wz * vz
+    z = wx * nx + wy * ny + wz * nz
+    r2 = x * x + y * y
+    if r2 < 1e-24:  # elbow on the shoulder-wrist axis: phi undefined, no gradient
+        return 0.0, 0.0, np.zeros(3), np.zeros(3)
+    ex, ey, ez = (x * vx - y * ux) / r2, (x * vy - y * uy) / r2, (x * vz - y * uz) / r2
+    k = c / beta
+    g_elbow = np.array((ex, ey, ez))
+    g_wrist = np.array(((k * vx - z * ex) / D, (k * vy - z * ey) / D, (k * vz - z * ez) / D))
+    return math.atan2(y, x), math.sqrt(r2), g_elbow, g_wrist
+
+
+def swivel_jacobian(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None,
+                    ) -> tuple[float, FloatArray]:
+    """Swivel angle phi(q) (Eq. 6) and its gradient d(phi)/dq through Pinocchio Jacobians.
+
+    d(phi)/dq = d(phi)/dE J_E + d(phi)/dW J_W, where J_E and J_W are the translation rows
+    of the Pinocchio Jacobians of the ``elbow_center`` and ``wrist_center`` frames in the
+    LOCAL_WORLD_ALIGNED frame (world-axis velocities of the centres), and the gradients
+    of phi with respect to the centres are in closed form (see the module source).
+    Undefined where the elbow lies on the shoulder-wrist axis (arm stretched, r = 0).
+
+    Args:
+        arm: The arm (its ``down`` is the swivel reference a of Eq. 2).
+        q: Joint positions [rad], shape (7,).
+        data: Pinocchio work buffer; None uses the arm's per-thread buffer.
+
+    Returns:
+        (phi [rad] in [-pi, pi], d(phi)/dq [rad/rad] of shape (7,)).
+
+    Raises:
+        InvalidInputError: ``q`` is not a finite vector of shape (7,).
+    """
+    qs, batched = _validate.joint_vectors(q, 7)
+    if batched:
+        raise InvalidInputError(f"q must have shape (7,), got {np.shape(q)}", name="q", value=q)
+    data = arm.default_data() if data is None else data
+    model = arm.model
+    pin.computeJointJacobians(model, data, qs[0])
+    ide, idw = arm.frame_ids["elbow_center"], arm.frame_ids["wrist_center"]
+    J_E = pin.getFrameJacobian(model, data, ide, _LWA)[:3]
+    J_W = pin.getFrameJacobian(model, data, idw, _LWA)[:3]
+    phi, _r, g_e, g_w = _swivel_and_gradients(
+        arm.p_world_shoulder, data.oMf[ide].translation, data.oMf[idw].translation, arm.down)
+    return phi, g_e @ J_E + g_w @ J_W
+
+
+# --- the solver ----------------------------------------------------------------
+
+
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+_GUESSES = {
+    "warm_start": proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT,
+    "equality_constrained": proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS,
+}
+
+
+class QPIKWorkspace:
+    """The per-caller state of the QP IK: a Pinocchio buffer and one proxsuite QP.
+
+    The proxsuite ``dense.QP`` (7 variables, box constraints only) is initialised on the
+    first QP and then only updated (no new allocation, no new preconditioner) across all
+    iterations and all later solves with this workspace. Not thread-safe: use one per
+    thread (:func:`solve_ik_qp` keeps one per arm and thread when none is given).
+
+    Args:
+        arm: The arm.
+        eps_abs: proxsuite absolute tolerance; the QP is scaled so that it acts as a
+            relative tolerance on the step (see :func:`solve_ik_qp`).
+        rho: proxsuite primal proximal parameter. Small, because near singular
+            configurations the Hessian has eigenvalues far below proxsuite's default 1e-6,
+            where its proximal iterations would crawl.
+        initial_guess: "warm_start" (proxsuite's WARM_START_WITH_PREVIOUS_RESULT: the
+            previous QP's primal, duals and proximal parameters) or
+            "equality_constrained" (each QP starts from its unconstrained minimiser, the
+            workspace still being reused).
+        qp_max_iterations: proxsuite iteration cap per QP.
+
+    Raises:
+        InvalidInputError: Unknown ``initial_guess``.
+    """
+
+    def __init__(self, arm: Arm, *, eps_abs: float = 1e-9, rho: float = 1e-12,
+                 initial_guess: str = "equality_constrained",
+                 qp_max_iterations: int = 1000) -> None:
+        if initial_guess not in _GUESSES:
+            raise InvalidInputError(f"initial_guess must be one of {sorted(_GUESSES)}, got "
+                                    f"{initial_guess!r}", name="initial_guess",
+                                    value=initial_guess)
+        self.arm = arm
+        self.data = arm.create_data()
+        self.eps_abs = float(eps_abs)
+        self.rho = float(rho)
+        self.initial_guess = initial_guess
+        self.qp_max_iterations = int(qp_max_iterations)
+        self.qp_iterations = 0  # proxsuite iterations, summed over all QPs
+        self.qp_solves = 0
+        self._new_qp()
+
+    def _new_qp(self) -> None:
+        self.qp = proxsuite.proxqp.dense.QP(7, 0, 0, True)
+        settings = self.qp.settings
+        settings.eps_abs = self.eps_abs
+        settings.eps_rel = 0.0
+        settings.max_iter = self.qp_max_iterations
+        settings.initial_guess = _GUESSES[self.initial_guess]
+        settings.default_rho = self.rho
+        settings.verbose = False
+        self.initialised = False
+
+    def solve_qp(self, H: FloatArray, g: FloatArray, l_box: FloatArray,
+                 u_box: FloatArray) -> FloatArray:
+        """Solve ``min 1/2 x^T H x + g^T x, l_box <= x <= u_box``; the minimiser (7,).
+
+        Args:
+            H: Symmetric positive definite Hessian (7, 7).
+            g: Linear term (7,).
+            l_box, u_box: Box bounds on x (7,), l_box <= u_box.
+
+        Raises:
+            SolverError: proxsuite did not report the QP solved (``status`` is its
+                ``QPSolverOutput``: primal or dual infeasible, iteration cap reached).
+        """
+        qp = self.qp
+        if self.initialised:
+            qp.update(H=H, g=g, l_box=l_box, u_box=u_box)
+        else:
+            qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
+            self.initialised = True
+        qp.solve()
+        info = qp.results.info
+        self.qp_iterations += info.iter
+        self.qp_solves += 1
+        status = info.status
+        if status != _SOLVED:
+            self._new_qp()  # the next QP must not start from a failed result
+            raise SolverError(
+                f"proxsuite did not solve the IK step QP: status {status.name} after "
+                f"{info.iter} iterations (primal residual {info.pri_res:.3g}, dual residual "
+                f"{info.dua_res:.3g}, tolerance {self.eps_abs:.3g})", status=status)
+        return qp.results.x
+
+
+_workspaces = threading.local()
+
+
+def _default_workspace(arm: Arm) -> QPIKWorkspace:
+    cache = getattr(_workspaces, "by_arm", None)
+    if cache is None:
+        cache = _workspaces.by_arm = weakref.WeakKeyDictionary()
+    ws = cache.get(arm)
+    if ws is None:
+        ws = cache[arm] = QPIKWorkspace(arm)
+    return ws
+
+
+def _check_positive(value: float, name: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as err:
+        raise InvalidInputError(f"{name} must be a number, got {value!r}", name=name,
+                                value=value) from err
+    if not math.isfinite(x) or x <= 0.0:
+        raise InvalidInputError(f"{name} must be finite and > 0, got {value!r}", name=name,
+                                value=value)
+    return x
+
+
+def solve_ik_qp(
+    arm: Arm,
+    T_world_tool: npt.ArrayLike,
+    swivel: float,
+    q0: npt.ArrayLike,
+    *,
+    max_iterations: int = 100,
+    tolerance: float = 1e-10,
+    position_weight: float = 1.0,
+    rotation_weight: float = 0.3,
+    swivel_weight: float = 0.3,
+    damping: float = 1e-12,
+    adaptive_damping: float = 1e-3,
+    max_step: float = 0.5,
+    workspace: QPIKWorkspace | None = None,
+) -> QPIKResult:
+    """Tool pose and swivel angle to joint positions, by a sequence of proxsuite QPs.
+
+    The numerical counterpart of the closed-form swivel IK (Eqs 7-23): find q inside
+    the joint limits with FK(q) = T_world_tool and phi(q) = swivel (Eq. 6). Each
+    iteration solves one QP (module docstring)
+
+        min_dq 1/2 |W (J dq + e)|^2 + 1/2 lambda |dq|^2
+        s.t.   max(lower - q, -max_step) <= dq <= min(upper - q, max_step)
+
+    with e = (log6(T_des_tool) [m, rad], phi - swivel [rad]) and J its Jacobian,
+    W = diag(position_weight / reach (x3), rotation_weight (x3), swivel_weight) so that
+    position errors count relative to the arm's reach, and
+    lambda = damping + adaptive_damping |W e|^2. The loop stops when the position,
+    rotation and swivel errors are all at most ``tolerance``.
+
+    Args:
+        arm: The arm.
+        T_world_tool: Desired tool pose in the world frame, (4, 4).
+        swivel: Desired swivel angle phi of Eq. 6 [rad].
+        q0: Start configuration [rad], shape (7,). Outside the limits it is projected
+            inside them with a warning.
+        max_iterations: Largest number of QPs, >= 1.
+        tolerance: Convergence threshold on each error [m or rad], > 0.
+        position_weight, rotation_weight, swivel_weight: Task weights (dimensionless).
+        damping: Constant part of the damping lambda.
+        adaptive_damping: Factor of |W e|^2 in lambda (Levenberg-Marquardt).
+        max_step: Step bound per joint and iteration [rad], > 0.
+        workspace: The QP workspace to (re)use; None uses one cached per arm and thread.
+
+    Returns:
+        The :class:`QPIKResult`; ``converged`` is False when ``max_iterations`` ran out
+        (a local method: the start must be in the basin of a solution).
+
+    Raises:
+        InvalidInputError: Non-finite or non-rigid ``T_world_tool``, non-finite ``swivel``,
+            ``q0`` not a finite (7,) vector, or a bad option value.
+        SolverError: proxsuite did not solve a step QP (its status is attached).
+    """
+    T_des, batched = _validate.poses(T_world_tool, "T_world_tool")
+    if batched:
+        raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T_des.shape}",
+                                name="T_world_tool", value=T_world_tool)
+    phi_des = _validate.as_float_array(swivel, "swivel")
+    if phi_des.shape != ():
+        raise InvalidInputError(f"swivel must be a scalar angle [rad], got shape "
+                                f"{phi_des.shape}", name="swivel", value=swivel)
+    _validate.check_finite(phi_des, "swivel")
+    phi_des = float(phi_des)
+    qs, qb = _validate.joint_vectors(q0, 7, "q0")
+    if qb:
+        raise InvalidInputError(f"q0 must have shape (7,), got {np.shape(q0)}", name="q0",
+                                value=q0)
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) \
+            or max_iterations < 1:
+        raise InvalidInputError(f"max_iterations must be an integer >= 1, got "
+                                f"{max_iterations!r}", name="max_iterations",
+                                value=max_iterations)
+    tol = _check_positive(tolerance, "tolerance")
+    step = _check_positive(max_step, "max_step")
+    w_p = _check_positive(position_weight, "position_weight") / arm.reach[1]
+    w_r = _check_positive(rotation_weight, "rotation_weight")
+    w_s = _check_positive(swivel_weight, "swivel_weight")
+    lam0 = float(damping)
+    lam1 = float(adaptive_damping)
+    if not (math.isfinite(lam0) and math.isfinite(lam1) and lam0 >= 0.0 and lam1 >= 0.0):
+        raise InvalidInputError(f"damping and adaptive_damping must be finite and >= 0, got "
+                                f"{damping!r}, {adaptive_damping!r}", name="damping",
+                                value=(damping, adaptive_damping))
+    ws = _default_workspace(arm) if workspace is None else workspace
+    if ws.arm is not arm:
+        raise InvalidInputError("workspace was built for another arm", name="workspace",
+                                value=workspace)
+
+    lower, upper = arm.lower, arm.upper
+    q = qs[0].copy()
+    outside = (q < lower) | (q > upper)
+    if np.any(outside):
+        i = int(np.argmax(outside))
+        warnings.warn(
+            f"q0 is outside the joint limits ({int(outside.sum())} joint(s), e.g. "
+            f"{arm.joint_names[i]} = {q[i]:.6g} rad not in [{lower[i]:.6g}, {upper[i]:.6g}]); "
+            "projected onto the limits", stacklevel=2)
+        q = np.clip(q, lower, upper)
+
+    oMdes = pin.SE3(T_des[0])
+    w_col = np.array([w_p, w_p, w_p, w_r, w_r, w_r, w_s / arm.reach[1]])[:, None]
+    model, data = arm.model, ws.data
+    tool_id = arm.tool_frame_id
+    ide, idw = arm.frame_ids["elbow_center"], arm.frame_ids["wrist_center"]
+    S, a = arm.p_world_shoulder, arm.down
+    A = np.empty((7, 7))
+    b = np.empty((7, 1))
+    Jlog, log6, frame_jacobian, jacobians = pin.Jlog6, pin.log6, pin.getFrameJacobian, \
+        pin.computeJointJacobians
+    lam_eye = np.eye(7)
+
+    iterations = 0
+    while True:
+        jacobians(model, data, q)
+        dM = oMdes.actInv(frame_placement(model, data, tool_id))
+        e6 = log6(dM).vector
+        phi, r, g_e, g_w = _swivel_and_gradients(
+            S, frame_placement(model, data, ide).translation,
+            frame_placement(model, data, idw).translation, a)
+        e_phi = _wrap(phi - phi_des)
+        p_err = dM.translation
+        pos_err = math.sqrt(p_err[0] ** 2 + p_err[1] ** 2 + p_err[2] ** 2)
+        rot_err = math.sqrt(e6[3] ** 2 + e6[4] ** 2 + e6[5] ** 2)
+        if (pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
+                or iterations >= max_iterations:
+            break
+        np.matmul(Jlog(dM), frame_jacobian(model, data, tool_id, _LOCAL), out=A[:6])
+        # The swivel row is scaled by the elbow's distance r from the shoulder-wrist
+        # axis (the residual becomes the elbow's arc length r (phi - phi_des) [m]):
+        # r d(phi)/dq stays bounded as the arm stretches, where phi is undefined.
+        A[6] = r * (g_e @ frame_jacobian(model, data, ide, _LWA)[:3]
+                    + g_w @ frame_jacobian(model, data, idw, _LWA)[:3])
+        b[:6, 0] = e6
+        b[6, 0] = r * e_phi
+        A *= w_col
+        b *= w_col
+        # Scale the unknown by the weighted residual norm s (dq = s x): the QP then has
+        # O(1) data whatever the error, so proxsuite's absolute tolerance acts as a
+        # relative one on the step and the iteration can reach 1e-10 and beyond.
+        res2 = float((b.T @ b)[0, 0])
+        s = math.sqrt(res2)
+        At = A.T
+        H = At @ A
+        H += (lam0 + lam1 * res2) * lam_eye
+        x = ws.solve_qp(H, (At @ b)[:, 0] / s, np.maximum(lower - q, -step) / s,
+                        np.minimum(upper - q, step) / s)
+        q = q + s * x
+        np.clip(q, lower, upper, out=q)
+        iterations += 1
+
+    converged = pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol
+    return QPIKResult(q=q, converged=bool(converged), iterations=iterations,
+                      position_error=pos_err, rotation_error=rot_err, swivel_error=abs(e_phi))
