@@ -66,6 +66,33 @@ def test_swivel_jacobian_matches_finite_differences(which, request, rng):
         np.testing.assert_allclose(grad, fd, atol=1e-7 * scale * scale, rtol=0.0)
 
 
+@pytest.mark.parametrize("which", ["arm", "other_arm"])
+def test_solver_swivel_row_equals_frame_jacobian_form(which, request, rng):
+    """The solver's fused row F . J_world[:, :4] equals r d(phi)/dq from the frame Jacobians."""
+    from exo_ctrl.ik.qp import _swivel_and_gradients, _swivel_wrench
+
+    arm = request.getfixturevalue(which)
+    data = arm.create_data()
+    for q in _targets(arm, rng, 20)[0]:
+        _, grad = swivel_jacobian(arm, q)
+        pin.computeJointJacobians(arm.model, data, q)
+        pin.updateFramePlacements(arm.model, data)
+        p_E = data.oMf[arm.frame_ids["elbow_center"]].translation.tolist()
+        p_W = data.oMf[arm.frame_ids["wrist_center"]].translation.tolist()
+        _, r, g_e, g_w = _swivel_and_gradients(arm.p_world_shoulder.tolist(), p_E, p_W,
+                                               arm.down.tolist())
+        row = np.zeros(7)
+        row[:4] = _swivel_wrench(p_E, p_W, g_e, g_w) @ data.J[:, :4]
+        np.testing.assert_allclose(row, r * grad, atol=1e-12)
+
+
+def test_swivel_jacobian_undefined_on_stretched_arm(arm):
+    """With the elbow straight (on the shoulder-wrist axis) swivel_jacobian raises."""
+    q = np.zeros(7)
+    with pytest.raises(InvalidInputError, match="undefined"):
+        swivel_jacobian(arm, q)
+
+
 def test_swivel_jacobian_predicts_first_order_change(arm, rng):
     """phi(q + t dq) - phi(q) - t J dq shrinks as t^2 along random directions."""
     q = _targets(arm, rng, 1)[0][0]

@@ -29,6 +29,7 @@ import math
 import threading
 import warnings
 import weakref
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,14 +83,14 @@ class QPIKResult:
 
 
 def _swivel_and_gradients(
-    p_shoulder: FloatArray, p_elbow: FloatArray, p_wrist: FloatArray, down: FloatArray,
-) -> tuple[float, float, FloatArray, FloatArray]:
-    """phi (Eq. 6 inverted), the elbow's distance r from the axis, d(phi)/dE, d(phi)/dW.
+    p_shoulder: Sequence[float], p_elbow: Sequence[float], p_wrist: Sequence[float],
+    down: Sequence[float],
+) -> tuple[float, float, tuple[float, float, float], tuple[float, float, float]]:
+    """phi (Eq. 6 inverted), the elbow's distance r from the axis, r d(phi)/dE, r d(phi)/dW.
 
-    The shoulder S is fixed in the world.
-
-    With w = E - S, d = W - S, n = d / |d|, the reference u = b / |b|, b = a - (a.n) n,
-    v = n x u and x = w.u, y = w.v, z = w.n, r^2 = x^2 + y^2, phi = atan2(y, x) and
+    The shoulder S is fixed in the world. With w = E - S, d = W - S, n = d / |d|, the
+    reference u = b / |b|, b = a - (a.n) n, v = n x u and x = w.u, y = w.v, z = w.n,
+    r^2 = x^2 + y^2, phi = atan2(y, x) and
 
         d(phi)/dE = t / r^2,       t = x v - y u   (t / r is the unit tangent of the circle)
         d(phi)/dW = (-z t / r^2 + (a.n) / |b| v) / |d|,
@@ -98,23 +99,31 @@ def _swivel_and_gradients(
     (du = -(u.dn) n - (a.n)/|b| (v.dn) v, dv = -(v.dn) n + (a.n)/|b| (v.dn) u).
     When n is along a, the swivel module's fallback reference replaces a in both.
 
+    Args:
+        p_shoulder, p_elbow, p_wrist: S, E, W in the world frame [m], 3 floats each.
+        down: The swivel reference a (unit), 3 floats.
+
     Returns:
-        (phi [rad], r [m], d(phi)/dE [rad/m] (3,), d(phi)/dW [rad/m] (3,)); phi = 0 and
-        zero gradients when the elbow is on the shoulder-wrist axis (r < 1e-12 m).
+        (phi [rad], r [m], r d(phi)/dE, r d(phi)/dW): the gradients (3 floats each, world
+        axes) are scaled by r, which keeps them bounded as the arm stretches
+        (|r d(phi)/dE| = 1); phi = 0 and zero gradients when the elbow is on the
+        shoulder-wrist axis (r < 1e-12 m).
     """
     # Scalar float arithmetic: this runs once per QP iteration, where numpy's per-call
     # overhead (np.cross about 10 us) would dominate.
-    sx, sy, sz = float(p_shoulder[0]), float(p_shoulder[1]), float(p_shoulder[2])
-    wx, wy, wz = float(p_elbow[0]) - sx, float(p_elbow[1]) - sy, float(p_elbow[2]) - sz
-    dx, dy, dz = float(p_wrist[0]) - sx, float(p_wrist[1]) - sy, float(p_wrist[2]) - sz
+    sx, sy, sz = p_shoulder
+    ex, ey, ez = p_elbow
+    wx, wy, wz = ex - sx, ey - sy, ez - sz
+    px, py, pz = p_wrist
+    dx, dy, dz = px - sx, py - sy, pz - sz
     D = math.sqrt(dx * dx + dy * dy + dz * dz)
     nx, ny, nz = dx / D, dy / D, dz / D
-    ax, ay, az = float(down[0]), float(down[1]), float(down[2])
+    ax, ay, az = down
     c = ax * nx + ay * ny + az * nz
     bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
     beta = math.sqrt(bx * bx + by * by + bz * bz)
     if beta < _EPS_PARALLEL:
-        ax, ay, az = (float(e) for e in _fallback_reference(np.asarray(down, dtype=float)))
+        ax, ay, az = _fallback_reference(np.array(down, dtype=float)).tolist()
         c = ax * nx + ay * ny + az * nz
         bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
         beta = math.sqrt(bx * bx + by * by + bz * bz)
@@ -125,12 +134,34 @@ def _swivel_and_gradients(
     z = wx * nx + wy * ny + wz * nz
     r2 = x * x + y * y
     if r2 < 1e-24:  # elbow on the shoulder-wrist axis: phi undefined, no gradient
-        return 0.0, 0.0, np.zeros(3), np.zeros(3)
-    ex, ey, ez = (x * vx - y * ux) / r2, (x * vy - y * uy) / r2, (x * vz - y * uz) / r2
-    k = c / beta
-    g_elbow = np.array((ex, ey, ez))
-    g_wrist = np.array(((k * vx - z * ex) / D, (k * vy - z * ey) / D, (k * vz - z * ez) / D))
-    return math.atan2(y, x), math.sqrt(r2), g_elbow, g_wrist
+        return 0.0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    r = math.sqrt(r2)
+    # r d(phi)/dE = t / r and r d(phi)/dW = (-z t / r + r (a.n) / |b| v) / |d|.
+    tx, ty, tz = (x * vx - y * ux) / r, (x * vy - y * uy) / r, (x * vz - y * uz) / r
+    k = r * c / beta
+    return (math.atan2(y, x), r, (tx, ty, tz),
+            ((k * vx - z * tx) / D, (k * vy - z * ty) / D, (k * vz - z * tz) / D))
+
+
+def _swivel_wrench(p_elbow: Sequence[float], p_wrist: Sequence[float],
+                   g_elbow: Sequence[float], g_wrist: Sequence[float]) -> FloatArray:
+    """The 6-vector F with F . J_world[:, j] = g_E . v_E,j + g_W . v_W,j for j < 4.
+
+    A point p on the body of joint j has the world velocity v_j + w_j x p for a column
+    (v_j, w_j) of the WORLD joint Jacobian, so g . (v + w x p) = (g, p x g) . (v, w).
+    Both centres move with joints 1-4 only (E is fixed to joint 3 and lies on the elbow
+    axis, W is fixed to joint 4), so the swivel row is F . J_world[:, :4], zero after.
+    """
+    ex, ey, ez = p_elbow
+    wx, wy, wz = p_wrist
+    ax, ay, az = g_elbow
+    bx, by, bz = g_wrist
+    return np.array((
+        ax + bx, ay + by, az + bz,
+        ey * az - ez * ay + wy * bz - wz * by,
+        ez * ax - ex * az + wz * bx - wx * bz,
+        ex * ay - ey * ax + wx * by - wy * bx,
+    ))
 
 
 def swivel_jacobian(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None,
@@ -163,9 +194,13 @@ def swivel_jacobian(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None,
     ide, idw = arm.frame_ids["elbow_center"], arm.frame_ids["wrist_center"]
     J_E = pin.getFrameJacobian(model, data, ide, _LWA)[:3]
     J_W = pin.getFrameJacobian(model, data, idw, _LWA)[:3]
-    phi, _r, g_e, g_w = _swivel_and_gradients(
-        arm.p_world_shoulder, data.oMf[ide].translation, data.oMf[idw].translation, arm.down)
-    return phi, g_e @ J_E + g_w @ J_W
+    phi, r, g_e, g_w = _swivel_and_gradients(
+        arm.p_world_shoulder.tolist(), data.oMf[ide].translation.tolist(),
+        data.oMf[idw].translation.tolist(), arm.down.tolist())
+    if r == 0.0:
+        raise InvalidInputError("the swivel angle is undefined at q: the elbow lies on the "
+                                "shoulder-wrist axis (arm stretched)", name="q", value=q)
+    return phi, (np.array(g_e) @ J_E + np.array(g_w) @ J_W) / r
 
 
 # --- the solver ----------------------------------------------------------------
@@ -203,7 +238,8 @@ class QPIKWorkspace:
         InvalidInputError: Unknown ``initial_guess``.
     """
 
-    def __init__(self, arm: Arm, *, eps_abs: float = 1e-9, rho: float = 1e-12,
+    def __init__(self, arm: Arm, *, eps_abs: float = 1e-15, eps_rel: float = 1e-9,
+                 rho: float = 1e-12,
                  initial_guess: str = "equality_constrained",
                  qp_max_iterations: int = 1000) -> None:
         if initial_guess not in _GUESSES:
@@ -213,6 +249,7 @@ class QPIKWorkspace:
         self.arm = arm
         self.data = arm.create_data()
         self.eps_abs = float(eps_abs)
+        self.eps_rel = float(eps_rel)
         self.rho = float(rho)
         self.initial_guess = initial_guess
         self.qp_max_iterations = int(qp_max_iterations)
@@ -224,7 +261,7 @@ class QPIKWorkspace:
         self.qp = proxsuite.proxqp.dense.QP(7, 0, 0, True)
         settings = self.qp.settings
         settings.eps_abs = self.eps_abs
-        settings.eps_rel = 0.0
+        settings.eps_rel = self.eps_rel
         settings.max_iter = self.qp_max_iterations
         settings.initial_guess = _GUESSES[self.initial_guess]
         settings.default_rho = self.rho
@@ -390,54 +427,54 @@ def solve_ik_qp(
         q = np.clip(q, lower, upper)
 
     oMdes = pin.SE3(T_des[0])
-    w_col = np.array([w_p, w_p, w_p, w_r, w_r, w_r, w_s / arm.reach[1]])[:, None]
+    w_row = np.array([w_p, w_p, w_p, w_r, w_r, w_r, w_s / arm.reach[1]])
+    w_col = w_row[:, None]
     model, data = arm.model, ws.data
     tool_id = arm.tool_frame_id
     ide, idw = arm.frame_ids["elbow_center"], arm.frame_ids["wrist_center"]
-    S, a = arm.p_world_shoulder, arm.down
-    A = np.empty((7, 7))
-    b = np.empty((7, 1))
+    A = np.zeros((7, 7))  # rows: weighted pose (6) and swivel (1) Jacobians
+    b = np.empty(7)
+    lam_eye = np.eye(7)
+    lo_step = np.empty(7)  # work buffers for the box
+    hi_step = np.empty(7)
+    S, a = arm.p_world_shoulder.tolist(), arm.down.tolist()
     Jlog, log6, frame_jacobian, jacobians = pin.Jlog6, pin.log6, pin.getFrameJacobian, \
         pin.computeJointJacobians
-    lam_eye = np.eye(7)
 
     iterations = 0
     while True:
         jacobians(model, data, q)
         dM = oMdes.actInv(frame_placement(model, data, tool_id))
         e6 = log6(dM).vector
-        phi, r, g_e, g_w = _swivel_and_gradients(
-            S, frame_placement(model, data, ide).translation,
-            frame_placement(model, data, idw).translation, a)
+        p_E = frame_placement(model, data, ide).translation.tolist()
+        p_W = frame_placement(model, data, idw).translation.tolist()
+        phi, r, g_e, g_w = _swivel_and_gradients(S, p_E, p_W, a)
         e_phi = _wrap(phi - phi_des)
-        p_err = dM.translation
-        pos_err = math.sqrt(p_err[0] ** 2 + p_err[1] ** 2 + p_err[2] ** 2)
+        ex, ey, ez = dM.translation.tolist()
+        pos_err = math.sqrt(ex * ex + ey * ey + ez * ez)
         rot_err = math.sqrt(e6[3] ** 2 + e6[4] ** 2 + e6[5] ** 2)
         if (pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
                 or iterations >= max_iterations:
             break
         np.matmul(Jlog(dM), frame_jacobian(model, data, tool_id, _LOCAL), out=A[:6])
-        # The swivel row is scaled by the elbow's distance r from the shoulder-wrist
-        # axis (the residual becomes the elbow's arc length r (phi - phi_des) [m]):
-        # r d(phi)/dq stays bounded as the arm stretches, where phi is undefined.
-        A[6] = r * (g_e @ frame_jacobian(model, data, ide, _LWA)[:3]
-                    + g_w @ frame_jacobian(model, data, idw, _LWA)[:3])
-        b[:6, 0] = e6
-        b[6, 0] = r * e_phi
+        # The swivel row r d(phi)/dq: scaled by the elbow's distance r from the
+        # shoulder-wrist axis (the residual is the elbow's arc length r (phi - phi_des)
+        # [m]), it stays bounded as the arm stretches, where phi is undefined.
+        np.matmul(_swivel_wrench(p_E, p_W, g_e, g_w), data.J[:, :4], out=A[6, :4])
+        b[:6] = e6
+        b[6] = r * e_phi
         A *= w_col
-        b *= w_col
-        # Scale the unknown by the weighted residual norm s (dq = s x): the QP then has
-        # O(1) data whatever the error, so proxsuite's absolute tolerance acts as a
-        # relative one on the step and the iteration can reach 1e-10 and beyond.
-        res2 = float((b.T @ b)[0, 0])
-        s = math.sqrt(res2)
+        b *= w_row
+        res2 = float(b @ b)
         At = A.T
         H = At @ A
-        H += (lam0 + lam1 * res2) * lam_eye
-        x = ws.solve_qp(H, (At @ b)[:, 0] / s, np.maximum(lower - q, -step) / s,
-                        np.minimum(upper - q, step) / s)
-        q = q + s * x
-        np.clip(q, lower, upper, out=q)
+        np.add(H, (lam0 + lam1 * res2) * lam_eye, out=H)
+        np.subtract(lower, q, out=lo_step)
+        np.maximum(lo_step, -step, out=lo_step)
+        np.subtract(upper, q, out=hi_step)
+        np.minimum(hi_step, step, out=hi_step)
+        q = q + ws.solve_qp(H, At @ b, lo_step, hi_step)
+        np.minimum(np.maximum(q, lower, out=q), upper, out=q)  # against QP round-off
         iterations += 1
 
     converged = pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol
