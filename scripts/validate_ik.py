@@ -29,6 +29,7 @@ The exit status is 1 if any closed-form error exceeds its tolerance.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -464,7 +465,7 @@ def make_plots(directory: Path, sets: dict) -> list[Path]:
             x = np.maximum(getattr(s["cf"], key), floor)
             if x.size:
                 ax.hist(np.log10(x), bins=60, alpha=0.6, label=f"closed form, {name}")
-            qp_err = s["qp"].errors[s["qp"].converged, "dp dr ds".split().index(key)]
+            qp_err = s["qp"].errors[s["qp"].converged, ("dp", "dr", "ds").index(key)]
             if qp_err.size:
                 ax.hist(np.log10(np.maximum(qp_err, floor)), bins=60, alpha=0.4,
                         histtype="step", label=f"QP, {name}")
@@ -582,10 +583,8 @@ def main(argv: list[str] | None = None) -> int:
     m = min(len(T_r), 300)
     t0 = time.perf_counter()
     for k in range(m):
-        try:
+        with contextlib.suppress(exo_ctrl.ExoCtrlError):  # unreachable or outside limits
             solve_ik(arm, T_r[k], float(phi_r[k]))
-        except exo_ctrl.ExoCtrlError:
-            pass
     scalar_us = (time.perf_counter() - t0) / m * 1e6
     per_call = float(np.mean(overhead)) if overhead else 0.0
     timing = {
