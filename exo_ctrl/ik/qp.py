@@ -238,7 +238,7 @@ class QPIKWorkspace:
         InvalidInputError: Unknown ``initial_guess``.
     """
 
-    def __init__(self, arm: Arm, *, eps_abs: float = 1e-15, eps_rel: float = 1e-9,
+    def __init__(self, arm: Arm, *, eps_abs: float = 1e-9, eps_rel: float = 0.0,
                  rho: float = 1e-12,
                  initial_guess: str = "equality_constrained",
                  qp_max_iterations: int = 1000) -> None:
@@ -469,11 +469,18 @@ def solve_ik_qp(
         At = A.T
         H = At @ A
         np.add(H, (lam0 + lam1 * res2) * lam_eye, out=H)
+        # Solve for x = dq / s with s = |W e|: the QP then has O(1) data whatever the
+        # error, so proxsuite's absolute tolerance acts as a relative one on the step and
+        # the iteration converges to 1e-10 and beyond.
+        inv_s = 1.0 / math.sqrt(res2)
         np.subtract(lower, q, out=lo_step)
         np.maximum(lo_step, -step, out=lo_step)
+        lo_step *= inv_s
         np.subtract(upper, q, out=hi_step)
         np.minimum(hi_step, step, out=hi_step)
-        q = q + ws.solve_qp(H, At @ b, lo_step, hi_step)
+        hi_step *= inv_s
+        b *= inv_s
+        q = q + ws.solve_qp(H, At @ b, lo_step, hi_step) / inv_s
         np.minimum(np.maximum(q, lower, out=q), upper, out=q)  # against QP round-off
         iterations += 1
 
