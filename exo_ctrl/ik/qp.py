@@ -255,6 +255,7 @@ class QPIKWorkspace:
         self.qp_max_iterations = int(qp_max_iterations)
         self.qp_iterations = 0  # proxsuite iterations, summed over all QPs
         self.qp_solves = 0
+        self.qp_retries = 0  # QPs solved again in a fresh workspace after a failure
         self._new_qp()
 
     def _new_qp(self) -> None:
@@ -278,8 +279,9 @@ class QPIKWorkspace:
             l_box, u_box: Box bounds on x (7,), l_box <= u_box.
 
         Raises:
-            SolverError: proxsuite did not report the QP solved (``status`` is its
-                ``QPSolverOutput``: primal or dual infeasible, iteration cap reached).
+            SolverError: proxsuite did not report the QP solved, also on a retry in a
+                fresh workspace (``status`` is its ``QPSolverOutput``: primal or dual
+                infeasible, iteration cap reached).
         """
         qp = self.qp
         if self.initialised:
@@ -291,13 +293,25 @@ class QPIKWorkspace:
         info = qp.results.info
         self.qp_iterations += info.iter
         self.qp_solves += 1
-        status = info.status
-        if status != _SOLVED:
-            self._new_qp()  # the next QP must not start from a failed result
-            raise SolverError(
-                f"proxsuite did not solve the IK step QP: status {status.name} after "
-                f"{info.iter} iterations (primal residual {info.pri_res:.3g}, dual residual "
-                f"{info.dua_res:.3g}, tolerance {self.eps_abs:.3g})", status=status)
+        if info.status != _SOLVED:
+            # A warm start can leave proxsuite's penalty parameters where it crawls:
+            # solve the same QP once more in a fresh workspace before giving up.
+            self._new_qp()
+            qp = self.qp
+            qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
+            self.initialised = True
+            qp.solve()
+            info = qp.results.info
+            self.qp_iterations += info.iter
+            self.qp_retries += 1
+            status = info.status
+            if status != _SOLVED:
+                self._new_qp()  # the next QP must not start from a failed result
+                raise SolverError(
+                    f"proxsuite did not solve the IK step QP: status {status.name} after "
+                    f"{info.iter} iterations (primal residual {info.pri_res:.3g}, dual "
+                    f"residual {info.dua_res:.3g}, tolerance {self.eps_abs:.3g})",
+                    status=status)
         return qp.results.x
 
 
