@@ -298,3 +298,16 @@ def test_solver_failure_inside_solve_ik_qp_is_wrapped(arm, rng):
     with pytest.raises(SolverError):
         for _ in range(5):
             solve_ik_qp(arm, T[0], phi[0], q0, workspace=ws, max_iterations=10)
+
+
+def test_failed_qp_is_retried_in_a_fresh_workspace(arm):
+    """A QP that fails in a crippled proxsuite state is solved again from scratch."""
+    ws = QPIKWorkspace(arm)
+    H, g = np.eye(7), 10.0 * np.ones(7)
+    lo, hi = -np.ones(7), np.ones(7)
+    ws.solve_qp(H, g, lo, hi)
+    ws.qp.settings.max_iter = 1  # cripple the live proxsuite object, not the workspace
+    x = ws.solve_qp(H, 2.0 * g, lo, hi)
+    np.testing.assert_allclose(x, -np.ones(7), atol=1e-8)
+    assert ws.qp_retries == 1
+    assert ws.qp.settings.max_iter == ws.qp_max_iterations

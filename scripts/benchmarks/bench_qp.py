@@ -26,8 +26,9 @@ def _targets(arm: exo_ctrl.Arm, rng: np.random.Generator, n: int):
     return q, T, phi, q0
 
 
-def _qp_rows(ctx, Row, arm, q, T, phi, q0) -> list:
-    ws = QPIKWorkspace(arm)
+def _qp_rows(ctx, Row, arm, q, T, phi, q0, initial_guess: str = "equality_constrained",
+             ) -> list:
+    ws = QPIKWorkspace(arm, initial_guess=initial_guess)
     n = len(q)
     best = None
     for _ in range(3):
@@ -44,6 +45,10 @@ def _qp_rows(ctx, Row, arm, q, T, phi, q0) -> list:
     per_it, per_solve, per_call, res = best
     conv = np.mean([r.converged for r in res])
     med = float(np.median([r.iterations for r in res]))
+    if initial_guess != "equality_constrained":
+        return [Row("qp", f"solve_ik_qp, one iteration, initial guess {initial_guess}", per_it,
+                    "us", ctx.ratio(per_it), note=f"{ws.qp_iterations / ws.qp_solves:.1f} "
+                    f"proxsuite iterations per QP; {conv:.1%} to 1e-10")]
     rows = [
         Row("qp", "solve_ik_qp, one iteration (marginal)", per_it, "us", ctx.ratio(per_it),
             goal="<= 40 us", note=f"{ws.qp_iterations / max(ws.qp_solves, 1):.2f} proxsuite "
@@ -111,6 +116,7 @@ def run(ctx) -> list:
     n = 100 if ctx.quick else 400
     q, T, phi, q0 = _targets(arm, ctx.rng, n)
     rows = _qp_rows(ctx, Row, arm, q, T, phi, q0)
+    rows += _qp_rows(ctx, Row, arm, q, T, phi, q0, initial_guess="warm_start")
     m = 10 if ctx.quick else 30
     rows += _pink_rows(ctx, Row, arm, q[:m], T[:m], q0[:m])
     return rows
