@@ -343,6 +343,10 @@ def build_report(args: argparse.Namespace, arm: exo_ctrl.Arm, sets: dict, timing
             "neutral_starts": int(len(neut.converged)),
             "neutral_start_converged_fraction": float(np.mean(neut.converged))
             if len(neut.converged) else None,
+            "neutral_failures_ending_at_a_joint_limit": int(np.sum(
+                ~neut.converged & s["neutral_at_limit"])),
+            "neutral_median_iterations": float(np.median(neut.iterations[neut.converged]))
+            if neut.converged.any() else None,
         }
         if cf.recovered is not None:
             entry["recovered_fraction"] = float(np.mean(cf.recovered))
@@ -413,6 +417,8 @@ def format_table(rep: dict) -> str:
             (name, "QP converged from the neutral pose",
              _fmt(e["neutral_start_converged_fraction"], ".2%") + f" of {e['neutral_starts']}",
              ">= 95 %"),
+            (name, "  of the failures, ending with a joint on a limit",
+             f"{e['neutral_failures_ending_at_a_joint_limit']}", ""),
         ]
     rows += [
         ("qp", "converged from perturbed starts (all)", _fmt(qp["converged_fraction"], ".4%"),
@@ -577,6 +583,8 @@ def main(argv: list[str] | None = None) -> int:
             "qp_branch_difference": branch_difference(pert.q, cf.branches[idx],
                                                       cf.in_limits[idx]),
             "qp_start_difference": np.abs(wrapped(pert.q - q_start_ref)).max(axis=1),
+            "neutral_at_limit": np.any((neutral.q <= arm.lower + 1e-9)
+                                       | (neutral.q >= arm.upper - 1e-9), axis=1),
         }
     # Scalar closed form, one pose per call.
     T_r, phi_r, _ = targets["random"]
@@ -594,6 +602,8 @@ def main(argv: list[str] | None = None) -> int:
         "qp_us_per_solve": qp_seconds / max(qp_solves, 1) * 1e6,
         "qp_us_per_call_overhead": per_call * 1e6,
         "qp_us_per_iteration_including_overhead": qp_seconds / max(qp_iters, 1) * 1e6,
+        "qp_proxsuite_iterations_per_qp": ws.qp_iterations / max(ws.qp_solves, 1),
+        "qp_retried_qps": ws.qp_retries,
     }
     rep = build_report(args, arm, sets, timing)
     print(format_table(rep))
