@@ -448,9 +448,12 @@ def solve_ik_qp(
     ide, idw = arm.frame_ids["elbow_center"], arm.frame_ids["wrist_center"]
     A = np.zeros((7, 7))  # rows: weighted pose (6) and swivel (1) Jacobians
     b = np.empty(7)
+    w6 = w_row[:6].copy()
+    w_swivel = float(w_row[6])
     lam_eye = np.eye(7)
-    lo_step = np.empty(7)  # work buffers for the box
-    hi_step = np.empty(7)
+    limits = np.stack([lower, upper])  # (2, 7)
+    box = np.empty((2, 7))  # rows: lower and upper bound of the step
+    box_lo, box_hi = box[0], box[1]
     S, a = arm.p_world_shoulder.tolist(), arm.down.tolist()
     Jlog, log6, frame_jacobian, jacobians = pin.Jlog6, pin.log6, pin.getFrameJacobian, \
         pin.computeJointJacobians
@@ -466,7 +469,8 @@ def solve_ik_qp(
         e_phi = _wrap(phi - phi_des)
         ex, ey, ez = dM.translation.tolist()
         pos_err = math.sqrt(ex * ex + ey * ey + ez * ez)
-        rot_err = math.sqrt(e6[3] ** 2 + e6[4] ** 2 + e6[5] ** 2)
+        _, _, _, wx, wy, wz = e6.tolist()
+        rot_err = math.sqrt(wx * wx + wy * wy + wz * wz)
         if (pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
                 or iterations >= max_iterations:
             break
@@ -475,26 +479,27 @@ def solve_ik_qp(
         # shoulder-wrist axis (the residual is the elbow's arc length r (phi - phi_des)
         # [m]), it stays bounded as the arm stretches, where phi is undefined.
         np.matmul(_swivel_wrench(p_E, p_W, g_e, g_w), data.J[:, :4], out=A[6, :4])
-        b[:6] = e6
-        b[6] = r * e_phi
         A *= w_col
-        b *= w_row
+        np.multiply(e6, w6, out=b[:6])
+        b[6] = w_swivel * r * e_phi
         res2 = float(b @ b)
         At = A.T
         H = At @ A
         np.add(H, (lam0 + lam1 * res2) * lam_eye, out=H)
         # Solve for x = dq / s with s = |W e|: the QP then has O(1) data whatever the
         # error, so proxsuite's absolute tolerance acts as a relative one on the step and
-        # the iteration converges to 1e-10 and beyond.
-        inv_s = 1.0 / math.sqrt(res2)
-        np.subtract(lower, q, out=lo_step)
-        np.maximum(lo_step, -step, out=lo_step)
-        lo_step *= inv_s
-        np.subtract(upper, q, out=hi_step)
-        np.minimum(hi_step, step, out=hi_step)
-        hi_step *= inv_s
+        # the iteration converges to 1e-10 and beyond. Box: max(lower - q, -step) <= dq
+        # <= min(upper - q, step) (q is inside the limits, so lower - q <= 0 <= upper - q).
+        s = math.sqrt(res2)
+        inv_s = 1.0 / s
+        np.subtract(limits, q, out=box)
+        np.maximum(box, -step, out=box)
+        np.minimum(box, step, out=box)
+        box *= inv_s
         b *= inv_s
-        q = q + ws.solve_qp(H, At @ b, lo_step, hi_step) / inv_s
+        x = ws.solve_qp(H, At @ b, box_lo, box_hi)
+        x *= s
+        q += x
         np.minimum(np.maximum(q, lower, out=q), upper, out=q)  # against QP round-off
         iterations += 1
 
