@@ -66,6 +66,12 @@ WORKSPACE_REACH = 0.58
 SWIVEL_RANGE = (math.radians(-70.0), math.radians(10.0))
 
 
+def _clock() -> float:
+    """CPU time of this process [s]: on a shared machine it does not count the time the
+    process waits for a core, which wall-clock time would."""
+    return time.process_time()
+
+
 # --- target sets ------------------------------------------------------------------------
 
 
@@ -204,9 +210,9 @@ class ClosedForm:
 def check_closed_form(arm: exo_ctrl.Arm, T: FloatArray, phi: FloatArray,
                       q_true: FloatArray | None) -> ClosedForm:
     """All branches of every target, their FK errors and (random set) recovery."""
-    t0 = time.perf_counter()
+    t0 = _clock()
     q, status = solve_ik_batch(arm, T, phi)
-    batch_s = time.perf_counter() - t0
+    batch_s = _clock() - t0
     branches, valid = solve_ik_branches_batch(arm, T, phi)
     in_limits = valid & arm.within_limits(branches, tol=1e-12)
     rows, cols = np.nonzero(valid)
@@ -251,12 +257,12 @@ def run_qp(arm: exo_ctrl.Arm, T: FloatArray, phi: FloatArray, q0: FloatArray,
     conv = np.zeros(n, dtype=bool)
     its = np.zeros(n, dtype=np.int64)
     err = np.zeros((n, 3))
-    t0 = time.perf_counter()
+    t0 = _clock()
     for k in tqdm(range(n), desc=desc, disable=not progress, leave=False, mininterval=0.5):
         res = solve_ik_qp(arm, T[k], phi[k], q0[k], workspace=ws)
         q[k], conv[k], its[k] = res.q, res.converged, res.iterations
         err[k] = (res.position_error, res.rotation_error, res.swivel_error)
-    return QPRun(q, conv, its, err, time.perf_counter() - t0)
+    return QPRun(q, conv, its, err, _clock() - t0)
 
 
 def branch_difference(q: FloatArray, branches: FloatArray, valid: FloatArray) -> FloatArray:
@@ -431,7 +437,7 @@ def format_table(rep: dict) -> str:
          _fmt(tm["closed_form_us_per_pose"], ".1f"), ""),
         ("timing", "closed form, solve_ik_batch per pose [us]",
          _fmt(tm["closed_form_batch_us_per_pose"], ".2f"), ""),
-        ("timing", "QP IK, one iteration [us]", _fmt(tm["qp_us_per_iteration"], ".1f"),
+        ("timing", "QP IK, one iteration [us] (CPU time)", _fmt(tm["qp_us_per_iteration"], ".1f"),
          "<= 40"),
         ("timing", "QP IK, one solve from a perturbed start [us]",
          _fmt(tm["qp_us_per_solve"], ".1f"), ""),
@@ -541,6 +547,7 @@ def main(argv: list[str] | None = None) -> int:
         args.workspace_samples = max(1, args.samples // 5)
     progress = not args.no_progress
 
+    wall0 = time.perf_counter()
     arm = exo_ctrl.load_arm(args.urdf, joints=args.joints, tool_frame=args.tool_frame,
                             down=args.down, side=args.side)
     rng = np.random.default_rng(args.seed)
@@ -589,11 +596,11 @@ def main(argv: list[str] | None = None) -> int:
     # Scalar closed form, one pose per call.
     T_r, phi_r, _ = targets["random"]
     m = min(len(T_r), 300)
-    t0 = time.perf_counter()
+    t0 = _clock()
     for k in range(m):
         with contextlib.suppress(exo_ctrl.ExoCtrlError):  # unreachable or outside limits
             solve_ik(arm, T_r[k], float(phi_r[k]))
-    scalar_us = (time.perf_counter() - t0) / m * 1e6
+    scalar_us = (_clock() - t0) / m * 1e6
     per_call = float(np.mean(overhead)) if overhead else 0.0
     timing = {
         "closed_form_us_per_pose": scalar_us,
@@ -602,6 +609,8 @@ def main(argv: list[str] | None = None) -> int:
         "qp_us_per_solve": qp_seconds / max(qp_solves, 1) * 1e6,
         "qp_us_per_call_overhead": per_call * 1e6,
         "qp_us_per_iteration_including_overhead": qp_seconds / max(qp_iters, 1) * 1e6,
+        "clock": "process CPU time (time.process_time)",
+        "wall_clock_s": time.perf_counter() - wall0,
         "qp_proxsuite_iterations_per_qp": ws.qp_iterations / max(ws.qp_solves, 1),
         "qp_retried_qps": ws.qp_retries,
     }
