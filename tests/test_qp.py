@@ -311,3 +311,20 @@ def test_failed_qp_is_retried_in_a_fresh_workspace(arm):
     np.testing.assert_allclose(x, -np.ones(7), atol=1e-8)
     assert ws.qp_retries == 1
     assert ws.qp.settings.max_iter == ws.qp_max_iterations
+
+
+@pytest.mark.parametrize("which", ["arm", "other_arm"])
+def test_qp_ik_agrees_with_the_closed_form(which, request, rng):
+    """From a perturbed closed-form solution the QP IK ends on one of the closed-form branches."""
+    arm = request.getfixturevalue(which)
+    qs, T, phi = _targets(arm, rng, 60)
+    agree = 0
+    for k in range(60):
+        sol = exo_ctrl.solve_ik(arm, T[k], float(phi[k]))
+        res = solve_ik_qp(arm, T[k], phi[k], _perturbed(arm, sol.q, rng))
+        if not res.converged:
+            continue
+        d = np.abs(np.angle(np.exp(1j * (sol.all_solutions - res.q)))).max(axis=1)
+        assert d.min() < 1e-6  # the task errors are <= 1e-10; joints differ by error / sigma
+        agree += 1
+    assert agree >= 58
