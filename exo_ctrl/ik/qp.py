@@ -3,20 +3,33 @@
 Each iteration linearises two tasks at the current configuration q and solves one
 dense QP with proxsuite for the step dq:
 
-- the tool pose error e(q) = log6(T_des_tool) in the desired (target) frame,
-  T_des_tool = T_world_des^-1 T_world_tool, whose exact first-order change is
-  Jlog6(T_des_tool) J_tool dq with J_tool the Pinocchio frame Jacobian of the tool in
-  its LOCAL frame (right perturbation T_tool exp(J dq));
+- the tool pose error e(q) = log6(T_des_tool) [m, rad], expressed in the desired
+  (target) frame, T_des_tool = T_world_des^-1 T_world_tool. Its exact first-order
+  change is Jlog6(T_des_tool) J_tool dq, with J_tool the Pinocchio frame Jacobian of
+  the tool in its LOCAL frame (the matching frame: T_tool(q + dq) = T_tool exp(J_tool dq));
 - the swivel error phi(q) - phi_des of Eq. 6, with d(phi)/dq derived in closed form
-  from the Pinocchio Jacobians of the elbow and wrist centres
-  (:func:`swivel_jacobian`).
+  through the Pinocchio Jacobians of the elbow and wrist centres
+  (:func:`swivel_jacobian`). In the solver this row is multiplied by r, the elbow's
+  distance from the shoulder-wrist axis (the residual becomes the elbow's arc length
+  r (phi - phi_des) [m]), which keeps it bounded where the arm stretches and phi is
+  undefined; a row scaling does not change the Gauss-Newton step of the square system.
 
-The QP is ``min 1/2 |A dq + b|^2_W + 1/2 lambda |dq|^2`` subject to the box
-``max(lower - q, -max_step) <= dq <= min(upper - q, max_step)`` (joint position limits
-and a step bound), with a small Levenberg-Marquardt damping lambda that shrinks with
-the error, so the last steps are Gauss-Newton steps and converge quadratically.
-The proxsuite workspace is built once (``dense.QP.init``) and every further QP is an
-``update`` warm-started from the previous result.
+The QP is
+
+    min_dq 1/2 |W (J dq + e)|^2 + 1/2 lambda |dq|^2
+    s.t.   max(lower - q, -max_step) <= dq <= min(upper - q, max_step)
+
+(joint position limits and a step bound as one box), W = diag(position_weight / reach
+x3, rotation_weight x3, swivel_weight / reach), lambda = damping + adaptive_damping
+|W e|^2: a Levenberg-Marquardt damping that vanishes with the error, so the last steps
+are Gauss-Newton steps and converge quadratically. It is solved for dq / |W e| so that
+proxsuite's absolute tolerance is relative to the step.
+
+The proxsuite ``dense.QP`` is allocated and initialised once per
+:class:`QPIKWorkspace` and then only updated. Its default initial guess is the QP's
+equality-constrained (here: unconstrained) minimiser; proxsuite's warm start from the
+previous result is available (``initial_guess="warm_start"``) but measured slower
+(15-40 proxsuite iterations per QP instead of 0.5, see scripts/benchmarks/bench_qp.py).
 
 This module shares nothing with the closed-form IK beyond :class:`~exo_ctrl.arm.Arm`
 and the swivel convention of :mod:`exo_ctrl.swivel` (Eqs 1-6): it is the independent
@@ -46,7 +59,7 @@ FloatArray = npt.NDArray[np.float64]
 
 _LOCAL = pin.ReferenceFrame.LOCAL
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-frame_placement = pin.updateFramePlacement
+_frame_placement = pin.updateFramePlacement
 _TWO_PI = 2.0 * math.pi
 
 
@@ -183,7 +196,8 @@ def swivel_jacobian(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None,
         (phi [rad] in [-pi, pi], d(phi)/dq [rad/rad] of shape (7,)).
 
     Raises:
-        InvalidInputError: ``q`` is not a finite vector of shape (7,).
+        InvalidInputError: ``q`` is not a finite vector of shape (7,), or the elbow lies on
+            the shoulder-wrist axis at q (phi undefined).
     """
     qs, batched = _validate.joint_vectors(q, 7)
     if batched:
@@ -194,9 +208,10 @@ def swivel_jacobian(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None,
     ide, idw = arm.frame_ids["elbow_center"], arm.frame_ids["wrist_center"]
     J_E = pin.getFrameJacobian(model, data, ide, _LWA)[:3]
     J_W = pin.getFrameJacobian(model, data, idw, _LWA)[:3]
-    phi, r, g_e, g_w = _swivel_and_gradients(
-        arm.p_world_shoulder.tolist(), data.oMf[ide].translation.tolist(),
-        data.oMf[idw].translation.tolist(), arm.down.tolist())
+    p_E = pin.updateFramePlacement(model, data, ide).translation.tolist()
+    p_W = pin.updateFramePlacement(model, data, idw).translation.tolist()
+    phi, r, g_e, g_w = _swivel_and_gradients(arm.p_world_shoulder.tolist(), p_E, p_W,
+                                             arm.down.tolist())
     if r == 0.0:
         raise InvalidInputError("the swivel angle is undefined at q: the elbow lies on the "
                                 "shoulder-wrist axis (arm stretched)", name="q", value=q)
@@ -365,11 +380,12 @@ def solve_ik_qp(
         min_dq 1/2 |W (J dq + e)|^2 + 1/2 lambda |dq|^2
         s.t.   max(lower - q, -max_step) <= dq <= min(upper - q, max_step)
 
-    with e = (log6(T_des_tool) [m, rad], phi - swivel [rad]) and J its Jacobian,
-    W = diag(position_weight / reach (x3), rotation_weight (x3), swivel_weight) so that
-    position errors count relative to the arm's reach, and
-    lambda = damping + adaptive_damping |W e|^2. The loop stops when the position,
-    rotation and swivel errors are all at most ``tolerance``.
+    with e = (log6(T_des_tool) [m, rad], r (phi - swivel) [m]) and J its Jacobian,
+    W = diag(position_weight / reach (x3), rotation_weight (x3), swivel_weight / reach)
+    so that lengths count relative to the arm's reach (U + L), and
+    lambda = damping + adaptive_damping |W e|^2. The loop stops when the position error
+    |p_tool - p_des| [m], the rotation angle of R_des^T R_tool [rad] and the wrapped
+    swivel error [rad] are all at most ``tolerance``, or after ``max_iterations`` QPs.
 
     Args:
         arm: The arm.
@@ -383,7 +399,8 @@ def solve_ik_qp(
         damping: Constant part of the damping lambda.
         adaptive_damping: Factor of |W e|^2 in lambda (Levenberg-Marquardt).
         max_step: Step bound per joint and iteration [rad], > 0.
-        workspace: The QP workspace to (re)use; None uses one cached per arm and thread.
+        workspace: The QP workspace to (re)use (its proxsuite QP is only updated, never
+            rebuilt); None uses one cached per arm and thread.
 
     Returns:
         The :class:`QPIKResult`; ``converged`` is False when ``max_iterations`` ran out
@@ -461,10 +478,10 @@ def solve_ik_qp(
     iterations = 0
     while True:
         jacobians(model, data, q)
-        dM = oMdes.actInv(frame_placement(model, data, tool_id))
+        dM = oMdes.actInv(_frame_placement(model, data, tool_id))
         e6 = log6(dM).vector
-        p_E = frame_placement(model, data, ide).translation.tolist()
-        p_W = frame_placement(model, data, idw).translation.tolist()
+        p_E = _frame_placement(model, data, ide).translation.tolist()
+        p_W = _frame_placement(model, data, idw).translation.tolist()
         phi, r, g_e, g_w = _swivel_and_gradients(S, p_E, p_W, a)
         e_phi = _wrap(phi - phi_des)
         ex, ey, ez = dM.translation.tolist()
