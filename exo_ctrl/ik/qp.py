@@ -382,7 +382,8 @@ def solve_ik_qp(
 
     with e = (log6(T_des_tool) [m, rad], r (phi - swivel) [m]) and J its Jacobian,
     W = diag(position_weight / reach (x3), rotation_weight (x3), swivel_weight / reach)
-    so that lengths count relative to the arm's reach (U + L), and
+    so that lengths count relative to the arm's reach (its largest shoulder-wrist
+    distance, U + L on the UL-EXO7), and
     lambda = damping + adaptive_damping |W e|^2. The loop stops when the position error
     |p_tool - p_des| [m], the rotation angle of R_des^T R_tool [rad] and the wrapped
     swivel error [rad] are all at most ``tolerance``, or after ``max_iterations`` QPs.
