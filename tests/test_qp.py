@@ -328,3 +328,31 @@ def test_qp_ik_agrees_with_the_closed_form(which, request, rng):
         assert d.min() < 1e-6  # the task errors are <= 1e-10; joints differ by error / sigma
         agree += 1
     assert agree >= 58
+
+
+def test_qp_ik_round_trip_property(arm):
+    """Property: for any in-limit q away from the stretched elbow, QP IK from q + dq returns a
+    configuration with FK = FK(q) and swivel = swivel(q) to 1e-10 whenever it converges."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    unit = st.floats(0.0, 1.0, allow_nan=False)
+    outcomes: list[bool] = []
+
+    @settings(max_examples=40, deadline=None)
+    @given(st.lists(unit, min_size=7, max_size=7), st.lists(st.floats(-0.3, 0.3), min_size=7,
+                                                            max_size=7))
+    def check(fractions, delta):
+        q = arm.lower + np.asarray(fractions) * (arm.upper - arm.lower)
+        q[3] = max(q[3], arm.lower[3] + 0.05)
+        T = exo_ctrl.forward_kinematics(arm, q)
+        phi = float(exo_ctrl.swivel_angle(arm, q))
+        q0 = np.clip(q + np.asarray(delta), arm.lower, arm.upper)
+        res = solve_ik_qp(arm, T, phi, q0)
+        assert np.all(res.q >= arm.lower) and np.all(res.q <= arm.upper)
+        outcomes.append(res.converged)
+        if res.converged:
+            assert max(_independent_errors(arm, res.q, T, phi)) <= 2e-10
+
+    check()
+    assert np.mean(outcomes) >= 0.9
