@@ -339,7 +339,7 @@ def test_qp_ik_round_trip_property(arm):
     unit = st.floats(0.0, 1.0, allow_nan=False)
     outcomes: list[bool] = []
 
-    @settings(max_examples=40, deadline=None)
+    @settings(max_examples=40, deadline=None, derandomize=True, database=None)
     @given(st.lists(unit, min_size=7, max_size=7), st.lists(st.floats(-0.3, 0.3), min_size=7,
                                                             max_size=7))
     def check(fractions, delta):
