@@ -430,7 +430,7 @@ def format_table(rep: dict) -> str:
         ("qp", "converged from perturbed starts (all)", _fmt(qp["converged_fraction"], ".4%"),
          ">= 99.9 %"),
         ("qp", "median / max iterations",
-         f"{_fmt(qp['median_iterations'], '.1f')} / {qp['max_iterations']}", "<= 20"),
+         f"{_fmt(qp['median_iterations'], '.1f')} / {qp['max_iterations']}", "median <= 20"),
         ("qp", "converged from the neutral pose (all)",
          _fmt(qp["neutral_start_converged_fraction"], ".2%"), ">= 95 %"),
         ("timing", "closed form, solve_ik one pose [us]",
