@@ -468,7 +468,8 @@ def solve_ik_qp(
     b = np.empty(7)
     w6 = w_row[:6].copy()
     w_swivel = float(w_row[6])
-    lam_eye = np.eye(7)
+    wp2, wr2 = w_p * w_p, w_r * w_r
+    solve = ws.solve_qp
     limits = np.stack([lower, upper])  # (2, 7)
     box = np.empty((2, 7))  # rows: lower and upper bound of the step
     box_lo, box_hi = box[0], box[1]
@@ -487,7 +488,7 @@ def solve_ik_qp(
         e_phi = _wrap(phi - phi_des)
         ex, ey, ez = dM.translation.tolist()
         pos_err = math.sqrt(ex * ex + ey * ey + ez * ez)
-        _, _, _, wx, wy, wz = e6.tolist()
+        e0, e1, e2, wx, wy, wz = e6.tolist()
         rot_err = math.sqrt(wx * wx + wy * wy + wz * wz)
         if (pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
                 or iterations >= max_iterations:
@@ -498,24 +499,25 @@ def solve_ik_qp(
         # [m]), it stays bounded as the arm stretches, where phi is undefined.
         np.matmul(_swivel_wrench(p_E, p_W, g_e, g_w), data.J[:, :4], out=A[6, :4])
         A *= w_col
-        np.multiply(e6, w6, out=b[:6])
-        b[6] = w_swivel * r * e_phi
-        res2 = float(b @ b)
-        At = A.T
-        H = At @ A
-        np.add(H, (lam0 + lam1 * res2) * lam_eye, out=H)
+        b_phi = w_swivel * r * e_phi
+        res2 = (wp2 * (e0 * e0 + e1 * e1 + e2 * e2) + wr2 * (wx * wx + wy * wy + wz * wz)
+                + b_phi * b_phi)  # |W e|^2
         # Solve for x = dq / s with s = |W e|: the QP then has O(1) data whatever the
         # error, so proxsuite's absolute tolerance acts as a relative one on the step and
         # the iteration converges to 1e-10 and beyond. Box: max(lower - q, -step) <= dq
         # <= min(upper - q, step) (q is inside the limits, so lower - q <= 0 <= upper - q).
         s = math.sqrt(res2)
         inv_s = 1.0 / s
+        np.multiply(e6, w6 * inv_s, out=b[:6])
+        b[6] = b_phi * inv_s
+        At = A.T
+        H = At @ A
+        H.flat[::8] += lam0 + lam1 * res2
         np.subtract(limits, q, out=box)
         np.maximum(box, -step, out=box)
         np.minimum(box, step, out=box)
         box *= inv_s
-        b *= inv_s
-        x = ws.solve_qp(H, At @ b, box_lo, box_hi)
+        x = solve(H, At @ b, box_lo, box_hi)
         x *= s
         q += x
         np.minimum(np.maximum(q, lower, out=q), upper, out=q)  # against QP round-off
