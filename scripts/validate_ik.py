@@ -492,17 +492,24 @@ def make_plots(directory: Path, sets: dict) -> list[Path]:
     plt.close(fig)
     paths.append(p)
 
-    fig, ax = plt.subplots(figsize=(5.5, 5))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.6))
     for name, s in sets.items():
         conv = s["qp"].converged
         q_cf = s["qp_reference"][conv]
         ax.scatter(q_cf.ravel(), s["qp"].q[conv].ravel(), s=2, alpha=0.4, label=name)
+        diff = s["qp_branch_difference"][conv]
+        if diff.size:
+            ax2.hist(np.log10(np.maximum(diff, floor)), bins=60, alpha=0.6, label=name)
     lim = ax.get_xlim()
     ax.plot(lim, lim, "k--", lw=0.8)
     ax.set_xlabel("closed-form joint value (nearest branch) [rad]")
     ax.set_ylabel("QP IK joint value [rad]")
     ax.set_title("QP IK vs closed form, perturbed starts")
     ax.legend(markerscale=5)
+    ax2.set_xlabel("log10 max |q_QP - q_closed form| [rad]")
+    ax2.set_ylabel("count")
+    ax2.set_title("joint-space difference (task errors <= 1e-10)")
+    ax2.legend()
     fig.tight_layout()
     p = directory / "qp_vs_closed_form.png"
     fig.savefig(p, dpi=120)
