@@ -367,7 +367,7 @@ def solve_ik_qp(
     rotation_weight: float = 0.3,
     swivel_weight: float = 0.3,
     damping: float = 1e-12,
-    adaptive_damping: float = 1e-3,
+    adaptive_damping: float = 1e-2,
     max_step: float = 0.5,
     workspace: QPIKWorkspace | None = None,
 ) -> QPIKResult:
