@@ -28,8 +28,10 @@ proxsuite's absolute tolerance is relative to the step.
 The proxsuite ``dense.QP`` is allocated and initialised once per
 :class:`QPIKWorkspace` and then only updated. Its default initial guess is the QP's
 equality-constrained (here: unconstrained) minimiser; proxsuite's warm start from the
-previous result is available (``initial_guess="warm_start"``) but measured slower
-(15-40 proxsuite iterations per QP instead of 0.5, see scripts/benchmarks/bench_qp.py).
+previous result is available (``initial_guess="warm_start"``) but measured worse on
+1,000 perturbed UL-EXO7 starts: 1.7 instead of 0.35 proxsuite iterations per QP, about
+16 % more time per IK iteration, 99.4 % instead of 100 % converged (the previous step is
+no guess for the next one; see scripts/benchmarks/bench_qp.py).
 
 This module shares nothing with the closed-form IK beyond :class:`~exo_ctrl.arm.Arm`
 and the swivel convention of :mod:`exo_ctrl.swivel` (Eqs 1-6): it is the independent
