@@ -242,6 +242,8 @@ class QPIKWorkspace:
         arm: The arm.
         eps_abs: proxsuite absolute tolerance; the QP is scaled so that it acts as a
             relative tolerance on the step (see :func:`solve_ik_qp`).
+        eps_rel: proxsuite relative tolerance (0: the scaling already makes eps_abs
+            relative).
         rho: proxsuite primal proximal parameter. Small, because near singular
             configurations the Hessian has eigenvalues far below proxsuite's default 1e-6,
             where its proximal iterations would crawl.
@@ -250,6 +252,11 @@ class QPIKWorkspace:
             "equality_constrained" (each QP starts from its unconstrained minimiser, the
             workspace still being reused).
         qp_max_iterations: proxsuite iteration cap per QP.
+
+    Attributes:
+        qp_solves, qp_iterations, qp_retries: Counters over the workspace's life: QPs
+            solved, proxsuite iterations summed over them, QPs solved again in a fresh
+            proxsuite workspace after a failure.
 
     Raises:
         InvalidInputError: Unknown ``initial_guess``.
