@@ -356,3 +356,25 @@ def test_qp_ik_round_trip_property(arm):
 
     check()
     assert np.mean(outcomes) >= 0.9
+
+
+def test_default_workspace_is_per_thread_and_reused(arm, rng):
+    """Without a workspace argument each thread gets its own, reused across calls."""
+    import threading
+
+    from exo_ctrl.ik.qp import _default_workspace
+
+    qs, T, phi = _targets(arm, rng, 2)
+    main_ws = _default_workspace(arm)
+    assert _default_workspace(arm) is main_ws
+    seen = {}
+
+    def worker() -> None:
+        seen["ws"] = _default_workspace(arm)
+        seen["res"] = solve_ik_qp(arm, T[0], phi[0], _perturbed(arm, qs[0], rng))
+
+    t = threading.Thread(target=worker)
+    t.start()
+    t.join()
+    assert seen["ws"] is not main_ws
+    assert seen["res"].converged

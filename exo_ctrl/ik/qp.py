@@ -41,9 +41,7 @@ check of the closed form.
 from __future__ import annotations
 
 import math
-import threading
 import warnings
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -339,16 +337,13 @@ class QPIKWorkspace:
         return qp.results.x
 
 
-_workspaces = threading.local()
-
-
 def _default_workspace(arm: Arm) -> QPIKWorkspace:
-    cache = getattr(_workspaces, "by_arm", None)
-    if cache is None:
-        cache = _workspaces.by_arm = weakref.WeakKeyDictionary()
-    ws = cache.get(arm)
+    """The workspace of ``arm`` for the calling thread, kept in the arm's per-thread store
+    (where :meth:`Arm.default_data` keeps its buffer), created on first use."""
+    local = arm._local
+    ws = getattr(local, "qp_ik_workspace", None)
     if ws is None:
-        ws = cache[arm] = QPIKWorkspace(arm)
+        ws = local.qp_ik_workspace = QPIKWorkspace(arm)
     return ws
 
 
