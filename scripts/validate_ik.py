@@ -10,11 +10,12 @@ Two sets of targets (tool pose + swivel angle):
   the box forward 0.30..0.55 m, left -0.30..+0.20 m (mirrored for a left arm),
   up -0.30..+0.20 m (table top about 0.3 m below the shoulder, shelf top 0.2 m above),
   scaled by (U + L) / 0.58 m for other arms; the swivel uniformly in -70..+10 deg (the
-  right-arm range measured in the shared UE-ADL recordings; mirrored for a left arm);
-  the hand orientation as the forearm's, computed from the elbow Pe(phi) of Eq. 6,
-  times wrist rotations about the zero-pose wrist axes drawn in the central 80 % of
-  each wrist joint's range. Targets out of reach or outside the joint limits are
-  counted, not solved.
+  right-arm range of the UE-ADL reaching and drinking recordings, see the paper notes;
+  mirrored for a left arm); the hand orientation is the forearm's, whose frame follows
+  from the elbow Pe(phi) of Eq. 6, composed with wrist rotations about the wrist axes
+  of the mid-range pose, each drawn in the central 80 % of its joint's range. Targets
+  the closed form finds out of reach or outside the joint limits are counted and not
+  given to the QP IK.
 
 For every target the closed-form IK gives all branches: each is checked through
 Pinocchio FK (position, rotation, swivel errors; tolerances 1e-10 m, 1e-10 rad,
