@@ -139,6 +139,9 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
      pa, pb, pc, qa, qb, qc, ra, rb, rc, sa, sb, sc,
      x5a, x5b, x5c, x6a, x6b, x6c, xca, xcb, xcc, xva, xvb, xvc,
      y7x, y7y, y7z, y67x, y67y, y67z, y6x, y6y, y6z) = flat
+    # x of subproblem 1 from the parts normal to the axis (no cancellation near singular)
+    K3w = K3 - w12 * w2p
+    L3w = L3 - w56 * w6p
     (T00, T01, T02, T03), (T10, T11, T12, T13), (T20, T21, T22, T23) = T[0], T[1], T[2]
     # wrist centre W = R_T p_tool_wrist + p_T
     Wx = T00 * t0 + T01 * t1 + T02 * t2 + T03
@@ -238,7 +241,8 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
         dV = nV * np_ + mV * mp_ + kV * kp_
         al = (w1d - w12 * w2p) / cn12
         be = (w2p - w12 * w1d) / cn12
-        g2 = (1.0 - al * al - be * be - 2.0 * al * be * w12) / cn12
+        # Eq. 17 as |d x w1|^2 / |w1 x w2|^2 - beta^2: no cancellation near singular sets
+        g2 = (dc * dc + dV * dV) / (cn12 * cn12) - be * be
         if g2 > _ROOT_TOL:
             sh_ok = True
             ga = math.sqrt(g2)
@@ -270,8 +274,8 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
                 th2 = _theta_j_singular(vec, 0, th1, _world(
                     (np_, mp_, kp_), (n0_, n1_, n2_), (m0_, m1_, m2_), (k0_, k1_, k2_)))
             else:
-                th2 = math.atan2(al * K1 + gs * K2, al * K3 + be * w2p + gs * K5 - w2p * w2p)
-                th1 = math.atan2(be * dc + gs * dV, al * w1d + be * w2d + gs * dc - w1d * w1d)
+                th2 = math.atan2(al * K1 + gs * K2, al * K3w + gs * K5)
+                th1 = math.atan2(be * dc + gs * dV, be * (w2d - w12 * w1d) + gs * dc)
             c1, s1 = math.cos(th1), math.sin(th1)
             u1_ = (1.0 - c1) * w12
             th3 = math.atan2(c1 * a230 + s1 * a231 + u1_ * a232,
@@ -309,7 +313,7 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
         dVw = nvw * g70 + mvw * g71 + kvw * g72
         al = (w5d - w56 * w6p) / cn56
         be = (w6p - w56 * w5d) / cn56
-        g2 = (1.0 - al * al - be * be - 2.0 * al * be * w56) / cn56
+        g2 = (dcw * dcw + dVw * dVw) / (cn56 * cn56) - be * be
         if g2 > _ROOT_TOL:
             wr_ok = True
             ga = math.sqrt(g2)
@@ -337,8 +341,8 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
                 th6 = _theta_j_singular(vec, 4, th5, _dw_world(
                     vec, (na, nb, nc), (ma, mb, mc), (0.0, kb, kc), ct4, st4, (g70, g71, g72)))
             else:
-                th6 = math.atan2(al * L1 + gs * L2, al * L3 + be * w6p + gs * L5 - w6p * w6p)
-                th5 = math.atan2(be * dcw + gs * dVw, al * w5d + be * w6d + gs * dcw - w5d * w5d)
+                th6 = math.atan2(al * L1 + gs * L2, al * L3w + gs * L5)
+                th5 = math.atan2(be * dcw + gs * dVw, be * (w6d - w56 * w5d) + gs * dcw)
             c5, s5 = math.cos(th5), math.sin(th5)
             u5_ = (1.0 - c5) * w56
             th7 = math.atan2(c5 * b670 + s5 * b671 + u5_ * b672,

@@ -62,8 +62,7 @@ from exo_ctrl.exceptions import (
     OrientationUnreachableError,
     UnreachableError,
 )
-from exo_ctrl.ik import _scalar
-from exo_ctrl.ik.subproblems import _sp1, _sp2, rotate
+from exo_ctrl.ik import _batch, _scalar
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -199,6 +198,15 @@ class IKConstants:
 
 
 _CACHE: weakref.WeakKeyDictionary[Arm, IKConstants] = weakref.WeakKeyDictionary()
+_FLAT: weakref.WeakKeyDictionary[IKConstants, tuple] = weakref.WeakKeyDictionary()
+
+
+def _scalar_constants_of(c: IKConstants) -> tuple:
+    """The flat float constants of the pure-math and batch paths (cached per constants)."""
+    k = _FLAT.get(c)
+    if k is None:
+        k = _FLAT[c] = _scalar.build(c)
+    return k
 
 
 def _fallback_reference(a: FloatArray) -> FloatArray:
@@ -289,16 +297,7 @@ def _build_constants(arm: Arm) -> IKConstants:
     return consts
 
 
-# --- numpy batch core -------------------------------------------------------
-
-
-def _wrap_joints(q: FloatArray, mid: FloatArray) -> FloatArray:
-    x = q - mid
-    return mid + x - TWO_PI * np.ceil((x - math.pi) / TWO_PI)
-
-
-def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    return np.cross(a, b)
+# --- batch core -------------------------------------------------------------
 
 
 def _branches_np(c: IKConstants, T: FloatArray, phi: FloatArray, q_def: FloatArray
@@ -309,109 +308,7 @@ def _branches_np(c: IKConstants, T: FloatArray, phi: FloatArray, q_def: FloatArr
     Returns q (N, 8, 7) wrapped, valid (N, 8), flags (N, 8), D (N,), in_reach (N,),
     W (N, 3), Pe (N, 3).
     """
-    N = T.shape[0]
-    w = c.w
-    R_T = T[:, :3, :3]
-    W = np.einsum("nij,j->ni", R_T, c.p_tool_wrist) + T[:, :3, 3]
-    d = W - c.S
-    D2 = np.einsum("ni,ni->n", d, d)
-    D = np.sqrt(D2)
-    at_sh = D < _EPS_LENGTH
-    n = np.where(at_sh[:, None], c.a, d / np.where(at_sh, 1.0, D)[:, None])
-    rmin, rmax = c.reach
-    in_reach = np.abs(D - 0.5 * (rmin + rmax)) <= 0.5 * (rmax - rmin) + REACH_TOLERANCE
-    # theta4: cos(alpha) of the wrist about the elbow axis (Eq. 20 via subproblem 3)
-    two_ur = 2.0 * c.U * c.r_w
-    cal = np.clip((c.U * c.U + c.r_w * c.r_w + c.h * c.h - D2) / two_ur, -1.0, 1.0)
-    sal_abs = np.sqrt(np.maximum(D2 - c.D2_min, 0.0) * np.maximum(c.D2_max - D2, 0.0)) / two_ur
-    sal_abs = np.minimum(sal_abs, 1.0)
-    esign = np.array([1.0, -1.0])  # elbow+, elbow-
-    sal = -esign * sal_abs[:, None]  # (N, 2): elbow+ has sin(alpha) <= 0
-    cal2 = np.broadcast_to(cal[:, None], (N, 2))
-    th4 = np.arctan2(sal, cal2) - c.alpha0
-    ct4 = cal2 * c.cos_alpha0 + sal * c.sin_alpha0
-    st4 = sal * c.cos_alpha0 - cal2 * c.sin_alpha0
-    flags = np.zeros((N, 2, 2, 2), dtype=np.int64)
-    fold = sal_abs <= 1e-12
-    flags[fold] |= IKFlag.ELBOW_FOLD
-    # zero-pose-side triangle after theta4, relative to S
-    x = cal2[..., None] * c.y + sal[..., None] * c.z
-    Wp = c.h * w[3] + c.r_w * x - c.U * c.y
-    D0 = np.sqrt(np.einsum("nei,nei->ne", Wp, Wp))
-    n0 = Wp / D0[..., None]
-    k_raw = (c.U * c.h) * c.z + (-c.U * c.r_w) * sal[..., None] * w[3]
-    nk = np.sqrt(np.einsum("nei,nei->ne", k_raw, k_raw))
-    stretched = nk <= 1e-12 * c.U * max(c.r_w, abs(c.h))
-    k0 = np.where(stretched[..., None], esign[None, :, None] * w[3],
-                  k_raw / np.where(stretched, 1.0, nk)[..., None])
-    m0 = _cross(n0, k0)
-    # target frame: swivel frame (Eqs 1-2) and the elbow direction of Eq. 6
-    an = n @ c.a
-    u = c.a - an[:, None] * n
-    un = np.sqrt(np.einsum("ni,ni->n", u, u))
-    par = un < _EPS_PARALLEL
-    if np.any(par):
-        ub = c.b - (n[par] @ c.b)[:, None] * n[par]
-        u[par] = ub
-        un[par] = np.sqrt(np.einsum("ni,ni->n", ub, ub))
-        flags[par] |= IKFlag.AXIS_ALONG_DOWN
-    u = u / un[:, None]
-    v = _cross(n, u)
-    cp, sp = np.cos(phi), np.sin(phi)
-    m = cp[:, None] * u + sp[:, None] * v
-    kt = _cross(m, n)
-    Ft = np.stack([n, m, kt], axis=-1)  # (N, 3, 3) columns
-    F0 = np.stack([n0, m0, k0], axis=-1)  # (N, 2, 3, 3)
-    R123 = np.einsum("nik,nejk->neij", Ft, F0)
-    # elbow position Pe(phi) for reporting (Eq. 6)
-    cosO = (c.U * c.U + D2 - (c.r_w * c.r_w + c.h * c.h)) / (2.0 * c.U * np.maximum(D, 1e-300))
-    cosO = np.clip(cosO, -1.0, 1.0)
-    Pe = c.S + c.U * (cosO[:, None] * n + np.sqrt(1.0 - cosO * cosO)[:, None] * m)
-    # shoulder: subproblem 2 on Pe0 (Eq. 8), then theta3 by subproblem 1 (Eq. 21)
-    d_sh = np.einsum("neij,j->nei", R123, c.p_sh)
-    sh = _sp2(w[0], w[1], c.p_sh, d_sh, q_def[:, None, 0])
-    th1, th2 = sh.theta_i, sh.theta_j  # (N, 2e, 2s)
-    R1w2 = rotate(w[0], th1, w[1])  # (N, 2, 2, 3)
-    xs = np.einsum("neki,nesk->nesi", R123, R1w2)
-    th3, _ = _sp1(w[2], xs, w[1])
-    # wrist: R567 = R4^T R123^T R_T R_st^T, subproblem 2 on P7 (Eq. 22), theta7 (Eq. 23)
-    RT0 = np.einsum("nij,kj->nik", R_T, c.R_st)
-    G = np.einsum("nki,nkj->nij", Ft, RT0)  # Ft^T RT0
-    M = np.einsum("neik,nkj->neij", F0, G)  # R123^T RT0
-    # R4^T M: rotate the columns of M by -theta4 about w4
-    w4 = w[3]
-    Mc = np.swapaxes(M, -1, -2)  # rows = columns of M
-    ctm = ct4[..., None, None]
-    stm = st4[..., None, None]
-    R567T = ctm * Mc - stm * np.cross(w4, Mc) + ((1.0 - ctm[..., 0]) * (Mc @ w4))[..., None] * w4
-    R567 = np.swapaxes(R567T, -1, -2)
-    d_w = np.einsum("neij,j->nei", R567, c.p_wr)
-    wr = _sp2(w[4], w[5], c.p_wr, d_w, q_def[:, None, 4])
-    th5, th6 = wr.theta_i, wr.theta_j  # (N, 2e, 2w)
-    R5w6 = rotate(w[4], th5, w[5])
-    xw = np.einsum("neki,newk->newi", R567, R5w6)
-    th7, _ = _sp1(w[6], xw, w[5])
-    # assemble (N, s, e, w, 7)
-    q = np.empty((N, 2, 2, 2, 7))
-    q[..., 0] = np.swapaxes(th1, 1, 2)[..., None]
-    q[..., 1] = np.swapaxes(th2, 1, 2)[..., None]
-    q[..., 2] = np.swapaxes(th3, 1, 2)[..., None]
-    q[..., 3] = th4[:, None, :, None]
-    q[..., 4] = th5[:, None, :, :]
-    q[..., 5] = th6[:, None, :, :]
-    q[..., 6] = th7[:, None, :, :]
-    q = _wrap_joints(q, c.mid)
-    # validity and flags, broadcast to (N, s, e, w)
-    sh_ok = (sh.count > 0)[:, None, :, None]  # (N, 1, 2e, 1)
-    wr_ok = (wr.count > 0)[:, None, :, None]
-    valid = in_reach[:, None, None, None] & sh_ok & wr_ok
-    valid = np.broadcast_to(valid, (N, 2, 2, 2))
-    flags |= np.where(stretched, int(IKFlag.STRETCHED), 0)[:, None, :, None]
-    flags |= (np.where(sh.singular, int(IKFlag.SHOULDER_SINGULAR), 0)
-              | np.where(sh.count == 1, int(IKFlag.SHOULDER_FOLD), 0))[:, None, :, None]
-    flags |= (np.where(wr.singular, int(IKFlag.WRIST_SINGULAR), 0)
-              | np.where(wr.count == 1, int(IKFlag.WRIST_FOLD), 0))[:, None, :, None]
-    return (q.reshape(N, 8, 7), valid.reshape(N, 8), flags.reshape(N, 8), D, in_reach, W, Pe)
+    return _batch.branches(_scalar_constants_of(c), T, phi, q_def)
 
 
 # --- input handling ---------------------------------------------------------
@@ -468,8 +365,24 @@ def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.A
     Raises:
         InvalidInputError: Bad shapes, non-finite values, non-orthonormal rotations.
     """
-    q, valid, _flags, *_ = _solve_rows(arm, T_world_tool, swivel, q_ref)
+    T, phi, qr, c = _solve_rows(arm, T_world_tool, swivel, q_ref)
+    k = _scalar_constants_of(c)
+    n = T.shape[0]
+    q = np.empty((n, 8, 7))
+    valid = np.empty((n, 8), dtype=bool)
+    q_def = _ZEROS7 if qr is None else qr
+    for lo in range(0, n, CHUNK):
+        sl = slice(lo, min(lo + CHUNK, n))
+        out = _batch.branches(k, T[sl], phi[sl], np.broadcast_to(q_def, (n, 7))[sl])
+        q[sl] = out[0]
+        valid[sl] = out[1]
     return q, valid
+
+
+#: Poses per vectorised chunk: large enough to amortise numpy's per-call cost, small enough
+#: that the temporaries stay in the CPU cache (the batch is memory-bound otherwise).
+CHUNK = 4096
+_ZEROS7 = np.zeros(7)
 
 
 def _solve_rows(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
@@ -478,23 +391,24 @@ def _solve_rows(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
     n = T.shape[0]
     phi = _swivels(swivel, n)
     qr = _q_ref_rows(q_ref, n)
-    c = ik_constants(arm)
-    q_def = np.zeros((n, 7)) if qr is None else qr
-    q, valid, flags, D, in_reach, W, Pe = _branches_np(c, T, phi, q_def)
-    return q, valid, flags, D, in_reach, W, Pe, qr, c
-
-
-def _within(c: IKConstants, q: FloatArray) -> BoolArray:
-    return np.all((q >= c.lower - LIMIT_TOLERANCE) & (q <= c.upper + LIMIT_TOLERANCE), axis=-1)
+    return T, phi, qr, ik_constants(arm)
 
 
 def _select(q: FloatArray, cand: BoolArray, qr: FloatArray | None, natural: int) -> IntArray:
     """Index of the commanded branch per row (N,) among candidates (N, 8)."""
-    if qr is not None:
-        dist = _wrapped_sq_distance(q, qr[:, None, :])
-    else:
-        dist = _wrapped_sq_distance(q, q[:, natural, None, :])
-    dist = np.where(cand, dist, np.inf)
+    if qr is None:
+        idx = np.full(q.shape[0], natural, dtype=np.int64)
+        other = np.flatnonzero(~cand[:, natural])
+        if len(other):
+            qo = q[other]
+            x = qo - qo[:, natural, None, :]
+            x -= TWO_PI * np.rint(x / TWO_PI)
+            dist = np.where(cand[other], np.einsum("nbj,nbj->nb", x, x), np.inf)
+            idx[other] = np.argmin(dist, axis=1)
+        return idx
+    x = q - qr[:, None, :]
+    x -= TWO_PI * np.rint(x / TWO_PI)
+    dist = np.where(cand, np.einsum("nbj,nbj->nb", x, x), np.inf)
     return np.argmin(dist, axis=1)
 
 
@@ -521,19 +435,27 @@ def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
     Raises:
         InvalidInputError: Bad shapes, non-finite values, non-orthonormal rotations.
     """
-    q, valid, _flags, _D, in_reach, *_rest, qr, c = _solve_rows(arm, T_world_tool, swivel, q_ref)
-    in_lim = valid & _within(c, q)
-    q = np.where(in_lim[..., None], np.clip(q, c.lower, c.upper), q)
-    within = in_lim if respect_limits else valid
-    idx = _select(q, within, qr, c.natural_index)
-    n = q.shape[0]
-    out = q[np.arange(n), idx]
-    ok = within.any(axis=1)
-    status = np.where(ok, IKStatus.OK, np.where(valid.any(axis=1), IKStatus.LIMITS,
-                                                IKStatus.UNREACHABLE)).astype(np.int64)
-    fallback = np.zeros((n, 7)) if qr is None else qr
-    out = np.where(ok[:, None], out, fallback)
-    del in_reach
+    T, phi, qr, c = _solve_rows(arm, T_world_tool, swivel, q_ref)
+    k = _scalar_constants_of(c)
+    n = T.shape[0]
+    out = np.empty((n, 7))
+    status = np.empty(n, dtype=np.int64)
+    lo_lim, hi_lim = c.lower - LIMIT_TOLERANCE, c.upper + LIMIT_TOLERANCE
+    for lo in range(0, n, CHUNK):
+        sl = slice(lo, min(lo + CHUNK, n))
+        m = sl.stop - sl.start
+        qr_c = None if qr is None else qr[sl]
+        q_def = np.broadcast_to(_ZEROS7, (m, 7)) if qr_c is None else qr_c
+        q, valid, *_ = _batch.branches(k, T[sl], phi[sl], q_def)
+        in_lim = valid & np.all((q >= lo_lim) & (q <= hi_lim), axis=-1)
+        np.clip(q, c.lower, c.upper, out=q, where=in_lim[..., None])
+        cand = in_lim if respect_limits else valid
+        idx = _select(q, cand, qr_c, c.natural_index)
+        ok = cand.any(axis=1)
+        res = q[np.arange(m), idx]
+        out[sl] = np.where(ok[:, None], res, q_def)
+        status[sl] = np.where(ok, IKStatus.OK, np.where(valid.any(axis=1), IKStatus.LIMITS,
+                                                        IKStatus.UNREACHABLE))
     return out, status
 
 
@@ -565,13 +487,7 @@ def _fast_pose(T_world_tool: object) -> list | None:
 
 def _scalar_constants(arm: Arm) -> tuple[IKConstants, tuple]:
     c = ik_constants(arm)
-    k = _SCALAR_CACHE.get(arm)
-    if k is None:
-        k = _SCALAR_CACHE[arm] = _scalar.build(c)
-    return c, k
-
-
-_SCALAR_CACHE: weakref.WeakKeyDictionary[Arm, tuple] = weakref.WeakKeyDictionary()
+    return c, _scalar_constants_of(c)
 
 
 def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,

@@ -1,0 +1,308 @@
+"""The closed-form IK of many poses, vectorised over the poses: the batch path.
+
+The computation of :func:`exo_ctrl.ik._scalar.branches` on numpy arrays of
+shape (N,) per scalar, with the two elbow branches on a leading axis (2, N) and
+the two signs of Eq. 14 on one more, (2, 2, N). Working component by component
+on contiguous arrays keeps every numpy call large and avoids small 3x3
+products; no Python loop runs over the poses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from exo_ctrl.ik._scalar import (
+    _ALONG_DOWN,
+    _AXIS_TOL2,
+    _ELBOW_FOLD,
+    _EPS_LENGTH,
+    _EPS_PARALLEL,
+    _ROOT_TOL,
+    _SH_FOLD,
+    _SH_SING,
+    _STRETCHED,
+    _WR_FOLD,
+    _WR_SING,
+)
+
+FloatArray = npt.NDArray[np.float64]
+
+_TWO_PI = 2.0 * math.pi
+_SIGN2 = np.array([1.0, -1.0])[:, None, None]  # + / - of Eq. 14, leading axis
+
+
+def _wrap(x: FloatArray, mid: float) -> FloatArray:
+    if mid == 0.0:
+        return x  # atan2 already returns (-pi, pi]
+    d = x - mid
+    return mid + d - _TWO_PI * np.ceil((d - math.pi) / _TWO_PI)
+
+
+def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tuple:
+    """Every branch of N poses (the batch twin of ``_scalar.branches``).
+
+    Args:
+        k: Constants from :func:`exo_ctrl.ik._scalar.build`.
+        T: Validated tool poses, shape (N, 4, 4).
+        phi: Swivel angles [rad], shape (N,).
+        q_def: Values for undetermined joints [rad], shape (N, 7).
+
+    Returns:
+        (q, valid, flags, D, in_reach, W, Pe): q (N, 8, 7) wrapped, branch order
+        index = 4 shoulder + 2 elbow + wrist; valid (N, 8); flags (N, 8) int; D (N,);
+        in_reach (N,); W, Pe (N, 3).
+    """
+    flat, vec = k
+    (S0, S1, S2, a0, a1, a2, b0, b1, b2, t0, t1, t2, U, h, r_w, ca0, sa0, alpha0, D2min,
+     D2max, rmin, rmax, mid0, mid1, mid2, mid3, mid4, mid5, mid6,
+     w12, cn12, w2p, K1, K2, K3, K5, w32,
+     w56, cn56, w6p, L1, L2, L3, L5, w76,
+     w1x, w1y, w1z, w2x, w2y, w2z, crx, cry, crz, Vx, Vy, Vz,
+     pa, pb, pc, qa, qb, qc, ra, rb, rc, sa, sb, sc,
+     x5a, x5b, x5c, x6a, x6b, x6c, xca, xcb, xcc, xva, xvb, xvc,
+     y7x, y7y, y7z, y67x, y67y, y67z, y6x, y6y, y6z) = flat
+    # x of subproblem 1 from the parts normal to the axis (no cancellation near singular)
+    K3w = K3 - w12 * w2p
+    L3w = L3 - w56 * w6p
+    N = T.shape[0]
+    Tt = np.ascontiguousarray(T[:, :3, :].transpose(1, 2, 0))  # (3, 4, N)
+    T00, T01, T02, T03 = Tt[0]
+    T10, T11, T12, T13 = Tt[1]
+    T20, T21, T22, T23 = Tt[2]
+    Wx = T00 * t0 + T01 * t1 + T02 * t2 + T03
+    Wy = T10 * t0 + T11 * t1 + T12 * t2 + T13
+    Wz = T20 * t0 + T21 * t1 + T22 * t2 + T23
+    dx, dy, dz = Wx - S0, Wy - S1, Wz - S2
+    D2 = dx * dx + dy * dy + dz * dz
+    D = np.sqrt(D2)
+    in_reach = np.abs(D - 0.5 * (rmin + rmax)) <= 0.5 * (rmax - rmin) + 1e-12
+    at_sh = D < _EPS_LENGTH
+    Dn = np.where(at_sh, 1.0, D)
+    n0_ = np.where(at_sh, a0, dx / Dn)
+    n1_ = np.where(at_sh, a1, dy / Dn)
+    n2_ = np.where(at_sh, a2, dz / Dn)
+    two_ur = 2.0 * U * r_w
+    cal = np.clip((U * U + r_w * r_w + h * h - D2) / two_ur, -1.0, 1.0)
+    sal_abs = np.minimum(np.sqrt(np.maximum(D2 - D2min, 0.0) * np.maximum(D2max - D2, 0.0))
+                         / two_ur, 1.0)
+    base_flags = np.where(sal_abs <= 1e-12, _ELBOW_FOLD, 0)
+    # target frame (Eqs 1-2, 6)
+    an = n0_ * a0 + n1_ * a1 + n2_ * a2
+    u0, u1, u2 = a0 - an * n0_, a1 - an * n1_, a2 - an * n2_
+    un = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    par = un < _EPS_PARALLEL
+    if np.any(par):
+        bn = n0_ * b0 + n1_ * b1 + n2_ * b2
+        u0 = np.where(par, b0 - bn * n0_, u0)
+        u1 = np.where(par, b1 - bn * n1_, u1)
+        u2 = np.where(par, b2 - bn * n2_, u2)
+        un = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        base_flags = base_flags | np.where(par, _ALONG_DOWN, 0)
+    u0, u1, u2 = u0 / un, u1 / un, u2 / un
+    v0, v1, v2 = n1_ * u2 - n2_ * u1, n2_ * u0 - n0_ * u2, n0_ * u1 - n1_ * u0
+    cp, sp = np.cos(phi), np.sin(phi)
+    m0_, m1_, m2_ = cp * u0 + sp * v0, cp * u1 + sp * v1, cp * u2 + sp * v2
+    k0_, k1_, k2_ = m1_ * n2_ - m2_ * n1_, m2_ * n0_ - m0_ * n2_, m0_ * n1_ - m1_ * n0_
+    cosO = np.clip((U * U + D2 - (r_w * r_w + h * h)) / (2.0 * U * np.maximum(D, 1e-300)),
+                   -1.0, 1.0)
+    sinO = np.sqrt(1.0 - cosO * cosO)
+    Pe = np.stack([S0 + U * (cosO * n0_ + sinO * m0_), S1 + U * (cosO * n1_ + sinO * m1_),
+                   S2 + U * (cosO * n2_ + sinO * m2_)], axis=-1)
+    # per pose: target frame against the shoulder X-set (w1, w2, cr12, V2)
+    nw1 = n0_ * w1x + n1_ * w1y + n2_ * w1z
+    mw1 = m0_ * w1x + m1_ * w1y + m2_ * w1z
+    kw1 = k0_ * w1x + k1_ * w1y + k2_ * w1z
+    nw2 = n0_ * w2x + n1_ * w2y + n2_ * w2z
+    mw2 = m0_ * w2x + m1_ * w2y + m2_ * w2z
+    kw2 = k0_ * w2x + k1_ * w2y + k2_ * w2z
+    ncr = n0_ * crx + n1_ * cry + n2_ * crz
+    mcr = m0_ * crx + m1_ * cry + m2_ * crz
+    kcr = k0_ * crx + k1_ * cry + k2_ * crz
+    nV = n0_ * Vx + n1_ * Vy + n2_ * Vz
+    mV = m0_ * Vx + m1_ * Vy + m2_ * Vz
+    kV = k0_ * Vx + k1_ * Vy + k2_ * Vz
+
+    def gvec(yx: float, yy: float, yz: float) -> tuple[FloatArray, ...]:
+        rx = T00 * yx + T01 * yy + T02 * yz
+        ry = T10 * yx + T11 * yy + T12 * yz
+        rz = T20 * yx + T21 * yy + T22 * yz
+        return (n0_ * rx + n1_ * ry + n2_ * rz, m0_ * rx + m1_ * ry + m2_ * rz,
+                k0_ * rx + k1_ * ry + k2_ * rz)
+
+    g70, g71, g72 = gvec(y7x, y7y, y7z)
+    g670, g671, g672 = gvec(y67x, y67y, y67z)
+    g60, g61, g62 = gvec(y6x, y6y, y6z)
+    # ---- per elbow branch, shape (2, N): elbow+ has sin(alpha) <= 0
+    es = np.array([1.0, -1.0])[:, None]
+    sal = -es * sal_abs
+    fl = np.broadcast_to(base_flags, (2, N)).copy()
+    rU = r_w * cal - U
+    nb = r_w * sal
+    D0 = np.sqrt(rU * rU + nb * nb + h * h)
+    na, nb, nc = rU / D0, nb / D0, h / D0
+    na = np.broadcast_to(na, (2, N))
+    nc = np.broadcast_to(nc, (2, N))
+    kb = np.broadcast_to(U * h, (2, N))
+    kc = -U * r_w * sal
+    nk = np.sqrt(kb * kb + kc * kc)
+    stretched = nk <= 1e-12 * U * max(r_w, abs(h))
+    if np.any(stretched):
+        nks = np.where(stretched, 1.0, nk)
+        kb = np.where(stretched, 0.0, kb / nks)
+        kc = np.where(stretched, es, kc / nks)
+        fl |= np.where(stretched, _STRETCHED, 0)
+    else:
+        kb = kb / nk
+        kc = kc / nk
+    ma, mb, mc = nb * kc - nc * kb, -na * kc, na * kb
+    th4 = _wrap(np.arctan2(sal, cal) - alpha0, mid3)
+    ct4 = cal * ca0 + sal * sa0
+    st4 = sal * ca0 - cal * sa0
+    # ---- shoulder
+    np_, mp_, kp_ = na * pa + nb * pb + nc * pc, ma * pa + mb * pb + mc * pc, kb * pb + kc * pc
+    n23, m23, k23 = na * qa + nb * qb + nc * qc, ma * qa + mb * qb + mc * qc, kb * qb + kc * qc
+    n2y, m2y, k2y = na * ra + nb * rb + nc * rc, ma * ra + mb * rb + mc * rc, kb * rb + kc * rc
+    n3y, m3y, k3y = na * sa + nb * sb + nc * sc, ma * sa + mb * sb + mc * sc, kb * sb + kc * sc
+    w1d = nw1 * np_ + mw1 * mp_ + kw1 * kp_
+    w2d = nw2 * np_ + mw2 * mp_ + kw2 * kp_
+    dc = ncr * np_ + mcr * mp_ + kcr * kp_
+    dV = nV * np_ + mV * mp_ + kV * kp_
+    al = (w1d - w12 * w2p) / cn12
+    be = (w2p - w12 * w1d) / cn12
+    # Eq. 17 as |d x w1|^2 / |w1 x w2|^2 - beta^2: no cancellation near the singular set
+    g2 = (dc * dc + dV * dV) / (cn12 * cn12) - be * be
+    sh_ok = g2 >= -_ROOT_TOL
+    fl |= np.where(sh_ok & (g2 <= _ROOT_TOL), _SH_FOLD, 0)
+    ga = np.where(g2 > _ROOT_TOL, np.sqrt(np.maximum(g2, 0.0)), 0.0)
+    gs = _SIGN2 * ga  # (2s, 2e, N)
+    th2 = np.arctan2(al * K1 + gs * K2, al * K3w + gs * K5)
+    th1 = np.arctan2(be * dc + gs * dV, be * (w2d - w12 * w1d) + gs * dc)
+    near = np.abs(w1d) > 1.0 - 1e-6
+    if np.any(near):
+        e_i, n_i = np.nonzero(near)
+        dvec = np.stack([n[n_i] * np_[e_i, n_i] + m[n_i] * mp_[e_i, n_i]
+                         + kt[n_i] * kp_[e_i, n_i]
+                         for n, m, kt in ((n0_, m0_, k0_), (n1_, m1_, k1_), (n2_, m2_, k2_))],
+                        axis=-1)
+        sing = _on_axis(vec["w"][0], dvec)
+        if np.any(sing):
+            e_s, n_s = e_i[sing], n_i[sing]
+            t1s = q_def[n_s, 0]
+            t2s = _theta_j_fixed(vec, 0, t1s, dvec[sing])
+            th1[:, e_s, n_s] = t1s
+            th2[:, e_s, n_s] = t2s
+            fl[e_s, n_s] |= _SH_SING
+    c1, s1 = np.cos(th1), np.sin(th1)
+    u1_ = (1.0 - c1) * w12
+    a230 = nw2 * n23 + mw2 * m23 + kw2 * k23
+    a231 = ncr * n23 + mcr * m23 + kcr * k23
+    a232 = nw1 * n23 + mw1 * m23 + kw1 * k23
+    a20 = nw2 * n2y + mw2 * m2y + kw2 * k2y
+    a21 = ncr * n2y + mcr * m2y + kcr * k2y
+    a22 = nw1 * n2y + mw1 * m2y + kw1 * k2y
+    a30 = nw2 * n3y + mw2 * m3y + kw2 * k3y
+    a31 = ncr * n3y + mcr * m3y + kcr * k3y
+    a32 = nw1 * n3y + mw1 * m3y + kw1 * k3y
+    th3 = np.arctan2(c1 * a230 + s1 * a231 + u1_ * a232,
+                     (c1 * a20 + s1 * a21 + u1_ * a22) - (c1 * a30 + s1 * a31 + u1_ * a32) * w32)
+    # ---- wrist
+    rna, rnb = na * ct4 + nb * st4, nb * ct4 - na * st4
+    rma, rmb = ma * ct4 + mb * st4, mb * ct4 - ma * st4
+    rka, rkb = kb * st4, kb * ct4
+    n5 = rna * x5a + rnb * x5b + nc * x5c
+    m5 = rma * x5a + rmb * x5b + mc * x5c
+    k5 = rka * x5a + rkb * x5b + kc * x5c
+    n6 = rna * x6a + rnb * x6b + nc * x6c
+    m6 = rma * x6a + rmb * x6b + mc * x6c
+    k6 = rka * x6a + rkb * x6b + kc * x6c
+    ncw = rna * xca + rnb * xcb + nc * xcc
+    mcw = rma * xca + rmb * xcb + mc * xcc
+    kcw = rka * xca + rkb * xcb + kc * xcc
+    nvw = rna * xva + rnb * xvb + nc * xvc
+    mvw = rma * xva + rmb * xvb + mc * xvc
+    kvw = rka * xva + rkb * xvb + kc * xvc
+    w5d = n5 * g70 + m5 * g71 + k5 * g72
+    w6d = n6 * g70 + m6 * g71 + k6 * g72
+    dcw = ncw * g70 + mcw * g71 + kcw * g72
+    dVw = nvw * g70 + mvw * g71 + kvw * g72
+    al = (w5d - w56 * w6p) / cn56
+    be = (w6p - w56 * w5d) / cn56
+    g2 = (dcw * dcw + dVw * dVw) / (cn56 * cn56) - be * be
+    wr_ok = g2 >= -_ROOT_TOL
+    fl |= np.where(wr_ok & (g2 <= _ROOT_TOL), _WR_FOLD, 0)
+    ga = np.where(g2 > _ROOT_TOL, np.sqrt(np.maximum(g2, 0.0)), 0.0)
+    gs = _SIGN2 * ga
+    th6 = np.arctan2(al * L1 + gs * L2, al * L3w + gs * L5)
+    th5 = np.arctan2(be * dcw + gs * dVw, be * (w6d - w56 * w5d) + gs * dcw)
+    near = np.abs(w5d) > 1.0 - 1e-6
+    if np.any(near):
+        e_i, n_i = np.nonzero(near)
+        dvec = _dw_world(vec, na[e_i, n_i], nb[e_i, n_i], nc[e_i, n_i], ma[e_i, n_i],
+                         mb[e_i, n_i], mc[e_i, n_i], kb[e_i, n_i], kc[e_i, n_i],
+                         ct4[e_i, n_i], st4[e_i, n_i], g70[n_i], g71[n_i], g72[n_i])
+        sing = _on_axis(vec["w"][4], dvec)
+        if np.any(sing):
+            e_s, n_s = e_i[sing], n_i[sing]
+            t5s = q_def[n_s, 4]
+            t6s = _theta_j_fixed(vec, 4, t5s, dvec[sing])
+            th5[:, e_s, n_s] = t5s
+            th6[:, e_s, n_s] = t6s
+            fl[e_s, n_s] |= _WR_SING
+    b670 = n6 * g670 + m6 * g671 + k6 * g672
+    b671 = ncw * g670 + mcw * g671 + kcw * g672
+    b672 = n5 * g670 + m5 * g671 + k5 * g672
+    b60 = n6 * g60 + m6 * g61 + k6 * g62
+    b61 = ncw * g60 + mcw * g61 + kcw * g62
+    b62 = n5 * g60 + m5 * g61 + k5 * g62
+    c5, s5 = np.cos(th5), np.sin(th5)
+    u5_ = (1.0 - c5) * w56
+    th7 = np.arctan2(c5 * b670 + s5 * b671 + u5_ * b672,
+                     (c5 * b60 + s5 * b61 + u5_ * b62) - (c5 * w6d + s5 * dcw + u5_ * w5d) * w76)
+    # ---- assemble (7, s, e, w, N) -> (N, 8, 7)
+    qT = np.empty((7, 2, 2, 2, N))
+    qT[0] = _wrap(th1, mid0)[:, :, None, :]
+    qT[1] = _wrap(th2, mid1)[:, :, None, :]
+    qT[2] = _wrap(th3, mid2)[:, :, None, :]
+    qT[3] = th4[None, :, None, :]
+    qT[4] = _wrap(th5, mid4).transpose(1, 0, 2)[None]
+    qT[5] = _wrap(th6, mid5).transpose(1, 0, 2)[None]
+    qT[6] = _wrap(th7, mid6).transpose(1, 0, 2)[None]
+    q = np.ascontiguousarray(qT.reshape(7, 8, N).transpose(2, 1, 0))
+    ok = in_reach & sh_ok & wr_ok  # (2e, N)
+    valid = np.broadcast_to(ok[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
+    flags = np.broadcast_to(fl[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
+    W = np.stack([Wx, Wy, Wz], axis=-1)
+    return q, np.ascontiguousarray(valid), np.ascontiguousarray(flags), D, in_reach, W, Pe
+
+
+def _on_axis(w: tuple, d: FloatArray) -> npt.NDArray[np.bool_]:
+    c = np.cross(np.asarray(w), d)
+    return np.einsum("ni,ni->n", c, c) <= _AXIS_TOL2 * np.einsum("ni,ni->n", d, d)
+
+
+def _rot(w: FloatArray, ct: FloatArray, st: FloatArray, x: FloatArray) -> FloatArray:
+    k = (1.0 - ct) * (x @ w)
+    return ct[:, None] * x + st[:, None] * np.cross(w, x) + k[:, None] * w
+
+
+def _theta_j_fixed(vec: dict, i: int, theta_i: FloatArray, d: FloatArray) -> FloatArray:
+    """Subproblem 2 with theta_i fixed (target on axis i): theta_j by subproblem 1."""
+    w = vec["w"]
+    wi, wj = np.asarray(w[i]), np.asarray(w[i + 1])
+    p = np.asarray(vec["p"] if i == 0 else w[6])
+    cb = _rot(wi, np.cos(theta_i), -np.sin(theta_i), d)
+    wjp = float(wj @ p)
+    return np.arctan2(cb @ np.cross(wj, p), cb @ p - wjp * (cb @ wj))
+
+
+def _dw_world(vec: dict, na, nb, nc, ma, mb, mc, kb, kc, ct4, st4, g0, g1, g2) -> FloatArray:
+    """d_w = R567 w7 = R4^T F0 (G w7) in the world, for a subset of (elbow, pose) pairs."""
+    y, z, w4 = (np.asarray(vec["y"]), np.asarray(vec["z"]), np.asarray(vec["w"][3]))
+    la = na * g0 + ma * g1
+    lb = nb * g0 + mb * g1 + kb * g2
+    lc = nc * g0 + mc * g1 + kc * g2
+    ra, rb = la * ct4 + lb * st4, lb * ct4 - la * st4
+    return ra[:, None] * y + rb[:, None] * z + lc[:, None] * w4
