@@ -331,8 +331,7 @@ def test_qp_ik_agrees_with_the_closed_form(which, request, rng):
 
 
 def test_qp_ik_round_trip_property(arm):
-    """Property: for any in-limit q away from the stretched elbow, QP IK from q + dq returns a
-    configuration with FK = FK(q) and swivel = swivel(q) to 1e-10 whenever it converges."""
+    """Property: QP IK from any in-limit q + dq, when converged, reproduces FK(q) and phi(q)."""
     from hypothesis import given, settings
     from hypothesis import strategies as st
 
