@@ -139,3 +139,8 @@ __all__ += [
     "screenshot_page",
 ]
 # --- end meshcat viewer ---
+
+# --- QP IK, the independent check of the closed form (issue 4) ---
+from exo_ctrl.ik.qp import QPIKResult, QPIKWorkspace, solve_ik_qp, swivel_jacobian  # noqa: E402
+
+__all__ += ["QPIKResult", "QPIKWorkspace", "solve_ik_qp", "swivel_jacobian"]

@@ -1,0 +1,532 @@
+"""Numerical IK as a sequence of proxsuite QPs: the independent check of the closed form.
+
+Each iteration linearises two tasks at the current configuration q and solves one
+dense QP with proxsuite for the step dq:
+
+- the tool pose error e(q) = log6(T_des_tool) [m, rad], expressed in the desired
+  (target) frame, T_des_tool = T_world_des^-1 T_world_tool. Its exact first-order
+  change is Jlog6(T_des_tool) J_tool dq, with J_tool the Pinocchio frame Jacobian of
+  the tool in its LOCAL frame (the matching frame: T_tool(q + dq) = T_tool exp(J_tool dq));
+- the swivel error phi(q) - phi_des of Eq. 6, with d(phi)/dq derived in closed form
+  through the Pinocchio Jacobians of the elbow and wrist centres
+  (:func:`swivel_jacobian`). In the solver this row is multiplied by r, the elbow's
+  distance from the shoulder-wrist axis (the residual becomes the elbow's arc length
+  r (phi - phi_des) [m]), which keeps it bounded where the arm stretches and phi is
+  undefined; a row scaling does not change the Gauss-Newton step of the square system.
+
+The QP is
+
+    min_dq 1/2 |W (J dq + e)|^2 + 1/2 lambda |dq|^2
+    s.t.   max(lower - q, -max_step) <= dq <= min(upper - q, max_step)
+
+(joint position limits and a step bound as one box), W = diag(position_weight / reach
+x3, rotation_weight x3, swivel_weight / reach), lambda = damping + adaptive_damping
+|W e|^2: a Levenberg-Marquardt damping that vanishes with the error, so the last steps
+are Gauss-Newton steps and converge quadratically. It is solved for dq / |W e| so that
+proxsuite's absolute tolerance is relative to the step.
+
+The proxsuite ``dense.QP`` is allocated and initialised once per
+:class:`QPIKWorkspace` and then only updated. Its default initial guess is the QP's
+equality-constrained (here: unconstrained) minimiser; proxsuite's warm start from the
+previous result is available (``initial_guess="warm_start"``) but measured worse on
+1,000 perturbed UL-EXO7 starts: 1.7 instead of 0.35 proxsuite iterations per QP, about
+16 % more time per IK iteration, 99.4 % instead of 100 % converged (the previous step is
+no guess for the next one; see scripts/benchmarks/bench_qp.py).
+
+This module shares nothing with the closed-form IK beyond :class:`~exo_ctrl.arm.Arm`
+and the swivel convention of :mod:`exo_ctrl.swivel` (Eqs 1-6): it is the independent
+check of the closed form.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+import proxsuite
+
+from exo_ctrl import _validate
+from exo_ctrl.arm import Arm
+from exo_ctrl.exceptions import InvalidInputError, SolverError
+from exo_ctrl.swivel import _EPS_PARALLEL, _fallback_reference
+
+FloatArray = npt.NDArray[np.float64]
+
+_LOCAL = pin.ReferenceFrame.LOCAL
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_frame_placement = pin.updateFramePlacement
+_TWO_PI = 2.0 * math.pi
+
+
+def _wrap(angle: float) -> float:
+    """``angle`` wrapped to [-pi, pi)."""
+    return (angle + math.pi) % _TWO_PI - math.pi
+
+
+@dataclass(frozen=True)
+class QPIKResult:
+    """Outcome of :func:`solve_ik_qp`.
+
+    Attributes:
+        q: Final joint positions [rad], shape (7,), always inside the joint limits.
+        converged: Whether all three errors below are at most the tolerance.
+        iterations: Number of QPs solved (0 when the start already met the tolerance).
+        position_error: |p_world_tool - p_world_des| at ``q`` [m].
+        rotation_error: Angle of R_world_des^T R_world_tool at ``q`` [rad].
+        swivel_error: |phi(q) - phi_des| wrapped to [0, pi] [rad].
+    """
+
+    q: FloatArray
+    converged: bool
+    iterations: int
+    position_error: float
+    rotation_error: float
+    swivel_error: float
+
+    def __post_init__(self) -> None:
+        self.q.setflags(write=False)
+
+
+# --- swivel angle and its Jacobian ------------------------------------------
+
+
+def _swivel_and_gradients(
+    p_shoulder: Sequence[float], p_elbow: Sequence[float], p_wrist: Sequence[float],
+    down: Sequence[float],
+) -> tuple[float, float, tuple[float, float, float], tuple[float, float, float]]:
+    """phi (Eq. 6 inverted), the elbow's distance r from the axis, r d(phi)/dE, r d(phi)/dW.
+
+    The shoulder S is fixed in the world. With w = E - S, d = W - S, n = d / |d|, the
+    reference u = b / |b|, b = a - (a.n) n, v = n x u and x = w.u, y = w.v, z = w.n,
+    r^2 = x^2 + y^2, phi = atan2(y, x) and
+
+        d(phi)/dE = t / r^2,       t = x v - y u   (t / r is the unit tangent of the circle)
+        d(phi)/dW = (-z t / r^2 + (a.n) / |b| v) / |d|,
+
+    the second term coming from the rotation of the reference u about n when n moves
+    (du = -(u.dn) n - (a.n)/|b| (v.dn) v, dv = -(v.dn) n + (a.n)/|b| (v.dn) u).
+    When n is along a, the swivel module's fallback reference replaces a in both.
+
+    Args:
+        p_shoulder, p_elbow, p_wrist: S, E, W in the world frame [m], 3 floats each.
+        down: The swivel reference a (unit), 3 floats.
+
+    Returns:
+        (phi [rad], r [m], r d(phi)/dE, r d(phi)/dW): the gradients (3 floats each, world
+        axes) are scaled by r, which keeps them bounded as the arm stretches
+        (|r d(phi)/dE| = 1); phi = 0 and zero gradients when the elbow is on the
+        shoulder-wrist axis (r < 1e-12 m).
+    """
+    # Scalar float arithmetic: this runs once per QP iteration, where numpy's per-call
+    # overhead (np.cross about 10 us) would dominate.
+    sx, sy, sz = p_shoulder
+    ex, ey, ez = p_elbow
+    wx, wy, wz = ex - sx, ey - sy, ez - sz
+    px, py, pz = p_wrist
+    dx, dy, dz = px - sx, py - sy, pz - sz
+    D = math.sqrt(dx * dx + dy * dy + dz * dz)
+    nx, ny, nz = dx / D, dy / D, dz / D
+    ax, ay, az = down
+    c = ax * nx + ay * ny + az * nz
+    bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
+    beta = math.sqrt(bx * bx + by * by + bz * bz)
+    if beta < _EPS_PARALLEL:
+        ax, ay, az = _fallback_reference(np.array(down, dtype=float)).tolist()
+        c = ax * nx + ay * ny + az * nz
+        bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
+        beta = math.sqrt(bx * bx + by * by + bz * bz)
+    ux, uy, uz = bx / beta, by / beta, bz / beta
+    vx, vy, vz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
+    x = wx * ux + wy * uy + wz * uz
+    y = wx * vx + wy * vy + wz * vz
+    z = wx * nx + wy * ny + wz * nz
+    r2 = x * x + y * y
+    if r2 < 1e-24:  # elbow on the shoulder-wrist axis: phi undefined, no gradient
+        return 0.0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    r = math.sqrt(r2)
+    # r d(phi)/dE = t / r and r d(phi)/dW = (-z t / r + r (a.n) / |b| v) / |d|.
+    tx, ty, tz = (x * vx - y * ux) / r, (x * vy - y * uy) / r, (x * vz - y * uz) / r
+    k = r * c / beta
+    return (math.atan2(y, x), r, (tx, ty, tz),
+            ((k * vx - z * tx) / D, (k * vy - z * ty) / D, (k * vz - z * tz) / D))
+
+
+def _swivel_wrench(p_elbow: Sequence[float], p_wrist: Sequence[float],
+                   g_elbow: Sequence[float], g_wrist: Sequence[float]) -> FloatArray:
+    """The 6-vector F with F . J_world[:, j] = g_E . v_E,j + g_W . v_W,j for j < 4.
+
+    A point p on the body of joint j has the world velocity v_j + w_j x p for a column
+    (v_j, w_j) of the WORLD joint Jacobian, so g . (v + w x p) = (g, p x g) . (v, w).
+    Both centres move with joints 1-4 only (E is fixed to joint 3 and lies on the elbow
+    axis, W is fixed to joint 4), so the swivel row is F . J_world[:, :4], zero after.
+    """
+    ex, ey, ez = p_elbow
+    wx, wy, wz = p_wrist
+    ax, ay, az = g_elbow
+    bx, by, bz = g_wrist
+    return np.array((
+        ax + bx, ay + by, az + bz,
+        ey * az - ez * ay + wy * bz - wz * by,
+        ez * ax - ex * az + wz * bx - wx * bz,
+        ex * ay - ey * ax + wx * by - wy * bx,
+    ))
+
+
+def swivel_jacobian(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None,
+                    ) -> tuple[float, FloatArray]:
+    """Swivel angle phi(q) (Eq. 6) and its gradient d(phi)/dq through Pinocchio Jacobians.
+
+    d(phi)/dq = d(phi)/dE J_E + d(phi)/dW J_W, where J_E and J_W are the translation rows
+    of the Pinocchio Jacobians of the ``elbow_center`` and ``wrist_center`` frames in the
+    LOCAL_WORLD_ALIGNED frame (world-axis velocities of the centres), and the gradients
+    of phi with respect to the centres are in closed form (see the module source).
+    Undefined where the elbow lies on the shoulder-wrist axis (arm stretched, r = 0).
+
+    Args:
+        arm: The arm (its ``down`` is the swivel reference a of Eq. 2).
+        q: Joint positions [rad], shape (7,).
+        data: Pinocchio work buffer; None uses the arm's per-thread buffer.
+
+    Returns:
+        (phi [rad] in [-pi, pi], d(phi)/dq [rad/rad] of shape (7,)).
+
+    Raises:
+        InvalidInputError: ``q`` is not a finite vector of shape (7,), or the elbow lies on
+            the shoulder-wrist axis at q (phi undefined).
+    """
+    qs, batched = _validate.joint_vectors(q, 7)
+    if batched:
+        raise InvalidInputError(f"q must have shape (7,), got {np.shape(q)}", name="q", value=q)
+    data = arm.default_data() if data is None else data
+    model = arm.model
+    pin.computeJointJacobians(model, data, qs[0])
+    ide, idw = arm.frame_ids["elbow_center"], arm.frame_ids["wrist_center"]
+    J_E = pin.getFrameJacobian(model, data, ide, _LWA)[:3]
+    J_W = pin.getFrameJacobian(model, data, idw, _LWA)[:3]
+    p_E = pin.updateFramePlacement(model, data, ide).translation.tolist()
+    p_W = pin.updateFramePlacement(model, data, idw).translation.tolist()
+    phi, r, g_e, g_w = _swivel_and_gradients(arm.p_world_shoulder.tolist(), p_E, p_W,
+                                             arm.down.tolist())
+    if r == 0.0:
+        raise InvalidInputError("the swivel angle is undefined at q: the elbow lies on the "
+                                "shoulder-wrist axis (arm stretched)", name="q", value=q)
+    return phi, (np.array(g_e) @ J_E + np.array(g_w) @ J_W) / r
+
+
+# --- the solver ----------------------------------------------------------------
+
+
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+_GUESSES = {
+    "warm_start": proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT,
+    "equality_constrained": proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS,
+}
+
+
+class QPIKWorkspace:
+    """The per-caller state of the QP IK: a Pinocchio buffer and one proxsuite QP.
+
+    The proxsuite ``dense.QP`` (7 variables, box constraints only) is initialised on the
+    first QP and then only updated (no new allocation, no new preconditioner) across all
+    iterations and all later solves with this workspace. Not thread-safe: use one per
+    thread (:func:`solve_ik_qp` keeps one per arm and thread when none is given).
+
+    Args:
+        arm: The arm.
+        eps_abs: proxsuite absolute tolerance; the QP is scaled so that it acts as a
+            relative tolerance on the step (see :func:`solve_ik_qp`).
+        eps_rel: proxsuite relative tolerance (0: the scaling already makes eps_abs
+            relative).
+        rho: proxsuite primal proximal parameter. Small, because near singular
+            configurations the Hessian has eigenvalues far below proxsuite's default 1e-6,
+            where its proximal iterations would crawl.
+        initial_guess: "warm_start" (proxsuite's WARM_START_WITH_PREVIOUS_RESULT: the
+            previous QP's primal, duals and proximal parameters) or
+            "equality_constrained" (each QP starts from its unconstrained minimiser, the
+            workspace still being reused).
+        qp_max_iterations: proxsuite iteration cap per QP.
+
+    Attributes:
+        qp_solves, qp_iterations, qp_retries: Counters over the workspace's life: QPs
+            solved, proxsuite iterations summed over them, QPs solved again in a fresh
+            proxsuite workspace after a failure.
+
+    Raises:
+        InvalidInputError: Unknown ``initial_guess``.
+    """
+
+    def __init__(self, arm: Arm, *, eps_abs: float = 1e-9, eps_rel: float = 0.0,
+                 rho: float = 1e-12,
+                 initial_guess: str = "equality_constrained",
+                 qp_max_iterations: int = 1000) -> None:
+        if initial_guess not in _GUESSES:
+            raise InvalidInputError(f"initial_guess must be one of {sorted(_GUESSES)}, got "
+                                    f"{initial_guess!r}", name="initial_guess",
+                                    value=initial_guess)
+        self.arm = arm
+        self.data = arm.create_data()
+        self.eps_abs = float(eps_abs)
+        self.eps_rel = float(eps_rel)
+        self.rho = float(rho)
+        self.initial_guess = initial_guess
+        self.qp_max_iterations = int(qp_max_iterations)
+        self.qp_iterations = 0  # proxsuite iterations, summed over all QPs
+        self.qp_solves = 0
+        self.qp_retries = 0  # QPs solved again in a fresh workspace after a failure
+        self._new_qp()
+
+    def _new_qp(self) -> None:
+        self.qp = proxsuite.proxqp.dense.QP(7, 0, 0, True)
+        settings = self.qp.settings
+        settings.eps_abs = self.eps_abs
+        settings.eps_rel = self.eps_rel
+        settings.max_iter = self.qp_max_iterations
+        settings.initial_guess = _GUESSES[self.initial_guess]
+        settings.default_rho = self.rho
+        settings.verbose = False
+        self.initialised = False
+
+    def solve_qp(self, H: FloatArray, g: FloatArray, l_box: FloatArray,
+                 u_box: FloatArray) -> FloatArray:
+        """Solve ``min 1/2 x^T H x + g^T x, l_box <= x <= u_box``; the minimiser (7,).
+
+        Args:
+            H: Symmetric positive definite Hessian (7, 7).
+            g: Linear term (7,).
+            l_box, u_box: Box bounds on x (7,), l_box <= u_box.
+
+        Raises:
+            SolverError: proxsuite did not report the QP solved, also on a retry in a
+                fresh workspace (``status`` is its ``QPSolverOutput``: primal or dual
+                infeasible, iteration cap reached).
+        """
+        qp = self.qp
+        if self.initialised:
+            qp.update(H=H, g=g, l_box=l_box, u_box=u_box)
+        else:
+            qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
+            self.initialised = True
+        qp.solve()
+        info = qp.results.info
+        self.qp_iterations += info.iter
+        self.qp_solves += 1
+        if info.status != _SOLVED:
+            # A warm start can leave proxsuite's penalty parameters where it crawls:
+            # solve the same QP once more in a fresh workspace before giving up.
+            self._new_qp()
+            qp = self.qp
+            qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
+            self.initialised = True
+            qp.solve()
+            info = qp.results.info
+            self.qp_iterations += info.iter
+            self.qp_retries += 1
+            status = info.status
+            if status != _SOLVED:
+                self._new_qp()  # the next QP must not start from a failed result
+                raise SolverError(
+                    f"proxsuite did not solve the IK step QP: status {status.name} after "
+                    f"{info.iter} iterations (primal residual {info.pri_res:.3g}, dual "
+                    f"residual {info.dua_res:.3g}, tolerance {self.eps_abs:.3g})",
+                    status=status)
+        return qp.results.x
+
+
+def _default_workspace(arm: Arm) -> QPIKWorkspace:
+    """The workspace of ``arm`` for the calling thread, kept in the arm's per-thread store
+    (where :meth:`Arm.default_data` keeps its buffer), created on first use."""
+    local = arm._local
+    ws = getattr(local, "qp_ik_workspace", None)
+    if ws is None:
+        ws = local.qp_ik_workspace = QPIKWorkspace(arm)
+    return ws
+
+
+def _check_positive(value: float, name: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as err:
+        raise InvalidInputError(f"{name} must be a number, got {value!r}", name=name,
+                                value=value) from err
+    if not math.isfinite(x) or x <= 0.0:
+        raise InvalidInputError(f"{name} must be finite and > 0, got {value!r}", name=name,
+                                value=value)
+    return x
+
+
+def solve_ik_qp(
+    arm: Arm,
+    T_world_tool: npt.ArrayLike,
+    swivel: float,
+    q0: npt.ArrayLike,
+    *,
+    max_iterations: int = 100,
+    tolerance: float = 1e-10,
+    position_weight: float = 1.0,
+    rotation_weight: float = 0.3,
+    swivel_weight: float = 0.3,
+    damping: float = 1e-12,
+    adaptive_damping: float = 1e-2,
+    max_step: float = 0.5,
+    workspace: QPIKWorkspace | None = None,
+) -> QPIKResult:
+    """Tool pose and swivel angle to joint positions, by a sequence of proxsuite QPs.
+
+    The numerical counterpart of the closed-form swivel IK (Eqs 7-23): find q inside
+    the joint limits with FK(q) = T_world_tool and phi(q) = swivel (Eq. 6). Each
+    iteration solves one QP (module docstring)
+
+        min_dq 1/2 |W (J dq + e)|^2 + 1/2 lambda |dq|^2
+        s.t.   max(lower - q, -max_step) <= dq <= min(upper - q, max_step)
+
+    with e = (log6(T_des_tool) [m, rad], r (phi - swivel) [m]) and J its Jacobian,
+    W = diag(position_weight / reach (x3), rotation_weight (x3), swivel_weight / reach)
+    so that lengths count relative to the arm's reach (its largest shoulder-wrist
+    distance, U + L on the UL-EXO7), and
+    lambda = damping + adaptive_damping |W e|^2. The loop stops when the position error
+    |p_tool - p_des| [m], the rotation angle of R_des^T R_tool [rad] and the wrapped
+    swivel error [rad] are all at most ``tolerance``, or after ``max_iterations`` QPs.
+
+    Args:
+        arm: The arm.
+        T_world_tool: Desired tool pose in the world frame, (4, 4).
+        swivel: Desired swivel angle phi of Eq. 6 [rad].
+        q0: Start configuration [rad], shape (7,). Outside the limits it is projected
+            inside them with a warning.
+        max_iterations: Largest number of QPs, >= 1.
+        tolerance: Convergence threshold on each error [m or rad], > 0.
+        position_weight, rotation_weight, swivel_weight: Task weights (dimensionless).
+        damping: Constant part of the damping lambda.
+        adaptive_damping: Factor of |W e|^2 in lambda (Levenberg-Marquardt).
+        max_step: Step bound per joint and iteration [rad], > 0.
+        workspace: The QP workspace to (re)use (its proxsuite QP is only updated, never
+            rebuilt); None uses one cached per arm and thread.
+
+    Returns:
+        The :class:`QPIKResult`; ``converged`` is False when ``max_iterations`` ran out
+        (a local method: the start must be in the basin of a solution).
+
+    Raises:
+        InvalidInputError: Non-finite or non-rigid ``T_world_tool``, non-finite ``swivel``,
+            ``q0`` not a finite (7,) vector, or a bad option value.
+        SolverError: proxsuite did not solve a step QP (its status is attached).
+    """
+    T_des, batched = _validate.poses(T_world_tool, "T_world_tool")
+    if batched:
+        raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T_des.shape}",
+                                name="T_world_tool", value=T_world_tool)
+    phi_des = _validate.as_float_array(swivel, "swivel")
+    if phi_des.shape != ():
+        raise InvalidInputError(f"swivel must be a scalar angle [rad], got shape "
+                                f"{phi_des.shape}", name="swivel", value=swivel)
+    _validate.check_finite(phi_des, "swivel")
+    phi_des = float(phi_des)
+    qs, qb = _validate.joint_vectors(q0, 7, "q0")
+    if qb:
+        raise InvalidInputError(f"q0 must have shape (7,), got {np.shape(q0)}", name="q0",
+                                value=q0)
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) \
+            or max_iterations < 1:
+        raise InvalidInputError(f"max_iterations must be an integer >= 1, got "
+                                f"{max_iterations!r}", name="max_iterations",
+                                value=max_iterations)
+    tol = _check_positive(tolerance, "tolerance")
+    step = _check_positive(max_step, "max_step")
+    w_p = _check_positive(position_weight, "position_weight") / arm.reach[1]
+    w_r = _check_positive(rotation_weight, "rotation_weight")
+    w_s = _check_positive(swivel_weight, "swivel_weight")
+    lam0 = float(damping)
+    lam1 = float(adaptive_damping)
+    if not (math.isfinite(lam0) and math.isfinite(lam1) and lam0 >= 0.0 and lam1 >= 0.0):
+        raise InvalidInputError(f"damping and adaptive_damping must be finite and >= 0, got "
+                                f"{damping!r}, {adaptive_damping!r}", name="damping",
+                                value=(damping, adaptive_damping))
+    ws = _default_workspace(arm) if workspace is None else workspace
+    if ws.arm is not arm:
+        raise InvalidInputError("workspace was built for another arm", name="workspace",
+                                value=workspace)
+
+    lower, upper = arm.lower, arm.upper
+    q = qs[0].copy()
+    outside = (q < lower) | (q > upper)
+    if np.any(outside):
+        i = int(np.argmax(outside))
+        warnings.warn(
+            f"q0 is outside the joint limits ({int(outside.sum())} joint(s), e.g. "
+            f"{arm.joint_names[i]} = {q[i]:.6g} rad not in [{lower[i]:.6g}, {upper[i]:.6g}]); "
+            "projected onto the limits", stacklevel=2)
+        q = np.clip(q, lower, upper)
+
+    oMdes = pin.SE3(T_des[0])
+    w_row = np.array([w_p, w_p, w_p, w_r, w_r, w_r, w_s / arm.reach[1]])
+    w_col = w_row[:, None]
+    model, data = arm.model, ws.data
+    tool_id = arm.tool_frame_id
+    ide, idw = arm.frame_ids["elbow_center"], arm.frame_ids["wrist_center"]
+    A = np.zeros((7, 7))  # rows: weighted pose (6) and swivel (1) Jacobians
+    b = np.empty(7)
+    w6 = w_row[:6].copy()
+    w_swivel = float(w_row[6])
+    wp2, wr2 = w_p * w_p, w_r * w_r
+    solve = ws.solve_qp
+    limits = np.stack([lower, upper])  # (2, 7)
+    box = np.empty((2, 7))  # rows: lower and upper bound of the step
+    box_lo, box_hi = box[0], box[1]
+    S, a = arm.p_world_shoulder.tolist(), arm.down.tolist()
+    Jlog, log6, frame_jacobian, jacobians = pin.Jlog6, pin.log6, pin.getFrameJacobian, \
+        pin.computeJointJacobians
+
+    iterations = 0
+    while True:
+        jacobians(model, data, q)
+        dM = oMdes.actInv(_frame_placement(model, data, tool_id))
+        e6 = log6(dM).vector
+        p_E = _frame_placement(model, data, ide).translation.tolist()
+        p_W = _frame_placement(model, data, idw).translation.tolist()
+        phi, r, g_e, g_w = _swivel_and_gradients(S, p_E, p_W, a)
+        e_phi = _wrap(phi - phi_des)
+        ex, ey, ez = dM.translation.tolist()
+        pos_err = math.sqrt(ex * ex + ey * ey + ez * ez)
+        e0, e1, e2, wx, wy, wz = e6.tolist()
+        rot_err = math.sqrt(wx * wx + wy * wy + wz * wz)
+        if (pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
+                or iterations >= max_iterations:
+            break
+        np.matmul(Jlog(dM), frame_jacobian(model, data, tool_id, _LOCAL), out=A[:6])
+        # The swivel row r d(phi)/dq: scaled by the elbow's distance r from the
+        # shoulder-wrist axis (the residual is the elbow's arc length r (phi - phi_des)
+        # [m]), it stays bounded as the arm stretches, where phi is undefined.
+        np.matmul(_swivel_wrench(p_E, p_W, g_e, g_w), data.J[:, :4], out=A[6, :4])
+        A *= w_col
+        b_phi = w_swivel * r * e_phi
+        res2 = (wp2 * (e0 * e0 + e1 * e1 + e2 * e2) + wr2 * (wx * wx + wy * wy + wz * wz)
+                + b_phi * b_phi)  # |W e|^2
+        # Solve for x = dq / s with s = |W e|: the QP then has O(1) data whatever the
+        # error, so proxsuite's absolute tolerance acts as a relative one on the step and
+        # the iteration converges to 1e-10 and beyond. Box: max(lower - q, -step) <= dq
+        # <= min(upper - q, step) (q is inside the limits, so lower - q <= 0 <= upper - q).
+        s = math.sqrt(res2)
+        inv_s = 1.0 / s
+        np.multiply(e6, w6 * inv_s, out=b[:6])
+        b[6] = b_phi * inv_s
+        At = A.T
+        H = At @ A
+        H.flat[::8] += lam0 + lam1 * res2
+        np.subtract(limits, q, out=box)
+        np.maximum(box, -step, out=box)
+        np.minimum(box, step, out=box)
+        box *= inv_s
+        x = solve(H, At @ b, box_lo, box_hi)
+        x *= s
+        q += x
+        np.minimum(np.maximum(q, lower, out=q), upper, out=q)  # against QP round-off
+        iterations += 1
+
+    converged = pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol
+    return QPIKResult(q=q, converged=bool(converged), iterations=iterations,
+                      position_error=pos_err, rotation_error=rot_err, swivel_error=abs(e_phi))
