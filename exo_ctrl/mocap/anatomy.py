@@ -1,0 +1,367 @@
+"""Joint centres, hand frame and segment lengths of one arm from cluster and landmark markers.
+
+The marker set (UE-ADL, after Freitas & Scholz 2009) has four-marker rigid
+clusters on the acromion (``SHO``), upper arm (``UAR``), forearm (``LAR``) and
+hand (``HAN``) and anatomical landmarks seen only in the static trial: greater
+tubercle ``GTH``, lateral / medial epicondyles ``LEP`` / ``MEP``, radial / ulnar
+styloids ``SPR`` / ``SPU``, and on the hand ``FB`` (finger base). Names carry
+the side letter (``RUAR1``, ``LSPR``).
+
+- Each landmark is carried from the static trial into every motion frame by the
+  rigid fit (:mod:`exo_ctrl.mocap.rigid`) of the cluster of its bone:
+  GTH, LEP, MEP by the upper-arm cluster, SPR, SPU by the forearm cluster.
+- Elbow centre E = epicondyle midpoint; wrist centre W = styloid midpoint.
+- Glenohumeral centre S: SCoRE (:mod:`exo_ctrl.mocap.score`) between the acromion
+  and upper-arm clusters over the participant's motion trials, S the midpoint of
+  the centre carried by both clusters. Fallback when SCoRE is ill-posed or
+  implausible (more than :data:`MAX_SCORE_GTH_DISTANCE` from GTH): the static GTH
+  moved by :data:`GTH_TO_GH_OFFSET` (lab frame of the static trial), carried by
+  the upper-arm cluster. That offset (0.025 m medial, 0.025 m posterior, 0.05 m
+  down) is the rounded mean SCoRE - GTH vector of the four arms of the two UE-ADL
+  participants (medial, posterior, down [m]: ADL001 right 0.025, 0.030, 0.050, left
+  0.013, 0.036, 0.057; ADL002 right 0.031, -0.001, 0.052, left 0.029, 0.030, 0.050),
+  in line with the usual 3-5 cm placement of the humeral head centre below the
+  acromion; it assumes the static trial faces lab +Y like the motion trials.
+- Hand frame: axes aligned with the arm model's tool frame at its zero pose
+  (arm hanging, palm forward; x palmar, z from the hand towards the wrist,
+  y = z x x), origin at W. Built in the static trial from W, the finger base FB
+  and the styloids (y along -(SPR - SPU) for the right arm, +(SPR - SPU) for the
+  left, made normal to z), and carried by the hand cluster.
+- Chest marker: STRN (the paper's Pch, Eq. 38).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from exo_ctrl.exceptions import InvalidInputError, MarkerMissing, SolverError
+from exo_ctrl.mocap.markers import MarkerSet
+from exo_ctrl.mocap.rigid import RigidFit, register_cluster
+from exo_ctrl.mocap.score import ScoreResult, carry_center, score_center
+
+FloatArray = npt.NDArray[np.float64]
+
+CLUSTERS = ("SHO", "UAR", "LAR", "HAN")
+#: Landmark -> the cluster of the bone that carries it.
+LANDMARK_CLUSTER = {"GTH": "UAR", "LEP": "UAR", "MEP": "UAR", "SPR": "LAR", "SPU": "LAR"}
+HAND_LANDMARKS = ("FB",)
+CHEST_MARKER = "STRN"
+#: Static-trial vector from the greater tubercle to the glenohumeral centre, lab frame [m],
+#: for the right arm (x lateral = lab +X; the left arm mirrors x).
+GTH_TO_GH_OFFSET = (-0.025, -0.025, -0.05)
+#: A SCoRE centre farther than this from the static GTH is rejected as implausible [m].
+MAX_SCORE_GTH_DISTANCE = 0.10
+SIDES = ("right", "left")
+
+
+def side_prefix(side: str) -> str:
+    """'R' or 'L' for "right" or "left".
+
+    Raises:
+        InvalidInputError: Unknown side.
+    """
+    if side not in SIDES:
+        raise InvalidInputError(f"side must be one of {SIDES}, got {side!r}", name="side",
+                                value=side)
+    return "R" if side == "right" else "L"
+
+
+def cluster_names(side: str, cluster: str) -> list[str]:
+    """The four marker names of a cluster, e.g. ['RUAR1', ..., 'RUAR4']."""
+    p = side_prefix(side)
+    return [f"{p}{cluster}{i}" for i in range(1, 5)]
+
+
+def _static_mean(static: MarkerSet, names: Sequence[str]) -> FloatArray:
+    static.require(names)
+    with np.errstate(invalid="ignore"):
+        p = np.nanmean(static.markers(names), axis=0)
+    return p
+
+
+def _unit(v: FloatArray) -> FloatArray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+@dataclass(frozen=True, eq=False)
+class StaticCalibration:
+    """The static trial of one arm: cluster reference shapes and landmark positions.
+
+    Attributes:
+        side: "right" or "left".
+        clusters: Cluster name (SHO, UAR, LAR, HAN) -> reference marker positions [m], (4, 3)
+            (mean over the static trial, lab frame).
+        landmarks: Landmark name (GTH, LEP, MEP, SPR, SPU, FB) -> static position [m], (3,).
+        R_static_hand: Hand frame axes in the static lab frame (columns x, y, z), (3, 3).
+        source: The static file.
+    """
+
+    side: str
+    clusters: dict[str, FloatArray]
+    landmarks: dict[str, FloatArray]
+    R_static_hand: FloatArray
+    source: str = ""
+
+    @property
+    def p_static_elbow(self) -> FloatArray:
+        """Elbow centre in the static trial [m], (3,)."""
+        return 0.5 * (self.landmarks["LEP"] + self.landmarks["MEP"])
+
+    @property
+    def p_static_wrist(self) -> FloatArray:
+        """Wrist centre in the static trial [m], (3,)."""
+        return 0.5 * (self.landmarks["SPR"] + self.landmarks["SPU"])
+
+
+def hand_axes(p_wrist: FloatArray, p_finger_base: FloatArray, p_radial: FloatArray,
+              p_ulnar: FloatArray, side: str) -> FloatArray:
+    """Hand frame axes (columns x palmar, y, z proximal) from wrist, finger base and styloids.
+
+    Args:
+        p_wrist: Wrist centre [m], (3,).  p_finger_base: Finger base marker [m], (3,).
+        p_radial, p_ulnar: Radial and ulnar styloid [m], (3,).
+        side: "right" or "left".
+
+    Returns:
+        Rotation matrix (3, 3) whose columns are the hand x, y, z axes in the input frame.
+
+    Raises:
+        InvalidInputError: The landmarks are degenerate (coincident or collinear).
+    """
+    z = p_wrist - p_finger_base
+    r = p_radial - p_ulnar
+    if np.linalg.norm(z) < 1e-6 or np.linalg.norm(r) < 1e-6:
+        raise InvalidInputError("hand landmarks coincide: cannot build the hand frame",
+                                name="p_finger_base")
+    z = z / np.linalg.norm(z)
+    y = (-r if side == "right" else r)
+    y = y - np.dot(y, z) * z
+    if np.linalg.norm(y) < 1e-6:
+        raise InvalidInputError("styloid line is parallel to the hand axis", name="p_radial")
+    y = y / np.linalg.norm(y)
+    x = np.cross(y, z)
+    return np.column_stack([x, y, z])
+
+
+def static_calibration(static: MarkerSet, side: str = "right") -> StaticCalibration:
+    """Read the cluster shapes and landmarks of one arm from the static trial.
+
+    Args:
+        static: The static calibration recording.
+        side: "right" or "left".
+
+    Returns:
+        The :class:`StaticCalibration`.
+
+    Raises:
+        MarkerMissing: A cluster marker or landmark is absent or never seen (names it
+            and the file).
+    """
+    p = side_prefix(side)
+    clusters = {c: _static_mean(static, cluster_names(side, c)) for c in CLUSTERS}
+    landmarks = {}
+    for name in (*LANDMARK_CLUSTER, *HAND_LANDMARKS):
+        landmarks[name] = _static_mean(static, [p + name])[0]
+    W = 0.5 * (landmarks["SPR"] + landmarks["SPU"])
+    R = hand_axes(W, landmarks["FB"], landmarks["SPR"], landmarks["SPU"], side)
+    return StaticCalibration(side, clusters, landmarks, R, static.source)
+
+
+@dataclass(frozen=True, eq=False)
+class ShoulderCentre:
+    """The glenohumeral centre of one participant's arm.
+
+    Attributes:
+        method: "score" or "gth_offset" (the fallback).
+        c_sho: Centre in the acromion cluster's reference (static lab) coordinates [m], (3,).
+        c_uar: Centre in the upper-arm cluster's reference coordinates [m], (3,).
+        rms: SCoRE residual [m] (distance between the two carried centres), NaN for the
+            fallback.
+        condition: Condition number of the SCoRE system (NaN for the fallback).
+        n_frames: Frames used by SCoRE.
+        note: Why the fallback was used ("" for SCoRE).
+    """
+
+    method: str
+    c_sho: FloatArray
+    c_uar: FloatArray
+    rms: float
+    condition: float
+    n_frames: int
+    note: str = ""
+
+    def carry(self, fit_sho: RigidFit, fit_uar: RigidFit) -> FloatArray:
+        """World centre in each frame [m], (N, 3): SCoRE midpoint, or GTH offset by UAR."""
+        if self.method == "score":
+            res = ScoreResult(self.c_sho, self.c_uar, np.zeros(0), self.rms, self.condition,
+                              self.n_frames)
+            return carry_center(res, fit_sho.T, fit_uar.T)
+        return fit_uar.apply(self.c_uar)
+
+
+def gth_fallback(calib: StaticCalibration, note: str = "") -> ShoulderCentre:
+    """The documented fallback centre: static GTH + :data:`GTH_TO_GH_OFFSET` (mirrored for left)."""
+    off = np.array(GTH_TO_GH_OFFSET)
+    if calib.side == "left":
+        off[0] = -off[0]
+    c = calib.landmarks["GTH"] + off
+    return ShoulderCentre("gth_offset", c, c, float("nan"), float("nan"), 0, note)
+
+
+def fit_shoulder_centre(calib: StaticCalibration, trials: Sequence[MarkerSet],
+                        frame_step: int = 2) -> ShoulderCentre:
+    """Glenohumeral centre by SCoRE over motion trials, with the GTH-offset fallback.
+
+    Args:
+        calib: The static calibration of the arm.
+        trials: Motion recordings of that arm (the more shoulder rotation, the better).
+        frame_step: Use every ``frame_step``-th frame (SCoRE is insensitive to it).
+
+    Returns:
+        The :class:`ShoulderCentre`; ``method`` says whether SCoRE or the fallback was used
+        and ``note`` why.
+
+    Raises:
+        MarkerMissing: A trial lacks a cluster marker.
+    """
+    Ta, Tb = [], []
+    for m in trials:
+        fa = register_cluster(calib.clusters["SHO"], m.markers(cluster_names(calib.side, "SHO")))
+        fb = register_cluster(calib.clusters["UAR"], m.markers(cluster_names(calib.side, "UAR")))
+        Ta.append(fa.T[::frame_step])
+        Tb.append(fb.T[::frame_step])
+    if not Ta:
+        return gth_fallback(calib, "no motion trials given")
+    try:
+        res = score_center(np.concatenate(Ta), np.concatenate(Tb))
+    except (SolverError, InvalidInputError) as err:
+        return gth_fallback(calib, f"SCoRE failed: {err}")
+    c_mid = 0.5 * (res.c_a + res.c_b)
+    dist = float(np.linalg.norm(c_mid - calib.landmarks["GTH"]))
+    if dist > MAX_SCORE_GTH_DISTANCE:
+        return gth_fallback(calib, f"SCoRE centre {dist:.3f} m from GTH "
+                                   f"(> {MAX_SCORE_GTH_DISTANCE} m): implausible")
+    return ShoulderCentre("score", res.c_a, res.c_b, res.rms, res.condition, res.n_frames)
+
+
+@dataclass(frozen=True, eq=False)
+class ArmTrajectory:
+    """Joint centres and hand frame of one arm over one recording, lab frame.
+
+    Attributes:
+        time: [s], (T,).
+        p_shoulder, p_elbow, p_wrist: Glenohumeral, elbow and wrist centres [m], (T, 3).
+        R_lab_hand: Hand frame axes (columns) in the lab frame, (T, 3, 3).
+        p_chest: Chest marker STRN [m], (T, 3).
+        valid: Every quantity above is finite in the frame, (T,).
+        cluster_rms: Cluster name -> Kabsch fit residual per frame [m], (T,).
+        side: "right" or "left".  source: The recording.
+    """
+
+    time: FloatArray
+    p_shoulder: FloatArray
+    p_elbow: FloatArray
+    p_wrist: FloatArray
+    R_lab_hand: FloatArray
+    p_chest: FloatArray
+    valid: npt.NDArray[np.bool_]
+    cluster_rms: dict[str, FloatArray] = field(repr=False)
+    side: str = "right"
+    source: str = ""
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames T."""
+        return int(self.time.shape[0])
+
+    def frames(self, index: slice | npt.ArrayLike) -> ArmTrajectory:
+        """The trajectory restricted to some frames."""
+        return ArmTrajectory(self.time[index], self.p_shoulder[index], self.p_elbow[index],
+                             self.p_wrist[index], self.R_lab_hand[index], self.p_chest[index],
+                             self.valid[index], {k: v[index] for k, v in self.cluster_rms.items()},
+                             self.side, self.source)
+
+
+def reconstruct_arm(trial: MarkerSet, calib: StaticCalibration,
+                    shoulder: ShoulderCentre) -> ArmTrajectory:
+    """Joint centres and hand frame of one arm in every frame of a motion trial.
+
+    Args:
+        trial: The motion recording (gap-filled or not: frames where a cluster has fewer
+            than three markers get NaN and ``valid`` False).
+        calib: The arm's static calibration.
+        shoulder: The arm's glenohumeral centre.
+
+    Returns:
+        The :class:`ArmTrajectory` in the lab frame.
+
+    Raises:
+        MarkerMissing: A cluster marker or the chest marker is absent from the file.
+    """
+    side = calib.side
+    needed = [n for c in CLUSTERS for n in cluster_names(side, c)] + [CHEST_MARKER]
+    missing = [n for n in needed if n not in trial]
+    if missing:
+        raise MarkerMissing(missing, trial.source or None, trial.names)
+    fits = {c: register_cluster(calib.clusters[c], trial.markers(cluster_names(side, c)))
+            for c in CLUSTERS}
+    S = shoulder.carry(fits["SHO"], fits["UAR"])
+    E = fits["UAR"].apply(calib.p_static_elbow)
+    W = fits["LAR"].apply(calib.p_static_wrist)
+    R_hand = np.einsum("nij,jk->nik", fits["HAN"].R, calib.R_static_hand)
+    chest = np.array(trial.marker(CHEST_MARKER))
+    valid = (np.all(np.isfinite(S), axis=1) & np.all(np.isfinite(E), axis=1)
+             & np.all(np.isfinite(W), axis=1) & np.all(np.isfinite(R_hand), axis=(1, 2))
+             & np.all(np.isfinite(chest), axis=1))
+    return ArmTrajectory(np.array(trial.time), S, E, W, R_hand, chest, valid,
+                         {c: f.rms for c, f in fits.items()}, side, trial.source)
+
+
+@dataclass(frozen=True)
+class SegmentLengths:
+    """Per-participant upper-arm and forearm lengths with their spread over frames.
+
+    Attributes:
+        upper_arm_length: U, median of |E - S| over valid frames [m].
+        forearm_length: L, median of |W - E| [m].
+        upper_arm_std, forearm_std: Standard deviation over frames [m].
+        upper_arm_iqr, forearm_iqr: Interquartile range over frames [m].
+        n_frames: Valid frames used.
+    """
+
+    upper_arm_length: float
+    forearm_length: float
+    upper_arm_std: float
+    forearm_std: float
+    upper_arm_iqr: float
+    forearm_iqr: float
+    n_frames: int
+
+
+def segment_lengths(trajectories: Sequence[ArmTrajectory]) -> SegmentLengths:
+    """U and L of one participant's arm from its reconstructed trials.
+
+    Raises:
+        InvalidInputError: No valid frame in the trajectories.
+    """
+    u, ell = [], []
+    for tr in trajectories:
+        v = tr.valid
+        u.append(np.linalg.norm(tr.p_elbow[v] - tr.p_shoulder[v], axis=1))
+        ell.append(np.linalg.norm(tr.p_wrist[v] - tr.p_elbow[v], axis=1))
+    uu = np.concatenate(u) if u else np.zeros(0)
+    ll = np.concatenate(ell) if ell else np.zeros(0)
+    if uu.size == 0:
+        raise InvalidInputError("no valid frame to measure the segment lengths from",
+                                name="trajectories")
+
+    def iqr(x: FloatArray) -> float:
+        q1, q3 = np.percentile(x, [25, 75])
+        return float(q3 - q1)
+
+    return SegmentLengths(float(np.median(uu)), float(np.median(ll)), float(np.std(uu)),
+                          float(np.std(ll)), iqr(uu), iqr(ll), int(uu.size))
