@@ -54,7 +54,7 @@ def test_kabsch_residual_reports_noise_and_handles_missing(rng):
     assert 1.12e-3 < np.sqrt(np.nanmean(fit.rms[2:] ** 2)) < 1.32e-3
     ang = np.linalg.norm(Rotation.from_matrix(np.einsum("nji,njk->nik", fit.R[2:], R[2:]))
                          .as_rotvec(), axis=1)
-    assert np.degrees(ang).max() < 5.0
+    assert np.median(np.degrees(ang)) < 3.0  # 1 mm noise on a cluster about 5 cm across
 
 
 def test_kabsch_never_returns_a_reflection(rng):

@@ -1,4 +1,4 @@
-"""Tests of exo_ctrl.mocap readers, MarkerSet and gap filling (real files, written C3D, malformed)."""
+"""Tests of the mocap readers, MarkerSet and gap filling (real CSV, written C3D, malformed)."""
 
 from __future__ import annotations
 
