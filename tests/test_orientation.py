@@ -173,3 +173,13 @@ def test_orientation_offset_dict_round_trip_and_validation(rng):
     d["phi_min"] = math.inf
     with pytest.raises(ParameterFileError, match="phi_min"):
         OrientationOffset.from_dict(d)
+
+
+def test_wrist_range_from_data_handles_wrap_through_pi(rng):
+    """Angles straddling +-pi (pronation near 180 deg) give one contiguous range, not [-pi, pi]."""
+    th = rng.uniform(2.6, 3.6, size=(400, 3))
+    wrapped = np.mod(th + np.pi, 2 * np.pi) - np.pi
+    wr = WristRange.from_data(wrapped)
+    assert np.allclose(np.mod(np.array(wr.neutral), 2 * np.pi), (th.max(0) + th.min(0)) / 2)
+    np.testing.assert_allclose(wr.half_range, (th.max(0) - th.min(0)) / 2)
+    np.testing.assert_allclose(wr.normalized(wrapped), wr.normalized(th), atol=1e-12)

@@ -4,7 +4,8 @@ Kim & Rosen map how close the wrist joints are to their limits to a swivel
 offset added to the position-based reference (Eq. 24):
 
 - Availability (Eqs 29-30): C = sum_i w_i ((theta_i - theta_i_ref) / dtheta_i)^2 over the
-  wrist joints 5-7, with theta_ref the neutral (mid-range) and dtheta the half range.
+  wrist joints 5-7, with theta_ref the neutral (mid-range) and dtheta the half range;
+  theta_i - theta_i_ref is wrapped to [-pi, pi) (a revolute joint angle is periodic).
   The range comes from the arm's joint limits (:meth:`WristRange.from_limits`) or from
   the recorded angles (:meth:`WristRange.from_data`, min and max of each joint).
 - Sigmoid (Eq. 31): delta_phi = delta_phi_max / (1 + exp(-12 (C / Cmax - 0.5))), with one
@@ -65,6 +66,16 @@ def inverse_sigmoid(ratio: npt.ArrayLike) -> FloatArray:
     return 0.5 - np.log(1.0 / r - 1.0) / SIGMOID_GAIN
 
 
+def _wrap(x: FloatArray) -> FloatArray:
+    """Angles wrapped to [-pi, pi)."""
+    return np.mod(x + np.pi, 2.0 * np.pi) - np.pi
+
+
+def _wrap1(x: float) -> float:
+    """One angle wrapped to [-pi, pi)."""
+    return (x + math.pi) % (2.0 * math.pi) - math.pi
+
+
 def _wrist(theta: npt.ArrayLike, name: str = "theta_wrist") -> tuple[FloatArray, bool]:
     return _validate.vectors(theta, name, 3)
 
@@ -108,6 +119,10 @@ class WristRange:
             InvalidInputError: Non-finite angles, or a joint that never moves.
         """
         th, _ = _wrist(theta_wrist)
+        # Angles are taken on the branch centred at each joint's circular mean, so that a
+        # range straddling +-pi (e.g. a pronation near 180 deg) is not split in two.
+        centre = np.angle(np.mean(np.exp(1j * th), axis=0))
+        th = centre + _wrap(th - centre)
         lo, hi = th.min(axis=0), th.max(axis=0)
         if np.any(hi - lo <= 1e-9):
             raise InvalidInputError("a wrist joint does not move in the data: its range is 0",
@@ -118,7 +133,7 @@ class WristRange:
     def normalized(self, theta_wrist: npt.ArrayLike) -> FloatArray:
         """theta'_i = ((theta_i - theta_i_ref) / dtheta_i)^2 (Eq. 33), shape (3,) or (N, 3)."""
         th, batched = _wrist(theta_wrist)
-        e = ((th - np.array(self.neutral)) / np.array(self.half_range)) ** 2
+        e = (_wrap(th - np.array(self.neutral)) / np.array(self.half_range)) ** 2
         return e if batched else e[0]
 
     def to_dict(self) -> dict[str, Any]:
@@ -262,7 +277,8 @@ class RegionRule:
 
     def above(self, theta_wrist: FloatArray, wrist_range: WristRange) -> npt.NDArray[np.bool_]:
         """True where region "above" applies, for (N, 3) angles."""
-        return self.sign * (theta_wrist[:, self.joint] - wrist_range.neutral[self.joint]) > 0.0
+        dev = _wrap(theta_wrist[:, self.joint] - wrist_range.neutral[self.joint])
+        return self.sign * dev > 0.0
 
 
 @dataclass(frozen=True)
@@ -320,11 +336,11 @@ class OrientationOffset:
         """delta_phi [rad] for one sample, in plain floats (the control-cycle path)."""
         n, h = self.wrist_range.neutral, self.wrist_range.half_range
         t = (theta5, theta6, theta7)
-        above = self.rule.sign * (t[self.rule.joint] - n[self.rule.joint]) > 0.0
+        above = self.rule.sign * _wrap1(t[self.rule.joint] - n[self.rule.joint]) > 0.0
         w = self.above.weights if above else self.below.weights
         c = 0.0
         for i in range(3):
-            d = (t[i] - n[i]) / h[i]
+            d = _wrap1(t[i] - n[i]) / h[i]
             c += w[i] * d * d
         dmax = max(self.phi_max - phi_ref, 0.0) if above else min(self.phi_min - phi_ref, 0.0)
         x = -SIGMOID_GAIN * (c - 0.5)
@@ -435,7 +451,7 @@ def fit_orientation_offset(theta_wrist: npt.ArrayLike, phi_ref: npt.ArrayLike,
                                 name="phi_bounds")
     is_above = d > 0.0
     # Region rule: the polarity of joint j's deviation that best matches the true region.
-    dev = th[:, region_joint] - wrist_range.neutral[region_joint]
+    dev = _wrap(th[:, region_joint] - wrist_range.neutral[region_joint])
     agree_pos = float(np.mean((dev > 0) == is_above))
     sign = 1 if agree_pos >= 0.5 else -1
     agreement = agree_pos if sign == 1 else float(np.mean((-dev > 0) == is_above))

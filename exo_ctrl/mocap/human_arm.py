@@ -1,0 +1,213 @@
+"""Human joint angles: the measured arm in the arm model's world frame, and closed-form IK.
+
+Frames. The UE-ADL lab frame has Z up, Y forward (the way the participant
+faces) and X to the participant's right. The arm model's world frame has x
+forward, y left, z up, its origin at the model's shoulder centre. A recording is
+brought into it per frame by a translation to the measured glenohumeral centre and
+the fixed rotation :data:`R_ARM_LAB` (x = lab Y, y = -lab X, z = lab Z; a proper
+rotation, so swivel angles and their sign are the same in both frames, and
+"down" is (0, 0, -1) in both). The trunk is not tracked: a participant who turns
+the torso turns the model's shoulder axes with it only through this lab-fixed
+rotation.
+
+Wrist target. The tool frame of the arm (UL-EXO7: ``hand``, 0.07 m beyond the
+wrist centre along the hand) is placed so that its wrist centre is the measured
+one and its orientation is the measured hand frame composed with the tool's
+zero-pose orientation (the hand frame of :mod:`exo_ctrl.mocap.anatomy` is aligned
+with the world axes at the model's zero pose: arm hanging, palm forward).
+
+Joint angles. For each frame the closed-form IK of a subject-scaled arm
+(``load_arm(upper_arm_length=U, forearm_length=L)``) is solved with the measured
+swivel (``swivel_from_points`` with the measured elbow) and the wrist target,
+by default without joint limits (human postures may leave the robot's range;
+the fraction inside the limits is reported).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from exo_ctrl.mocap.anatomy import ArmTrajectory
+from exo_ctrl.swivel import ILL_CONDITIONED_COS, swivel_from_points
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Margin [m] kept inside the model's reach when a measured wrist is brought into it.
+REACH_MARGIN = 1e-6
+
+#: Rotation from the UE-ADL lab frame (X right, Y forward, Z up) to the arm's world frame
+#: (x forward, y left, z up): p_world = R_ARM_LAB @ (p_lab - p_lab_shoulder) + p_world_shoulder.
+R_ARM_LAB = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+R_ARM_LAB.setflags(write=False)
+
+
+@dataclass(frozen=True, eq=False)
+class ArmFrameTrajectory:
+    """A reconstructed arm expressed in the arm model's world frame, frame by frame.
+
+    Attributes:
+        p_world_shoulder, p_world_elbow, p_world_wrist: Joint centres [m], (N, 3); the
+            shoulder is the model's (constant) shoulder centre.
+        p_world_chest: Chest marker [m], (N, 3).
+        R_world_hand: Hand frame axes in the world frame, (N, 3, 3).
+        T_world_tool: Wrist target for the IK (the tool frame), (N, 4, 4).
+        swivel: Measured swivel angle [rad], (N,) (0 in invalid frames).
+        swivel_flags: :class:`~exo_ctrl.swivel.SwivelFlag` bits, (N,).
+        ill_conditioned: |n . down| > ``ILL_CONDITIONED_COS`` (0.95), (N,).
+        valid: The markers gave every quantity (no gap), (N,).
+    """
+
+    p_world_shoulder: FloatArray
+    p_world_elbow: FloatArray
+    p_world_wrist: FloatArray
+    p_world_chest: FloatArray
+    R_world_hand: FloatArray
+    T_world_tool: FloatArray
+    swivel: FloatArray
+    swivel_flags: npt.NDArray[np.int64]
+    ill_conditioned: npt.NDArray[np.bool_]
+    valid: npt.NDArray[np.bool_]
+
+
+def tool_offset(arm: Any) -> tuple[FloatArray, FloatArray]:
+    """(R_world_tool0, p_tool_wrist): the tool's zero-pose orientation and the wrist centre
+    in the tool frame [m] (constant: every wrist axis passes through the wrist centre)."""
+    T0 = np.asarray(arm.T_world_tool0)
+    R0 = T0[:3, :3]
+    p_tool_wrist = R0.T @ (np.asarray(arm.p_world_wrist0) - T0[:3, 3])
+    return R0, p_tool_wrist
+
+
+def to_arm_frame(traj: ArmTrajectory, arm: Any) -> ArmFrameTrajectory:
+    """Express a reconstructed arm in the arm model's world frame and build the IK targets.
+
+    Args:
+        traj: Joint centres and hand frame in the lab frame.
+        arm: The :class:`~exo_ctrl.arm.Arm` (its shoulder centre, tool offset and ``down``).
+
+    Returns:
+        The :class:`ArmFrameTrajectory`; invalid (gap) frames carry a placeholder pose
+        (the zero-pose tool) and ``valid`` False.
+    """
+    S0 = np.asarray(arm.p_world_shoulder)
+    valid = np.array(traj.valid)
+    N = traj.n_frames
+
+    def world(p_lab: FloatArray) -> FloatArray:
+        p = (p_lab - traj.p_shoulder) @ R_ARM_LAB.T + S0
+        return np.where(valid[:, None], p, np.nan)
+
+    E, W, C = world(traj.p_elbow), world(traj.p_wrist), world(traj.p_chest)
+    S = np.repeat(S0[None], N, axis=0)
+    R_hand = np.einsum("ij,njk->nik", R_ARM_LAB, traj.R_lab_hand)
+    R0, p_tool_wrist = tool_offset(arm)
+    T = np.repeat(np.asarray(arm.T_world_tool0)[None], N, axis=0).copy()
+    R_tool = np.einsum("nij,jk->nik", R_hand, R0)
+    T[valid, :3, :3] = R_tool[valid]
+    T[valid, :3, 3] = W[valid] - np.einsum("nij,j->ni", R_tool[valid], p_tool_wrist)
+    phi = np.zeros(N)
+    flags = np.zeros(N, dtype=np.int64)
+    if np.any(valid):
+        ph, fl = swivel_from_points(S[valid], E[valid], W[valid], arm.down, return_flags=True)
+        phi[valid], flags[valid] = ph, fl
+    n = np.where(valid[:, None], W - S, 1.0)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    ill = valid & (np.abs(n @ np.asarray(arm.down)) > ILL_CONDITIONED_COS)
+    return ArmFrameTrajectory(S, E, W, C, R_hand, T, phi, flags, ill, valid)
+
+
+@dataclass(frozen=True, eq=False)
+class HumanJointAngles:
+    """Joint angles of the subject-scaled arm reproducing a recording.
+
+    Attributes:
+        q: Joint angles [rad], (N, 7) (NaN where not ``solved``).
+        status: The IK's :class:`~exo_ctrl.ik.IKStatus` per frame, -1 where not solved
+            (gap frames), (N,).
+        solved: The IK returned a solution, (N,).
+        within_limits: ``q`` inside the arm's joint limits, (N,).
+        elbow_residual: Distance model elbow - measured elbow [m], (N,).
+        wrist_residual: Distance model wrist - measured wrist [m], (N,) (non-zero only
+            when the measured shoulder-wrist distance is outside the model's reach).
+        hand_residual: Distance model tool origin - measured tool origin [m], (N,).
+        hand_angle_residual: Rotation angle between model and measured hand frames [rad], (N,).
+        clamped: The wrist target was moved along the shoulder-wrist line into the model's
+            reach (by at most the spread of the measured segment lengths), (N,).
+    """
+
+    q: FloatArray
+    status: npt.NDArray[np.int64]
+    solved: npt.NDArray[np.bool_]
+    within_limits: npt.NDArray[np.bool_]
+    elbow_residual: FloatArray
+    wrist_residual: FloatArray
+    hand_residual: FloatArray
+    hand_angle_residual: FloatArray
+    clamped: npt.NDArray[np.bool_]
+
+
+def human_joint_angles(arm: Any, frames: ArmFrameTrajectory, *,
+                       respect_limits: bool = False) -> HumanJointAngles:
+    """Closed-form IK of every valid frame with the measured swivel and hand pose.
+
+    Args:
+        arm: The subject-scaled :class:`~exo_ctrl.arm.Arm`.
+        frames: From :func:`to_arm_frame`.
+        respect_limits: Passed to the IK; False (default) accepts postures outside the
+            robot's joint limits.
+
+    Returns:
+        The :class:`HumanJointAngles` (invalid frames: NaN angles, not solved).
+    """
+    from exo_ctrl.ik import IKStatus, solve_ik_batch
+    from exo_ctrl.kinematics import forward_kinematics, joint_centers
+
+    N = frames.valid.shape[0]
+    idx = np.flatnonzero(frames.valid)
+    q = np.full((N, 7), np.nan)
+    status = np.full(N, -1, dtype=np.int64)
+    solved = np.zeros(N, dtype=bool)
+    res_e = np.full(N, np.nan)
+    res_w = np.full(N, np.nan)
+    res_h = np.full(N, np.nan)
+    res_a = np.full(N, np.nan)
+    clamped = np.zeros(N, dtype=bool)
+    if idx.size:
+        # A measured shoulder-wrist distance outside the model's reach (the segment
+        # lengths are medians) is brought to the nearest reachable one along n.
+        T = frames.T_world_tool[idx].copy()
+        S = frames.p_world_shoulder[idx]
+        W = frames.p_world_wrist[idx]
+        d = W - S
+        D = np.linalg.norm(d, axis=1)
+        lo, hi = arm.reach
+        D_ok = np.clip(D, lo + REACH_MARGIN, hi - REACH_MARGIN)
+        out = np.abs(D_ok - D) > 0.0
+        clamped[idx] = out
+        shift = (D_ok / np.maximum(D, 1e-12) - 1.0)[:, None] * d
+        T[:, :3, 3] += np.where(out[:, None], shift, 0.0)
+        qi, st = solve_ik_batch(arm, T, frames.swivel[idx], respect_limits=respect_limits)
+        qi = np.asarray(qi, dtype=np.float64)
+        st = np.asarray(st, dtype=np.int64)
+        ok = (st == int(IKStatus.OK)) & np.all(np.isfinite(qi), axis=1)
+        q[idx[ok]] = qi[ok]
+        status[idx] = st
+        solved[idx] = ok
+        good = idx[ok]
+        if good.size:
+            c = joint_centers(arm, q[good])
+            res_e[good] = np.linalg.norm(c.elbow - frames.p_world_elbow[good], axis=1)
+            res_w[good] = np.linalg.norm(c.wrist - frames.p_world_wrist[good], axis=1)
+            T = np.asarray(forward_kinematics(arm, q[good]))
+            Tm = frames.T_world_tool[good]
+            res_h[good] = np.linalg.norm(T[:, :3, 3] - Tm[:, :3, 3], axis=1)
+            Rrel = np.einsum("nji,njk->nik", T[:, :3, :3], Tm[:, :3, :3])
+            cos = np.clip((np.trace(Rrel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+            res_a[good] = np.arccos(cos)
+    within = solved & np.asarray(arm.within_limits(np.where(solved[:, None], q, 0.0)), bool)
+    return HumanJointAngles(q, status, solved, within, res_e, res_w, res_h, res_a, clamped)
+
