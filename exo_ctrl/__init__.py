@@ -123,3 +123,50 @@ __all__ += [
     "reference_swivel_scalar",
 ]
 # --- end manipulability and reference swivel ---
+
+# --- mocap pipeline, delta_phi and the swivel estimator (issue 6) ---
+from exo_ctrl.estimation.estimator import SwivelEstimator  # noqa: E402
+from exo_ctrl.estimation.orientation import (  # noqa: E402
+    OrientationOffset,
+    WristRange,
+    availability,
+    fit_orientation_offset,
+    fit_weights,
+)
+from exo_ctrl.mocap.anatomy import (  # noqa: E402
+    ArmTrajectory,
+    reconstruct_arm,
+    segment_lengths,
+    static_calibration,
+)
+from exo_ctrl.mocap.gaps import fill_gaps  # noqa: E402
+from exo_ctrl.mocap.human_arm import human_joint_angles, to_arm_frame  # noqa: E402
+from exo_ctrl.mocap.markers import MarkerSet  # noqa: E402
+from exo_ctrl.mocap.readers import read_c3d, read_markers, read_vicon_csv  # noqa: E402
+from exo_ctrl.mocap.rigid import register_cluster  # noqa: E402
+from exo_ctrl.mocap.score import score_center  # noqa: E402
+from exo_ctrl.mocap.ue_adl import load_participant_arm  # noqa: E402
+
+__all__ += [
+    "ArmTrajectory",
+    "MarkerSet",
+    "OrientationOffset",
+    "SwivelEstimator",
+    "WristRange",
+    "availability",
+    "fill_gaps",
+    "fit_orientation_offset",
+    "fit_weights",
+    "human_joint_angles",
+    "load_participant_arm",
+    "read_c3d",
+    "read_markers",
+    "read_vicon_csv",
+    "reconstruct_arm",
+    "register_cluster",
+    "score_center",
+    "segment_lengths",
+    "static_calibration",
+    "to_arm_frame",
+]
+# --- end mocap pipeline ---

@@ -1,0 +1,367 @@
+"""Score the swivel estimator (Kim & Rosen 2015, Eq. 24) on UE-ADL motion capture, like Table 1.
+
+For one participant and arm: reconstruct joint centres and hand frames from the
+markers, solve the closed-form IK of the subject-scaled UL-EXO7 with the measured
+swivel (human joint angles), fit the head target Po (Eq. 39) and delta_phi
+(Eqs 32-37) on calibration frames, and score |phi_measured - phi_ref| and
+|phi_measured - phi_fin| per task on the other frames, beside two baselines: the
+participant's mean swivel as a constant, and phi_ref with the unfitted default Po.
+
+Calibration: by default the first fifth of every recording (the paper's protocol),
+scoring the remaining four fifths; with --calibrate-on-trials N, the whole trial N of
+every task, scoring the other trials. Frames with marker gaps or an ill-conditioned
+swivel (|n . down| > 0.95) are not scored and are counted.
+
+    python scripts/evaluate_swivel.py --data ../shared/data/ue_adl --participant ADL001
+    python scripts/evaluate_swivel.py --data ../shared/data/ue_adl --participant ADL002 \\
+        --calibrate-on-trials 1 --json out.json --plots figs/
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from exo_ctrl import load_arm  # noqa: E402
+from exo_ctrl.estimation.estimator import (  # noqa: E402
+    SwivelEstimator,
+    default_head_target,
+    wrap_angle,
+)
+from exo_ctrl.estimation.orientation import WristRange  # noqa: E402
+from exo_ctrl.mocap.gaps import DEFAULT_MAX_GAP_FRAMES  # noqa: E402
+from exo_ctrl.mocap.human_arm import human_joint_angles, to_arm_frame  # noqa: E402
+from exo_ctrl.mocap.ue_adl import TASKS, load_participant_arm  # noqa: E402
+
+#: The paper's mean absolute errors [deg]: phi_ref on reaching (Table 1, A-C), delta_phi on
+#: wrist-rotation tasks (Pm1-Pd3), 10 subjects.
+PAPER_PHI_REF_DEG = 3.98
+PAPER_DELTA_PHI_DEG = 3.77
+CALIBRATION_FRACTION = 0.2
+TASK_KEYS = {"F": "forward_reach", "A": "reach_across", "D": "drinking", "C": "comb_hair"}
+
+
+@dataclass
+class TrialData:
+    """Per-frame arrays of one trial in the arm's world frame."""
+
+    label: str
+    task: str
+    number: int
+    time: np.ndarray
+    S: np.ndarray
+    E: np.ndarray
+    W: np.ndarray
+    C: np.ndarray
+    theta_wrist: np.ndarray
+    phi: np.ndarray
+    usable: np.ndarray  # valid markers, IK solved, well-conditioned
+    gap: np.ndarray  # marker gap or IK failure
+    ill: np.ndarray  # ill-conditioned swivel (and no gap)
+    calib: np.ndarray
+    score: np.ndarray
+
+
+def _mae_sd(err_rad: np.ndarray) -> tuple[float, float]:
+    if err_rad.size == 0:
+        return math.nan, math.nan
+    e = np.degrees(np.abs(err_rad))
+    return float(e.mean()), float(e.std())
+
+
+def _fmt(m: float, s: float) -> str:
+    return "   n/a     " if math.isnan(m) else f"{m:5.2f}±{s:5.2f}"
+
+
+def _circular_mean(phi: np.ndarray) -> float:
+    return float(np.angle(np.mean(np.exp(1j * phi))))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "ue_adl",
+                   help="folder laid out like shared/data/ue_adl (default: %(default)s)")
+    p.add_argument("--participant", required=True, help="participant id, e.g. ADL001")
+    p.add_argument("--side", choices=("right", "left"), default="right")
+    p.add_argument("--calibrate-on-trials", type=int, default=None, metavar="N",
+                   help="calibrate on whole trial N of every task and score the others "
+                        "(default: the first fifth of every recording, the paper's protocol)")
+    p.add_argument("--tasks", default="".join(TASKS),
+                   help="task letters to load (F forward reach, A reach across, D drinking, "
+                        "C comb hair; default %(default)s)")
+    p.add_argument("--trials", default=None,
+                   help="comma-separated trial numbers to load (default: all)")
+    p.add_argument("--wrist-range", choices=("data", "limits"), default="data",
+                   help="neutral and range of joints 5-7 in Eq. 29: from the calibration "
+                        "angles (default) or from the UL-EXO7 joint limits")
+    p.add_argument("--max-gap-frames", type=int, default=DEFAULT_MAX_GAP_FRAMES,
+                   help="longest marker gap filled by a cubic spline [frames]")
+    p.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
+    p.add_argument("--save-params", type=Path, default=None,
+                   help="write the fitted estimator's JSON parameters here")
+    p.add_argument("--plots", type=Path, default=None,
+                   help="write PNG figures like the paper's Fig. 8 into this folder")
+    return p
+
+
+def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str, Any]]:
+    from tqdm import tqdm
+
+    trials = None if args.trials is None else [int(x) for x in args.trials.split(",")]
+    tasks = [t for t in args.tasks if t in TASKS]
+    pa = load_participant_arm(args.data, args.participant, args.side, tasks=tasks,
+                              trials=trials, max_gap_frames=args.max_gap_frames,
+                              progress=True)
+    U, L = pa.lengths.upper_arm_length, pa.lengths.forearm_length
+    arm = load_arm(side=args.side, upper_arm_length=U, forearm_length=L)
+    out = []
+    inlim, per_joint, elbow, handp, handa, clamped, n_solved = [], [], [], [], [], 0, 0
+    for lt in tqdm(pa.trials, desc="human IK", unit="file"):
+        fr = to_arm_frame(lt.arm, arm)
+        h = human_joint_angles(arm, fr, respect_limits=False)
+        T = fr.valid.shape[0]
+        gap = ~(fr.valid & h.solved)
+        ill = fr.ill_conditioned & ~gap
+        usable = ~gap & ~ill
+        if args.calibrate_on_trials is None:
+            k = int(round(CALIBRATION_FRACTION * T))
+            calib = np.arange(T) < k
+        else:
+            calib = np.full(T, lt.trial.number == args.calibrate_on_trials)
+        out.append(TrialData(lt.trial.label, lt.trial.task, lt.trial.number, lt.arm.time,
+                             fr.p_world_shoulder, fr.p_world_elbow, fr.p_world_wrist,
+                             fr.p_world_chest, h.q[:, 4:7], fr.swivel, usable, gap, ill, calib,
+                             ~calib))
+        ok = h.solved
+        n_solved += int(ok.sum())
+        inlim.append(h.within_limits[ok])
+        per_joint.append((h.q[ok] >= arm.lower) & (h.q[ok] <= arm.upper))
+        elbow.append(h.elbow_residual[ok])
+        handp.append(h.hand_residual[ok])
+        handa.append(h.hand_angle_residual[ok])
+        clamped += int(h.clamped.sum())
+    cat = np.concatenate
+    pj = cat(per_joint)
+    e = cat(elbow)
+    model = {
+        "upper_arm_length_m": U, "forearm_length_m": L,
+        "upper_arm_std_m": pa.lengths.upper_arm_std, "forearm_std_m": pa.lengths.forearm_std,
+        "shoulder_method": pa.shoulder.method,
+        "shoulder_score_rms_m": None if math.isnan(pa.shoulder.rms) else pa.shoulder.rms,
+        "shoulder_note": pa.shoulder.note,
+        "ik_frames_solved": n_solved,
+        "ik_wrist_targets_clamped_into_reach": clamped,
+        "fraction_within_ul_exo7_limits": float(cat(inlim).mean()) if n_solved else None,
+        "fraction_within_limits_per_joint": pj.mean(axis=0).tolist() if n_solved else None,
+        "elbow_residual_median_m": float(np.median(e)) if e.size else None,
+        "elbow_residual_p95_m": float(np.percentile(e, 95)) if e.size else None,
+        "hand_position_residual_max_m": float(cat(handp).max()) if n_solved else None,
+        "hand_angle_residual_max_deg": float(np.degrees(cat(handa).max())) if n_solved else None,
+        "marker_gap_frames_filled": int(sum(lt.gaps.n_filled for lt in pa.trials)),
+        "marker_gap_frames_left": int(sum(lt.gaps.n_unfilled for lt in pa.trials)),
+    }
+    return pa, arm, out, model
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the evaluation; print the table; write JSON and plots when asked."""
+    args = build_parser().parse_args(argv)
+    t0 = time.perf_counter()
+    pa, arm, trials, model = _load(args)
+
+    cat = np.concatenate
+    cal = [t.calib & t.usable for t in trials]
+    fit_mask = [t.calib & ~t.gap for t in trials]
+    S = cat([t.S[m] for t, m in zip(trials, fit_mask, strict=True)])
+    E = cat([t.E[m] for t, m in zip(trials, fit_mask, strict=True)])
+    W = cat([t.W[m] for t, m in zip(trials, fit_mask, strict=True)])
+    C = cat([t.C[m] for t, m in zip(trials, fit_mask, strict=True)])
+    TH = cat([t.theta_wrist[m] for t, m in zip(trials, fit_mask, strict=True)])
+    if S.shape[0] < 10:
+        print(f"error: only {S.shape[0]} calibration frames", file=sys.stderr)
+        return 2
+    U, L = model["upper_arm_length_m"], model["forearm_length_m"]
+    wr = WristRange.from_limits(arm) if args.wrist_range == "limits" else None
+    est, rep = SwivelEstimator.fit(S, E, W, C, TH, upper_arm_length=U, forearm_length=L,
+                                   down=tuple(arm.down), side=args.side, wrist_range=wr)
+    est0 = SwivelEstimator(default_head_target(), None, U, L, tuple(arm.down), args.side)
+    phi_const = _circular_mean(cat([t.phi[m] for t, m in zip(trials, cal, strict=True)]))
+
+    per_task: dict[str, Any] = {}
+    all_err: dict[str, list[np.ndarray]] = {"const": [], "ref0": [], "ref": [], "fin": []}
+    series = {}
+    for task in TASKS:
+        rows = [t for t in trials if t.task == task]
+        if not rows:
+            continue
+        errs: dict[str, list[np.ndarray]] = {k: [] for k in all_err}
+        n_ill = n_gap = 0
+        for t in rows:
+            m = t.score & t.usable
+            n_ill += int((t.score & t.ill).sum())
+            n_gap += int((t.score & t.gap).sum())
+            ok = ~t.gap
+            ref = np.full(t.phi.shape, np.nan)
+            fin = np.full(t.phi.shape, np.nan)
+            ref0 = np.full(t.phi.shape, np.nan)
+            if ok.any():
+                ref[ok] = est.phi_ref(t.S[ok], t.W[ok], t.C[ok])
+                fin[ok] = est.predict(t.S[ok], t.W[ok], t.C[ok], t.theta_wrist[ok])
+                ref0[ok] = est0.phi_ref(t.S[ok], t.W[ok], t.C[ok])
+            series[t.label] = (t, ref, fin, ref0)
+            errs["const"].append(wrap_angle(t.phi[m] - phi_const))
+            errs["ref0"].append(wrap_angle(t.phi[m] - ref0[m]))
+            errs["ref"].append(wrap_angle(t.phi[m] - ref[m]))
+            errs["fin"].append(wrap_angle(t.phi[m] - fin[m]))
+        res: dict[str, Any] = {"task": TASKS[task], "letter": task,
+                               "trials": [t.label for t in rows]}
+        for k, name in (("const", "constant"), ("ref0", "phi_ref_default_po"),
+                        ("ref", "phi_ref"), ("fin", "phi_fin")):
+            e = cat(errs[k])
+            all_err[k].append(e)
+            res[f"{name}_mae_deg"], res[f"{name}_sd_deg"] = _mae_sd(e)
+        res["frames"] = int(cat(errs["ref"]).size)
+        res["excluded_ill_conditioned"] = n_ill
+        res["excluded_gaps"] = n_gap
+        per_task[TASK_KEYS[task]] = res
+
+    overall: dict[str, Any] = {}
+    for k, name in (("const", "constant"), ("ref0", "phi_ref_default_po"), ("ref", "phi_ref"),
+                    ("fin", "phi_fin")):
+        overall[f"{name}_mae_deg"], overall[f"{name}_sd_deg"] = _mae_sd(cat(all_err[k]))
+    overall["frames"] = int(cat(all_err["ref"]).size)
+    overall["excluded_ill_conditioned"] = sum(r["excluded_ill_conditioned"]
+                                              for r in per_task.values())
+    overall["excluded_gaps"] = sum(r["excluded_gaps"] for r in per_task.values())
+    elapsed = time.perf_counter() - t0
+
+    protocol = ("first 1/5 of every recording (paper, Eq. 39)" if args.calibrate_on_trials is None
+                else f"whole trial {args.calibrate_on_trials} of every task")
+    po = est.head_target
+    o = rep.orientation
+    print(f"\n{args.participant} {args.side} arm - calibration: {protocol}")
+    print(f"U = {U:.3f} m (sd {model['upper_arm_std_m'] * 1000:.1f} mm), L = {L:.3f} m "
+          f"(sd {model['forearm_std_m'] * 1000:.1f} mm); shoulder: {pa.shoulder.method}"
+          + (f" (SCoRE rms {pa.shoulder.rms * 1000:.1f} mm)" if pa.shoulder.method == "score"
+             else f" ({pa.shoulder.note})"))
+    print(f"Po = (y, z) = ({po.y:+.3f}, {po.z:+.3f}) m in the chest frame (STRN); "
+          f"calibration frames {rep.n_used}, fit error {rep.head.error_deg:.2f} deg")
+    if o is not None and est.orientation is not None:
+        ow = est.orientation
+        print(f"delta_phi: W_below = {np.round(ow.below.weights, 3).tolist()} (lambda "
+              f"{ow.below.lam:.3g}), W_above = {np.round(ow.above.weights, 3).tolist()} "
+              f"(lambda {ow.above.lam:.3g}); clipped {o.n_clipped_below}/{o.n_below} and "
+              f"{o.n_clipped_above}/{o.n_above}; region rule (joint 5) agreement "
+              f"{o.rule_agreement:.2f}")
+    print(f"human IK: {model['ik_frames_solved']} frames, within UL-EXO7 limits "
+          f"{model['fraction_within_ul_exo7_limits']:.3f} (per joint "
+          f"{np.round(model['fraction_within_limits_per_joint'], 3).tolist()}); elbow "
+          f"residual median {model['elbow_residual_median_m'] * 1000:.1f} mm, "
+          f"p95 {model['elbow_residual_p95_m'] * 1000:.1f} mm")
+    head = (f"{'task':<14}{'frames':>7}{'ill':>6}{'gaps':>6}   {'constant':<12}"
+            f"{'ref (Po0)':<12}{'phi_ref':<12}{'phi_fin':<12}")
+    print("\nmean ± sd of |phi_measured - estimate| [deg] on the scored frames")
+    print(head)
+    print("-" * len(head))
+    for r in [*per_task.values(), {**overall, "task": "overall"}]:
+        print(f"{r['task']:<14}{r['frames']:>7}{r['excluded_ill_conditioned']:>6}"
+              f"{r['excluded_gaps']:>6}   {_fmt(r['constant_mae_deg'], r['constant_sd_deg'])} "
+              f"{_fmt(r['phi_ref_default_po_mae_deg'], r['phi_ref_default_po_sd_deg'])} "
+              f"{_fmt(r['phi_ref_mae_deg'], r['phi_ref_sd_deg'])} "
+              f"{_fmt(r['phi_fin_mae_deg'], r['phi_fin_sd_deg'])}")
+    print(f"{'paper':<14}{'':>7}{'':>6}{'':>6}   {'':<12}{'':<12}{PAPER_PHI_REF_DEG:5.2f}"
+          f"{'':7}{PAPER_DELTA_PHI_DEG:5.2f}   (Kim & Rosen 2015, 10 subjects, own tasks)")
+    print(f"\nconstant = participant's mean swivel on the calibration frames "
+          f"({math.degrees(phi_const):.1f} deg); ref (Po0) = phi_ref with the default "
+          f"Po = ({default_head_target().y}, {default_head_target().z}) m; {elapsed:.1f} s")
+
+    result = {
+        "participant": args.participant, "side": args.side,
+        "protocol": "first_fifth" if args.calibrate_on_trials is None
+        else f"calibrate_on_trial_{args.calibrate_on_trials}",
+        "per_task": per_task, "overall": overall,
+        "baseline": {"constant_mae_deg": overall["constant_mae_deg"],
+                     "constant_swivel_deg": math.degrees(phi_const),
+                     "phi_ref_default_po_mae_deg": overall["phi_ref_default_po_mae_deg"],
+                     "default_po_m": [default_head_target().y, default_head_target().z]},
+        "paper": {"phi_ref_mae_deg": PAPER_PHI_REF_DEG, "delta_phi_mae_deg": PAPER_DELTA_PHI_DEG},
+        "params": est.to_dict(),
+        "fit": {"calibration_frames": rep.n_used, "head_target_error_deg": rep.head.error_deg,
+                "phi_ref_calibration_mae_deg": math.degrees(rep.phi_ref_mae),
+                "phi_fin_calibration_mae_deg": math.degrees(rep.phi_fin_mae),
+                "orientation": None if o is None else {
+                    "n_below": o.n_below, "n_above": o.n_above,
+                    "n_clipped_below": o.n_clipped_below,
+                    "n_clipped_above": o.n_clipped_above,
+                    "rule_agreement": o.rule_agreement}},
+        "model": model,
+        "elapsed_s": elapsed,
+    }
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    if args.save_params is not None:
+        est.save(args.save_params)
+    if args.plots is not None:
+        _plots(args, series, phi_const)
+    return 0
+
+
+def _plots(args: argparse.Namespace, series: dict[str, Any], phi_const: float) -> None:
+    """Measured vs estimated swivel over time, one scored trial per task (like Fig. 8)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as err:  # pragma: no cover - matplotlib is a dependency
+        raise SystemExit(f"--plots needs matplotlib (pip install matplotlib): {err}") from err
+    args.plots.mkdir(parents=True, exist_ok=True)
+    for task in TASKS:
+        rows = [v for v in series.values() if v[0].task == task and v[0].score.any()]
+        if not rows:
+            continue
+        t, ref, fin, ref0 = rows[0]
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        base = t.phi
+        unwrap = np.degrees(np.unwrap(base))
+
+        ax.plot(t.time, unwrap, "k-", lw=2, label="measured")
+        # each estimate is drawn on the measured swivel's unwrapped branch
+        for y, kw in ((ref, {"color": "C0", "lw": 1.2, "label": "phi_ref"}),
+                      (fin, {"color": "C3", "lw": 1.2, "ls": "--", "label": "phi_fin"}),
+                      (ref0, {"color": "C2", "lw": 0.8, "ls": ":",
+                              "label": "phi_ref, default Po"}),
+                      (np.full_like(base, phi_const), {"color": "0.5", "lw": 0.8,
+                                                        "label": "constant"})):
+            ax.plot(t.time, np.degrees(wrap_angle(y - base)) + unwrap, **kw)
+        if t.calib.any():
+            tc = t.time[t.calib]
+            ax.axvspan(tc.min(), tc.max(), color="0.9", label="calibration")
+        bad = ~t.usable
+        if bad.any():
+            ax.plot(t.time[bad], unwrap[bad], "x", color="C1", ms=3, label="not scored")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("swivel angle [deg]")
+        ax.set_title(f"{t.label}: {TASKS[task]}")
+        ax.legend(fontsize=7, ncol=3)
+        fig.tight_layout()
+        fig.savefig(args.plots / f"{args.participant}_{args.side}_{task}_swivel.png", dpi=120)
+        plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,96 @@
+"""Tests of exo_ctrl.mocap.human_arm: lab -> arm frame, IK targets, human joint angles."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from exo_ctrl import load_arm
+from exo_ctrl.kinematics import forward_kinematics, joint_centers
+from exo_ctrl.mocap.anatomy import ArmTrajectory
+from exo_ctrl.mocap.human_arm import R_ARM_LAB, human_joint_angles, to_arm_frame, tool_offset
+from exo_ctrl.mocap.ue_adl import load_participant_arm
+from exo_ctrl.swivel import swivel_angle
+
+
+def test_lab_to_arm_rotation():
+    """Lab Y (forward) -> arm x, lab X (right) -> arm -y, lab Z -> z; a proper rotation."""
+    np.testing.assert_array_equal(R_ARM_LAB @ [0, 1, 0], [1, 0, 0])
+    np.testing.assert_array_equal(R_ARM_LAB @ [1, 0, 0], [0, -1, 0])
+    np.testing.assert_array_equal(R_ARM_LAB @ [0, 0, 1], [0, 0, 1])
+    assert np.linalg.det(R_ARM_LAB) == 1.0
+
+
+def _as_lab_recording(arm, q, p_lab_shoulder):
+    """A lab-frame ArmTrajectory of the arm at configurations q (what markers would give)."""
+    c = joint_centers(arm, q)
+    T = np.asarray(forward_kinematics(arm, q))
+    R0, _ = tool_offset(arm)
+    R_world_hand = np.einsum("nij,kj->nik", T[:, :3, :3], R0)  # tool = hand @ R0
+    S0 = np.asarray(arm.p_world_shoulder)
+
+    def lab(p):
+        return (p - S0) @ R_ARM_LAB + p_lab_shoulder
+
+    n = q.shape[0]
+    chest = lab(np.tile(S0 + [0.05, 0.18, -0.2], (n, 1)))
+    return ArmTrajectory(np.arange(n) / 100.0, np.tile(p_lab_shoulder, (n, 1)), lab(c.elbow),
+                         lab(c.wrist), np.einsum("ji,njk->nik", R_ARM_LAB, R_world_hand), chest,
+                         np.ones(n, bool), {}, arm.side, "synthetic")
+
+
+def test_human_joint_angles_reproduce_known_postures(arm, rng):
+    """Markers made from known arm postures: swivel, elbow and hand pose are reproduced."""
+    q = arm.random_configurations(300, rng)
+    q[:, 3] = np.clip(q[:, 3], 0.3, 2.4)  # keep away from the stretched arm
+    traj = _as_lab_recording(arm, q, np.array([0.2, -0.3, 0.4]))
+    fr = to_arm_frame(traj, arm)
+    np.testing.assert_allclose(fr.swivel, swivel_angle(arm, q), atol=1e-9)
+    np.testing.assert_allclose(fr.T_world_tool, forward_kinematics(arm, q), atol=1e-9)
+    h = human_joint_angles(arm, fr)
+    assert h.solved.all() and not h.clamped.any()
+    assert h.elbow_residual.max() < 1e-8 and h.wrist_residual.max() < 1e-8
+    assert h.hand_residual.max() < 1e-8 and h.hand_angle_residual.max() < 1e-6
+    np.testing.assert_allclose(np.asarray(forward_kinematics(arm, h.q)),
+                               np.asarray(forward_kinematics(arm, q)), atol=1e-8)
+
+
+def test_wrist_beyond_reach_is_clamped(arm, rng):
+    """A measured wrist slightly beyond U + L is brought into reach, counted, and solved."""
+    q = arm.random_configurations(20, rng)
+    q[:, 3] = 0.8
+    traj = _as_lab_recording(arm, q, np.zeros(3))
+    S = traj.p_shoulder
+    W = S + 1.02 * (traj.p_wrist - S) * (sum(arm.reach[1:]) / np.linalg.norm(
+        traj.p_wrist - S, axis=1))[:, None]
+    far = ArmTrajectory(traj.time, S, traj.p_elbow, W, traj.R_lab_hand, traj.p_chest,
+                        traj.valid, {}, "right", "far")
+    h = human_joint_angles(arm, to_arm_frame(far, arm))
+    assert h.clamped.all() and h.solved.all()
+    np.testing.assert_allclose(h.wrist_residual, 0.02 * arm.reach[1], rtol=1e-4)
+
+
+def test_gap_frames_are_not_solved(arm, rng):
+    """Frames without markers are left unsolved with NaN angles."""
+    q = arm.random_configurations(10, rng)
+    traj = _as_lab_recording(arm, q, np.zeros(3))
+    valid = np.ones(10, bool)
+    valid[3] = False
+    t2 = ArmTrajectory(traj.time, traj.p_shoulder, traj.p_elbow, traj.p_wrist, traj.R_lab_hand,
+                       traj.p_chest, valid, {}, "right", "gap")
+    h = human_joint_angles(arm, to_arm_frame(t2, arm))
+    assert not h.solved[3] and np.isnan(h.q[3]).all() and h.solved[valid].all()
+
+
+def test_real_recording_joint_angles(data_dir):
+    """ADL001 forward reach: every frame solved, hand reproduced, elbow within a few cm."""
+    pa = load_participant_arm(data_dir / "ue_adl", "ADL001", "right", tasks=["F"], trials=[1])
+    arm = load_arm(upper_arm_length=pa.lengths.upper_arm_length,
+                   forearm_length=pa.lengths.forearm_length)
+    fr = to_arm_frame(pa.trials[0].arm, arm)
+    h = human_joint_angles(arm, fr)
+    assert h.solved.all()
+    assert np.nanmax(h.hand_residual) < 1e-6
+    assert np.nanmedian(h.elbow_residual) < 0.03
+    # wrist flexion and deviation stay inside the UL-EXO7 range on this task
+    inside = (h.q >= arm.lower) & (h.q <= arm.upper)
+    assert inside[:, 5:7].mean() > 0.95
