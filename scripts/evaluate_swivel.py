@@ -69,6 +69,7 @@ class TrialData:
     usable: np.ndarray  # valid markers, IK solved, well-conditioned
     gap: np.ndarray  # marker gap or IK failure
     ill: np.ndarray  # ill-conditioned swivel (and no gap)
+    extended: np.ndarray  # elbow nearly straight (only with --exclude-extended-deg)
     calib: np.ndarray
     score: np.ndarray
 
@@ -107,6 +108,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wrist-range", choices=("data", "limits"), default="data",
                    help="neutral and range of joints 5-7 in Eq. 29: from the calibration "
                         "angles (default) or from the UL-EXO7 joint limits")
+    p.add_argument("--elbow-side", choices=("criterion", "away"), default="away",
+                   help="phi_ref: always on the side of f' (Eq. 28 as printed, continuous; "
+                        "default) or the elbow maximising Eq. 26 (flips by pi when the hand "
+                        "passes the head target, e.g. comb hair)")
+    p.add_argument("--exclude-extended-deg", type=float, default=0.0, metavar="DEG",
+                   help="also leave out frames whose elbow angle 180 - angle(S, E, W) is below "
+                        "DEG (near full extension the swivel is set by the carrying angle; "
+                        "default 0: none left out)")
+    p.add_argument("--norm-rule", choices=("equal", "at_most"), default="equal",
+                   help="lambda of Eq. 37: ||W|| = 1 exactly (default, the paper) or "
+                        "||W|| <= 1 (lambda = 0 when least squares is within the bound)")
     p.add_argument("--max-gap-frames", type=int, default=DEFAULT_MAX_GAP_FRAMES,
                    help="longest marker gap filled by a cubic spline [frames]")
     p.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
@@ -135,7 +147,13 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
         T = fr.valid.shape[0]
         gap = ~(fr.valid & h.solved)
         ill = fr.ill_conditioned & ~gap
-        usable = ~gap & ~ill
+        a = fr.p_world_shoulder - fr.p_world_elbow
+        b = fr.p_world_wrist - fr.p_world_elbow
+        with np.errstate(invalid="ignore"):
+            cosang = np.sum(a * b, 1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        flexion = 180.0 - np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
+        ext = ~gap & ~ill & (flexion < args.exclude_extended_deg)
+        usable = ~gap & ~ill & ~ext
         if args.calibrate_on_trials is None:
             k = int(round(CALIBRATION_FRACTION * T))
             calib = np.arange(T) < k
@@ -143,8 +161,8 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
             calib = np.full(T, lt.trial.number == args.calibrate_on_trials)
         out.append(TrialData(lt.trial.label, lt.trial.task, lt.trial.number, lt.arm.time,
                              fr.p_world_shoulder, fr.p_world_elbow, fr.p_world_wrist,
-                             fr.p_world_chest, h.q[:, 4:7], fr.swivel, usable, gap, ill, calib,
-                             ~calib))
+                             fr.p_world_chest, h.q[:, 4:7], fr.swivel, usable, gap, ill, ext,
+                             calib, ~calib))
         ok = h.solved
         n_solved += int(ok.sum())
         inlim.append(h.within_limits[ok])
@@ -184,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
 
     cat = np.concatenate
     cal = [t.calib & t.usable for t in trials]
-    fit_mask = [t.calib & ~t.gap for t in trials]
+    fit_mask = [t.calib & t.usable for t in trials]
     S = cat([t.S[m] for t, m in zip(trials, fit_mask, strict=True)])
     E = cat([t.E[m] for t, m in zip(trials, fit_mask, strict=True)])
     W = cat([t.W[m] for t, m in zip(trials, fit_mask, strict=True)])
@@ -196,8 +214,13 @@ def main(argv: list[str] | None = None) -> int:
     U, L = model["upper_arm_length_m"], model["forearm_length_m"]
     wr = WristRange.from_limits(arm) if args.wrist_range == "limits" else None
     est, rep = SwivelEstimator.fit(S, E, W, C, TH, upper_arm_length=U, forearm_length=L,
-                                   down=tuple(arm.down), side=args.side, wrist_range=wr)
-    est0 = SwivelEstimator(default_head_target(), None, U, L, tuple(arm.down), args.side)
+                                   down=tuple(arm.down), side=args.side, wrist_range=wr,
+                                   norm_rule=args.norm_rule, elbow_side=args.elbow_side)
+    est0 = SwivelEstimator(default_head_target(), None, U, L, tuple(arm.down), args.side,
+                           args.elbow_side)
+    y_rng, z_rng = (-0.30, 0.10), (0.00, 0.50)
+    po_at_bound = bool(min(abs(est.head_target.y - b) for b in y_rng) < 1e-6
+                       or min(abs(est.head_target.z - b) for b in z_rng) < 1e-6)
     phi_const = _circular_mean(cat([t.phi[m] for t, m in zip(trials, cal, strict=True)]))
 
     per_task: dict[str, Any] = {}
@@ -208,11 +231,12 @@ def main(argv: list[str] | None = None) -> int:
         if not rows:
             continue
         errs: dict[str, list[np.ndarray]] = {k: [] for k in all_err}
-        n_ill = n_gap = 0
+        n_ill = n_gap = n_ext = 0
         for t in rows:
             m = t.score & t.usable
             n_ill += int((t.score & t.ill).sum())
             n_gap += int((t.score & t.gap).sum())
+            n_ext += int((t.score & t.extended).sum())
             ok = ~t.gap
             ref = np.full(t.phi.shape, np.nan)
             fin = np.full(t.phi.shape, np.nan)
@@ -236,6 +260,7 @@ def main(argv: list[str] | None = None) -> int:
         res["frames"] = int(cat(errs["ref"]).size)
         res["excluded_ill_conditioned"] = n_ill
         res["excluded_gaps"] = n_gap
+        res["excluded_extended"] = n_ext
         per_task[TASK_KEYS[task]] = res
 
     overall: dict[str, Any] = {}
@@ -246,6 +271,7 @@ def main(argv: list[str] | None = None) -> int:
     overall["excluded_ill_conditioned"] = sum(r["excluded_ill_conditioned"]
                                               for r in per_task.values())
     overall["excluded_gaps"] = sum(r["excluded_gaps"] for r in per_task.values())
+    overall["excluded_extended"] = sum(r["excluded_extended"] for r in per_task.values())
     elapsed = time.perf_counter() - t0
 
     protocol = ("first 1/5 of every recording (paper, Eq. 39)" if args.calibrate_on_trials is None
@@ -257,8 +283,10 @@ def main(argv: list[str] | None = None) -> int:
           f"(sd {model['forearm_std_m'] * 1000:.1f} mm); shoulder: {pa.shoulder.method}"
           + (f" (SCoRE rms {pa.shoulder.rms * 1000:.1f} mm)" if pa.shoulder.method == "score"
              else f" ({pa.shoulder.note})"))
-    print(f"Po = (y, z) = ({po.y:+.3f}, {po.z:+.3f}) m in the chest frame (STRN); "
-          f"calibration frames {rep.n_used}, fit error {rep.head.error_deg:.2f} deg")
+    print(f"Po = (y, z) = ({po.y:+.3f}, {po.z:+.3f}) m in the chest frame (STRN)"
+          + (" [on the edge of the search region]" if po_at_bound else "")
+          + f"; elbow side {args.elbow_side}; calibration frames {rep.n_used}, fit error "
+          f"{rep.head.error_deg:.2f} deg")
     if o is not None and est.orientation is not None:
         ow = est.orientation
         print(f"delta_phi: W_below = {np.round(ow.below.weights, 3).tolist()} (lambda "
@@ -271,18 +299,22 @@ def main(argv: list[str] | None = None) -> int:
           f"{np.round(model['fraction_within_limits_per_joint'], 3).tolist()}); elbow "
           f"residual median {model['elbow_residual_median_m'] * 1000:.1f} mm, "
           f"p95 {model['elbow_residual_p95_m'] * 1000:.1f} mm")
-    head = (f"{'task':<14}{'frames':>7}{'ill':>6}{'gaps':>6}   {'constant':<12}"
+    ext_col = args.exclude_extended_deg > 0
+    head = (f"{'task':<14}{'frames':>7}{'ill':>6}{'gaps':>6}" + (f"{'ext':>6}" if ext_col else "")
+            + f"   {'constant':<12}"
             f"{'ref (Po0)':<12}{'phi_ref':<12}{'phi_fin':<12}")
     print("\nmean ± sd of |phi_measured - estimate| [deg] on the scored frames")
     print(head)
     print("-" * len(head))
     for r in [*per_task.values(), {**overall, "task": "overall"}]:
         print(f"{r['task']:<14}{r['frames']:>7}{r['excluded_ill_conditioned']:>6}"
-              f"{r['excluded_gaps']:>6}   {_fmt(r['constant_mae_deg'], r['constant_sd_deg'])} "
+              f"{r['excluded_gaps']:>6}" + (f"{r['excluded_extended']:>6}" if ext_col else "")
+              + f"   {_fmt(r['constant_mae_deg'], r['constant_sd_deg'])} "
               f"{_fmt(r['phi_ref_default_po_mae_deg'], r['phi_ref_default_po_sd_deg'])} "
               f"{_fmt(r['phi_ref_mae_deg'], r['phi_ref_sd_deg'])} "
               f"{_fmt(r['phi_fin_mae_deg'], r['phi_fin_sd_deg'])}")
-    print(f"{'paper':<14}{'':>7}{'':>6}{'':>6}   {'':<12}{'':<12}{PAPER_PHI_REF_DEG:5.2f}"
+    print(f"{'paper':<14}{'':>7}{'':>6}{'':>6}" + ("      " if ext_col else "")
+          + f"   {'':<12}{'':<12}{PAPER_PHI_REF_DEG:5.2f}"
           f"{'':7}{PAPER_DELTA_PHI_DEG:5.2f}   (Kim & Rosen 2015, 10 subjects, own tasks)")
     print(f"\nconstant = participant's mean swivel on the calibration frames "
           f"({math.degrees(phi_const):.1f} deg); ref (Po0) = phi_ref with the default "
@@ -300,6 +332,9 @@ def main(argv: list[str] | None = None) -> int:
         "paper": {"phi_ref_mae_deg": PAPER_PHI_REF_DEG, "delta_phi_mae_deg": PAPER_DELTA_PHI_DEG},
         "params": est.to_dict(),
         "fit": {"calibration_frames": rep.n_used, "head_target_error_deg": rep.head.error_deg,
+                "po_at_search_bound": po_at_bound, "elbow_side": args.elbow_side,
+                "norm_rule": args.norm_rule, "wrist_range": args.wrist_range,
+                "exclude_extended_deg": args.exclude_extended_deg,
                 "phi_ref_calibration_mae_deg": math.degrees(rep.phi_ref_mae),
                 "phi_fin_calibration_mae_deg": math.degrees(rep.phi_fin_mae),
                 "orientation": None if o is None else {

@@ -5,6 +5,17 @@ phi_ref comes from the wrist position and the head target Pm = Pch + R_chest Po
 joints 5-7 (Eqs 29-37; :mod:`exo_ctrl.estimation.orientation`). ``fit`` fits Po
 by Eq. 39 on calibration frames and then delta_phi on the residual swivel of the
 same frames. Parameters are plain JSON, validated on load (never pickle).
+
+Elbow side of phi_ref. ``elbow_side="criterion"`` (default) is
+:func:`~exo_ctrl.estimation.reference.reference_swivel`: of the two elbows whose
+plane S contains Pm, the one that maximises Eq. 26, which is the elbow pointing
+away from the target when the wrist is farther than Pm along n and toward it
+otherwise (a jump of pi when the hand passes the head, as in comb hair).
+``elbow_side="away"`` keeps the elbow on the side of f' = (W - Pm) normal to n in
+every frame: phi_ref = atan2(f . v, f . u), the printed Eq. 28 with the orientation
+of Eq. 6 (the paper's phi_ref <= 0 for its tasks); it is continuous when the hand
+passes the head. Po is then fitted by the same Eq. 39 (grid plus Nelder-Mead,
+:func:`fit_head_target_away`).
 """
 
 from __future__ import annotations
@@ -35,7 +46,7 @@ from exo_ctrl.estimation.reference import (
     reference_swivel_scalar,
 )
 from exo_ctrl.exceptions import InvalidInputError, ParameterFileError
-from exo_ctrl.swivel import SwivelFlag, swivel_from_points
+from exo_ctrl.swivel import SwivelFlag, swivel_frame, swivel_from_points
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -56,6 +67,146 @@ def wrap_angle(x: npt.ArrayLike) -> FloatArray:
     return np.where(w == -np.pi, np.pi, w)
 
 
+ELBOW_SIDES = ("criterion", "away")
+
+
+def reference_swivel_away(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
+                          p_target: npt.ArrayLike, down: npt.ArrayLike = (0.0, 0.0, -1.0)
+                          ) -> FloatArray:
+    """phi_ref with the elbow on the side of f' = (W - Pm) normal to n (Eq. 28, no pi flip).
+
+    phi = atan2(f . v, f . u) with f = W - Pm and the elbow-circle frame (u, v) of
+    Eqs 2 and 6 (u and v are normal to n, so f and f' give the same angle).
+
+    Args:
+        p_shoulder, p_wrist, p_target: S, W, Pm [m], world, (3,) or (N, 3).
+        down: Swivel reference vector a, (3,).
+
+    Returns:
+        phi_ref [rad] in (-pi, pi], shape () or (N,).
+
+    Raises:
+        InvalidInputError: Shapes or non-finite values.
+    """
+    S, bs = _validate.vectors(p_shoulder, "p_shoulder", 3)
+    W, bw = _validate.vectors(p_wrist, "p_wrist", 3)
+    P, bp = _validate.vectors(p_target, "p_target", 3)
+    S, W, P = np.broadcast_arrays(S, W, P)
+    _n, u, v, _flags = swivel_frame(S, W, down)
+    f = W - P
+    phi = np.arctan2(np.einsum("ij,ij->i", f, v), np.einsum("ij,ij->i", f, u))
+    phi = np.where(phi == -np.pi, np.pi, phi)
+    return phi if (bs or bw or bp) else phi[0]
+
+
+def _reference_away_scalar(S: tuple[float, ...], W: tuple[float, ...], P: tuple[float, ...],
+                           a: tuple[float, float, float]) -> float:
+    """:func:`reference_swivel_away` for one frame with ``math`` (away from the degenerate
+    axis-along-down case, which falls back to the batched function)."""
+    dx, dy, dz = W[0] - S[0], W[1] - S[1], W[2] - S[2]
+    D = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if D < 1e-12:
+        return float(reference_swivel_away(S, W, P, a))
+    nx, ny, nz = dx / D, dy / D, dz / D
+    an = a[0] * nx + a[1] * ny + a[2] * nz
+    ux, uy, uz = a[0] - an * nx, a[1] - an * ny, a[2] - an * nz
+    un = math.sqrt(ux * ux + uy * uy + uz * uz)
+    if un < 1e-9:
+        return float(reference_swivel_away(S, W, P, a))
+    ux, uy, uz = ux / un, uy / un, uz / un
+    vx, vy, vz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
+    fx, fy, fz = W[0] - P[0], W[1] - P[1], W[2] - P[2]
+    phi = math.atan2(fx * vx + fy * vy + fz * vz, fx * ux + fy * uy + fz * uz)
+    return math.pi if phi == -math.pi else phi
+
+
+@dataclass(frozen=True)
+class AwayHeadTargetFit:
+    """Result of :func:`fit_head_target_away` (Eq. 39 for the "away" elbow side).
+
+    Attributes:
+        target: The fitted head target.  error: Mean |phi_act - phi_ref| at it [rad].
+        n_used: Frames scored.  at_bound: The optimum lies on the search region's edge.
+    """
+
+    target: HeadTarget
+    error: float
+    n_used: int
+    at_bound: bool
+
+    @property
+    def error_deg(self) -> float:
+        """:attr:`error` in degrees."""
+        return math.degrees(self.error)
+
+
+def fit_head_target_away(p_shoulder: FloatArray, p_wrist: FloatArray, p_chest: FloatArray,
+                         phi_measured: FloatArray, *, down: npt.ArrayLike = (0.0, 0.0, -1.0),
+                         R_world_chest: npt.ArrayLike | None = None,
+                         y_range: tuple[float, float] = (-0.30, 0.10),
+                         z_range: tuple[float, float] = (0.00, 0.50),
+                         grid_step: float = 0.02) -> AwayHeadTargetFit:
+    """Po = (y, z) minimising mean |phi_measured - phi_ref_away(Po)| (Eq. 39), fixed chest frame.
+
+    A grid over ``y_range`` x ``z_range`` (step ``grid_step``) refined by a bounded
+    Nelder-Mead search. With f = W - Pch - y e_y - z e_z, f . u and f . v are linear in
+    (y, z), so each grid row costs a few multiply-adds and one atan2 per frame.
+
+    Args:
+        p_shoulder, p_wrist, p_chest: Finite, well-conditioned frames [m], world, (N, 3).
+        phi_measured: Measured swivel [rad], (N,).
+        down: Swivel reference vector a, (3,).
+        R_world_chest: Fixed chest orientation (3, 3); None: upright, facing world +x.
+        y_range, z_range: Search region of Po [m] (defaults as fit_head_target).
+        grid_step: Grid spacing [m].
+
+    Returns:
+        :class:`AwayHeadTargetFit`.
+
+    Raises:
+        InvalidInputError: Fewer than 10 frames.
+    """
+    from scipy.optimize import minimize
+
+    S, _ = _validate.vectors(p_shoulder, "p_shoulder", 3)
+    W, _ = _validate.vectors(p_wrist, "p_wrist", 3)
+    C, _ = _validate.vectors(p_chest, "p_chest", 3)
+    phi = _validate.as_float_array(phi_measured, "phi_measured")
+    if S.shape[0] < 10 or phi.shape != (S.shape[0],):
+        raise InvalidInputError(f"need >= 10 frames with one swivel each, got {S.shape[0]} "
+                                f"frames and phi of shape {phi.shape}", name="p_shoulder")
+    ht0 = HeadTarget(0.0, 0.0) if R_world_chest is None else HeadTarget(0.0, 0.0, R_world_chest)
+    R = ht0.R_world_chest
+    _n, u, v, _f = swivel_frame(S, W, down)
+    g = W - C
+    ey, ez = R[:, 1], R[:, 2]
+    gu, gv = np.einsum("ij,ij->i", g, u), np.einsum("ij,ij->i", g, v)
+    yu, yv, zu, zv = u @ ey, v @ ey, u @ ez, v @ ez
+    c, s_ = np.cos(phi), np.sin(phi)
+
+    def errors(y: FloatArray, z: float) -> FloatArray:
+        X = (gu - z * zu)[None] - y[:, None] * yu[None]
+        Y = (gv - z * zv)[None] - y[:, None] * yv[None]
+        return np.abs(np.arctan2(Y * c - X * s_, X * c + Y * s_)).mean(axis=1)
+
+    ys = np.arange(y_range[0], y_range[1] + 1e-9, grid_step)
+    zs = np.arange(z_range[0], z_range[1] + 1e-9, grid_step)
+    surf = np.array([errors(ys, float(z)) for z in zs])  # (nz, ny)
+    j, i = np.unravel_index(int(np.argmin(surf)), surf.shape)
+    best = (float(surf[j, i]), float(ys[i]), float(zs[j]))
+    res = minimize(lambda x: float(errors(np.array([x[0]]), float(x[1]))[0]),
+                   np.array([best[1], best[2]]), method="Nelder-Mead",
+                   bounds=(tuple(y_range), tuple(z_range)),
+                   options={"xatol": 1e-5, "fatol": 1e-10, "maxiter": 400})
+    if float(res.fun) < best[0]:
+        best = (float(res.fun), float(res.x[0]), float(res.x[1]))
+    tol = 1e-6
+    at_bound = (abs(best[1] - y_range[0]) < tol or abs(best[1] - y_range[1]) < tol
+                or abs(best[2] - z_range[0]) < tol or abs(best[2] - z_range[1]) < tol)
+    return AwayHeadTargetFit(HeadTarget(best[1], best[2], R), best[0], int(S.shape[0]),
+                             at_bound)
+
+
 def default_head_target() -> HeadTarget:
     """The unfitted head target (:data:`DEFAULT_HEAD_TARGET_Y`, ``_Z``), upright chest."""
     return HeadTarget(y=DEFAULT_HEAD_TARGET_Y, z=DEFAULT_HEAD_TARGET_Z)
@@ -66,14 +217,14 @@ class EstimatorFitReport:
     """What :meth:`SwivelEstimator.fit` did.
 
     Attributes:
-        head: The head-target fit (Eq. 39): Po, error, frames used and excluded.
+        head: The head-target fit (Eq. 39): Po, its error [rad] and frames used.
         orientation: Counts of the delta_phi fit (None when not fitted).
         n_frames: Frames given.  n_used: Frames used for delta_phi (finite, well-conditioned).
         phi_ref_mae: Mean |phi_measured - phi_ref| on the used frames [rad].
         phi_fin_mae: Mean |phi_measured - phi_fin| on the used frames [rad].
     """
 
-    head: HeadTargetFit
+    head: HeadTargetFit | AwayHeadTargetFit
     orientation: OrientationFitReport | None
     n_frames: int
     n_used: int
@@ -91,6 +242,7 @@ class SwivelEstimator:
         upper_arm_length: U [m].  forearm_length: L [m].
         down: Swivel reference vector a (Eq. 2), world, unit.
         side: "right" or "left".
+        elbow_side: "criterion" or "away": which phi_ref (see the module docstring).
     """
 
     head_target: HeadTarget
@@ -99,6 +251,7 @@ class SwivelEstimator:
     forearm_length: float
     down: tuple[float, float, float] = (0.0, 0.0, -1.0)
     side: str = "right"
+    elbow_side: str = "criterion"
 
     def __post_init__(self) -> None:
         _validate.positive_length(self.upper_arm_length, "upper_arm_length")
@@ -108,6 +261,10 @@ class SwivelEstimator:
         if self.side not in ("right", "left"):
             raise InvalidInputError(f"side must be 'right' or 'left', got {self.side!r}",
                                     name="side", value=self.side)
+        if self.elbow_side not in ELBOW_SIDES:
+            raise InvalidInputError(f"elbow_side must be one of {ELBOW_SIDES}, got "
+                                    f"{self.elbow_side!r}", name="elbow_side",
+                                    value=self.elbow_side)
 
     # --- prediction ---------------------------------------------------------
 
@@ -126,6 +283,8 @@ class SwivelEstimator:
             InvalidInputError: Shapes or non-finite values.
         """
         Pm = self.head_target.position(p_chest, R_world_chest)
+        if self.elbow_side == "away":
+            return reference_swivel_away(p_shoulder, p_wrist, Pm, self.down)
         return reference_swivel(p_shoulder, p_wrist, Pm, self.upper_arm_length,
                                 self.forearm_length, self.down)
 
@@ -164,8 +323,12 @@ class SwivelEstimator:
         cx, cy, cz = (float(c) for c in p_chest)
         pm = (cx + y * R[0, 1] + z * R[0, 2], cy + y * R[1, 1] + z * R[1, 2],
               cz + y * R[2, 1] + z * R[2, 2])
-        phi, _flags = reference_swivel_scalar(p_shoulder, p_wrist, pm, self.upper_arm_length,
-                                              self.forearm_length, self.down)
+        if self.elbow_side == "away":
+            phi = _reference_away_scalar(tuple(p_shoulder), tuple(p_wrist), pm, self.down)
+        else:
+            phi, _flags = reference_swivel_scalar(p_shoulder, p_wrist, pm,
+                                                  self.upper_arm_length, self.forearm_length,
+                                                  self.down)
         if self.orientation is None:
             return phi
         out = phi + self.orientation.predict_one(phi, theta5, theta6, theta7)
@@ -184,8 +347,8 @@ class SwivelEstimator:
             R_world_chest: npt.ArrayLike | None = None,
             down: npt.ArrayLike = (0.0, 0.0, -1.0), side: str = "right",
             wrist_range: WristRange | None = None, region_joint: int = 0,
-            norm_rule: str = "equal", **head_kwargs: Any) -> tuple[SwivelEstimator,
-                                                                    EstimatorFitReport]:
+            norm_rule: str = "equal", elbow_side: str = "criterion",
+            **head_kwargs: Any) -> tuple[SwivelEstimator, EstimatorFitReport]:
         """Fit Po (Eq. 39) and then delta_phi (Eqs 32-37) on calibration frames.
 
         Args:
@@ -200,8 +363,9 @@ class SwivelEstimator:
             wrist_range: Neutral and range of joints 5-7; None: from ``theta_wrist``.
             region_joint: Wrist joint of the region rule (0: theta5).
             norm_rule: See :func:`~exo_ctrl.estimation.orientation.fit_weights`.
+            elbow_side: "criterion" or "away" (see the module docstring).
             **head_kwargs: Passed to :func:`~exo_ctrl.estimation.reference.fit_head_target`
-                (y_range, z_range, grid_step, refine).
+                or :func:`fit_head_target_away` (y_range, z_range, grid_step).
 
         Returns:
             (estimator, :class:`EstimatorFitReport`).
@@ -219,11 +383,10 @@ class SwivelEstimator:
             if arr.shape != (n, 3) or n == 0:
                 raise InvalidInputError(f"{name} must have shape (N, 3) like p_shoulder, got "
                                         f"{arr.shape}", name=name)
-        head = fit_head_target(S, E, W, C, R_world_chest, upper_arm_length=upper_arm_length,
-                               forearm_length=forearm_length, down=down, window=(0, n),
-                               **head_kwargs)
-        est = cls(head.target, None, upper_arm_length, forearm_length,
-                  tuple(float(x) for x in np.asarray(down, dtype=float)), side)
+        if elbow_side not in ELBOW_SIDES:
+            raise InvalidInputError(f"elbow_side must be one of {ELBOW_SIDES}, got "
+                                    f"{elbow_side!r}", name="elbow_side", value=elbow_side)
+        a = tuple(float(x) for x in np.asarray(down, dtype=float))
         finite = np.all(np.isfinite(np.concatenate([S, E, W, C], axis=1)), axis=1)
         R_rows = None
         if R_world_chest is not None and np.ndim(R_world_chest) == 3:
@@ -241,10 +404,22 @@ class SwivelEstimator:
         if idx.size < 10:
             raise InvalidInputError(f"only {idx.size} finite calibration frames; need >= 10",
                                     name="p_shoulder")
-        phi_m, flags = swivel_from_points(S[idx], E[idx], W[idx], est.down, return_flags=True)
+        phi_m, flags = swivel_from_points(S[idx], E[idx], W[idx], a, return_flags=True)
         use = (flags & _EXCLUDED_FLAGS) == 0
         idx, phi_m = idx[use], phi_m[use]
         R_use = None if R_rows is None else R_rows[idx]
+        head: HeadTargetFit | AwayHeadTargetFit
+        if elbow_side == "criterion":
+            head = fit_head_target(S, E, W, C, R_world_chest, upper_arm_length=upper_arm_length,
+                                   forearm_length=forearm_length, down=down, window=(0, n),
+                                   **head_kwargs)
+        else:
+            if R_rows is not None:
+                raise InvalidInputError("elbow_side='away' fits a fixed chest frame; pass one "
+                                        "(3, 3) R_world_chest", name="R_world_chest")
+            head = fit_head_target_away(S[idx], W[idx], C[idx], phi_m, down=a,
+                                        R_world_chest=R_world_chest, **head_kwargs)
+        est = cls(head.target, None, upper_arm_length, forearm_length, a, side, elbow_side)
         phi_r = est.phi_ref(S[idx], W[idx], C[idx], R_use)
         ref_mae = float(np.mean(np.abs(wrap_angle(phi_m - phi_r))))
         if th is None:
@@ -253,7 +428,8 @@ class SwivelEstimator:
         wr = wrist_range if wrist_range is not None else WristRange.from_data(th[idx])
         orient, orep = fit_orientation_offset(th[idx], phi_r, phi_m, wr,
                                               region_joint=region_joint, norm_rule=norm_rule)
-        est = cls(head.target, orient, upper_arm_length, forearm_length, est.down, side)
+        est = cls(head.target, orient, upper_arm_length, forearm_length, est.down, side,
+                  elbow_side)
         phi_f = est.predict(S[idx], W[idx], C[idx], th[idx], R_use)
         fin_mae = float(np.mean(np.abs(wrap_angle(phi_m - phi_f))))
         return est, EstimatorFitReport(head, orep, n, int(idx.size), ref_mae, fin_mae)
@@ -265,6 +441,7 @@ class SwivelEstimator:
         return {"type": FORMAT_TYPE, "version": FORMAT_VERSION, "side": self.side,
                 "upper_arm_length": self.upper_arm_length,
                 "forearm_length": self.forearm_length, "down": list(self.down),
+                "elbow_side": self.elbow_side,
                 "head_target": self.head_target.to_dict(),
                 "orientation": None if self.orientation is None else self.orientation.to_dict()}
 
@@ -287,6 +464,7 @@ class SwivelEstimator:
         U = _params.number(d, "upper_arm_length", where, positive=True)
         L = _params.number(d, "forearm_length", where, positive=True)
         down = _params.vector(d, "down", where, 3)
+        elbow_side = _params.string(d, "elbow_side", where, choices=ELBOW_SIDES)
         if np.linalg.norm(down) < 1e-12:
             raise ParameterFileError(f"{where}.down: must be non-zero")
         head = HeadTarget.from_dict(dict(_params.section(d, "head_target", where)))
@@ -297,7 +475,7 @@ class SwivelEstimator:
             orient = OrientationOffset.from_dict(_params.section(d, "orientation", where),
                                                  f"{where}.orientation")
         return cls(head, orient, U, L, tuple(float(x) for x in down / np.linalg.norm(down)),
-                   side)
+                   side, elbow_side)
 
     def save(self, path: str | Path) -> None:
         """Write the parameters as JSON."""
