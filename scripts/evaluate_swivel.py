@@ -280,9 +280,9 @@ def main(argv: list[str] | None = None) -> int:
     o = rep.orientation
     print(f"\n{args.participant} {args.side} arm - calibration: {protocol}")
     print(f"U = {U:.3f} m (sd {model['upper_arm_std_m'] * 1000:.1f} mm), L = {L:.3f} m "
-          f"(sd {model['forearm_std_m'] * 1000:.1f} mm); shoulder: {pa.shoulder.method}"
-          + (f" (SCoRE rms {pa.shoulder.rms * 1000:.1f} mm)" if pa.shoulder.method == "score"
-             else f" ({pa.shoulder.note})"))
+          f"(sd {model['forearm_std_m'] * 1000:.1f} mm); shoulder: "
+          + (f"SCoRE (rms {pa.shoulder.rms * 1000:.1f} mm)" if pa.shoulder.method == "score"
+             else f"GTH offset ({pa.shoulder.note})"))
     print(f"Po = (y, z) = ({po.y:+.3f}, {po.z:+.3f}) m in the chest frame (STRN)"
           + (" [on the edge of the search region]" if po_at_bound else "")
           + f"; elbow side {args.elbow_side}; calibration frames {rep.n_used}, fit error "
