@@ -126,9 +126,10 @@ def test_hand_axes_at_the_zero_pose_is_identity():
         hand_axes(W, W, W + [0, 1, 0], W, "right")
 
 
-def test_real_participant_joint_centres(data_dir):
-    """ADL001 right arm: SCoRE shoulder, U and L near 0.29 / 0.25 m, small spreads and residuals."""
-    pa = load_participant_arm(data_dir / "ue_adl", "ADL001", "right", tasks=["F", "D"],
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_real_participant_joint_centres(data_dir, side):
+    """ADL001 each arm: SCoRE shoulder, U and L near 0.29 / 0.25 m, small spreads and residuals."""
+    pa = load_participant_arm(data_dir / "ue_adl", "ADL001", side, tasks=["F", "D"],
                               trials=[1, 2])
     assert pa.shoulder.method == "score" and pa.shoulder.rms < 0.015
     assert 0.25 < pa.lengths.upper_arm_length < 0.33
@@ -141,7 +142,11 @@ def test_real_participant_joint_centres(data_dir):
         R = lt.arm.R_lab_hand
         np.testing.assert_allclose(np.einsum("nji,njk->nik", R, R), np.eye(3)[None].repeat(
             len(R), 0), atol=1e-9)
-    assert gth_fallback(pa.calibration).method == "gth_offset"
+    fb = gth_fallback(pa.calibration)
+    assert fb.method == "gth_offset"
+    # the documented offset lands within 3 cm of the functional centre
+    c_score = 0.5 * (pa.shoulder.c_sho + pa.shoulder.c_uar)
+    assert np.linalg.norm(fb.c_uar - c_score) < 0.03
 
 
 def test_real_elbow_flexion_tracks_the_authors_angles(data_dir):
