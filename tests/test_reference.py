@@ -6,6 +6,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from exo_ctrl.estimation.reference import (
     R_WORLD_CHEST_UPRIGHT,
@@ -84,14 +86,33 @@ def test_scalar_matches_batched(rng):
     P[2] = S[2] + 0.3 * (W[2] - S[2])  # target on the shoulder-wrist line
     W[3] = S[3] + [0.7, 0.0, 0.0]  # unreachable
     W[4] = S[4] + [0.05, 0.0, -0.5]  # ill-conditioned
-    phi, fl = reference_swivel(S, W, P, U, L, return_flags=True)
-    for k in range(S.shape[0]):
-        pk, fk = reference_swivel_scalar(tuple(S[k]), tuple(W[k]), tuple(P[k]), U, L)
-        assert abs(pk - phi[k]) < 1e-12 and fk == fl[k], k
+    for side in ("away", "criterion"):
+        phi, fl = reference_swivel(S, W, P, U, L, return_flags=True, elbow_side=side)
+        for k in range(S.shape[0]):
+            pk, fk = reference_swivel_scalar(tuple(S[k]), tuple(W[k]), tuple(P[k]), U, L,
+                                             elbow_side=side)
+            assert abs(pk - phi[k]) < 1e-12 and fk == fl[k], (side, k)
     assert fl[0] & ReferenceFlag.AXIS_ALONG_DOWN and fl[1] & ReferenceFlag.WRIST_AT_SHOULDER
     assert fl[2] & ReferenceFlag.TARGET_ON_AXIS and phi[2] == 0.0
     assert fl[3] & ReferenceFlag.UNREACHABLE and fl[4] & ReferenceFlag.ILL_CONDITIONED
     assert np.all(np.isfinite(phi)) and np.all((phi > -np.pi) & (phi <= np.pi))
+
+
+def test_reach_flags_match_elbow_circle(rng):
+    """STRETCHED and UNREACHABLE bits agree with elbow_circle's (batched and scalar paths)."""
+    S = np.zeros((400, 3))
+    dirs = rng.normal(size=(400, 3))
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    D = np.concatenate([rng.uniform(0.0, 0.7, 396), [U + L, U - L, 0.0, U + L + 1e-3]])
+    W = D[:, None] * dirs
+    P = np.array([0.0, 0.2, 0.1])
+    _, fl = reference_swivel(S, W, P, U, L, return_flags=True)
+    cf = elbow_circle(S, W, U, L).flags
+    mask = int(ReferenceFlag.STRETCHED | ReferenceFlag.UNREACHABLE)
+    np.testing.assert_array_equal(fl & mask, cf & mask)
+    assert np.count_nonzero(fl & ReferenceFlag.STRETCHED) >= 3
+    for k in range(396, 400):
+        assert reference_swivel_scalar(S[k], W[k], P, U, L)[1] == fl[k]
 
 
 def test_degenerate_and_tie_inputs():
@@ -343,3 +364,171 @@ def test_fit_errors(rng):
         fit_head_target(S, E, W, C, np.tile(np.eye(3), (7, 1, 1)))
     with pytest.raises(InvalidInputError):
         fit_head_target(S, E, W, C, 2 * np.eye(3))
+
+
+def test_left_arm_is_the_mirror_image(rng):
+    """Mirroring a right-arm scene about the sagittal plane negates phi_ref (the left arm)."""
+    s = sample_reaching_workspace(2000, rng)
+    M = np.diag([1.0, -1.0, 1.0])
+    phi = reference_swivel(s.p_shoulder, s.p_wrist, s.p_target, U, L)
+    phim = reference_swivel(s.p_shoulder @ M, s.p_wrist @ M, s.p_target @ M, U, L)
+    np.testing.assert_allclose(wrap(phim + phi), 0.0, atol=1e-9)
+    phin, _ = reference_swivel_numeric(s.p_shoulder[:50] @ M, s.p_wrist[:50] @ M,
+                                       s.p_target[:50] @ M, U, L, grid=24)
+    np.testing.assert_allclose(wrap(phin - phim[:50]), 0.0, atol=2e-6)
+
+
+def test_empty_batch():
+    """A batch of zero frames gives empty results, not an error."""
+    phi, fl = reference_swivel(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(3), U, L,
+                               return_flags=True)
+    assert phi.shape == (0,) and fl.shape == (0,)
+
+
+def test_evaluate_reference_script_smoke(tmp_path):
+    """scripts/evaluate_reference.py runs on a small sample and writes its JSON and figure."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "evaluate_reference.py"
+    spec = importlib.util.spec_from_file_location("evaluate_reference", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)  # type: ignore[union-attr]
+    out = tmp_path / "r.json"
+    assert mod.main(["--n", "40", "--grid", "24", "--exo-configs", "30", "--json", str(out),
+                     "--plots", str(tmp_path)]) == 0
+    res = json.loads(out.read_text())
+    assert res["swivel"]["n"] == 40 and res["swivel"]["n_diff_above_1e-5_rad"] == 0
+    assert res["exo_reference_shift"]["n"] == 30
+    assert (tmp_path / "reference_swivel_check.png").is_file()
+
+
+def test_bench_reference_smoke():
+    """The reference benchmark module runs under scripts/bench.py --quick."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "bench.py"
+    import sys
+
+    spec = importlib.util.spec_from_file_location("bench", path)
+    mod = importlib.util.module_from_spec(spec)
+    saved = sys.modules.get("bench")
+    sys.modules["bench"] = mod
+    try:
+        spec.loader.exec_module(mod)  # type: ignore[union-attr]
+        assert mod.main(["--only", "reference", "--quick"]) == 0
+    finally:
+        if saved is None:
+            sys.modules.pop("bench", None)
+        else:
+            sys.modules["bench"] = saved
+
+
+def test_real_head_centre_lies_in_the_sagittal_search_region(data_dir):
+    """Real head centre (ktk, 4 head markers) lies in the chest sagittal plane, in the Po region."""
+    ezc3d = pytest.importorskip("ezc3d")
+    from exo_ctrl.estimation.reference import DEFAULT_Y_RANGE, DEFAULT_Z_RANGE
+
+    c = ezc3d.c3d(str(data_dir / "ktk" / "kinematics_tennis_serve.c3d"))
+    labels = [name.split(":")[-1] for name in c["parameters"]["POINT"]["LABELS"]["value"]]
+    pts = np.asarray(c["data"]["points"][:3]).transpose(2, 1, 0)  # frames, markers, xyz [m]
+
+    def marker(name: str) -> np.ndarray:
+        return pts[:, labels.index(name)]
+
+    head = sum(marker(n) for n in ("LFHD", "RFHD", "LBHD", "RBHD")) / 4.0
+    up = (marker("CLAV") + marker("C7")) / 2 - (marker("STRN") + marker("T10")) / 2
+    forward = (marker("CLAV") + marker("STRN")) / 2 - (marker("C7") + marker("T10")) / 2
+    R = chest_rotation(forward, up)
+    po = np.einsum("nji,nj->ni", R, head - marker("STRN"))
+    x, y, z = np.median(po, axis=0)
+    assert abs(x) < 0.03  # Eq. 38's sagittal-plane assumption
+    assert DEFAULT_Y_RANGE[0] < y < DEFAULT_Y_RANGE[1]
+    assert DEFAULT_Z_RANGE[0] < z < DEFAULT_Z_RANGE[1]
+    print(f"ktk head centre from STRN in the chest frame: x {x:+.3f}, y {y:+.3f}, z {z:+.3f} m")
+
+
+def test_fit_at_the_region_boundary_and_nan_orientations(rng):
+    """A true Po outside the region gives the nearest boundary point; all-NaN chest frames raise."""
+    import warnings
+
+    S, E, W, C = synthetic_recording(3000, rng, Po=(-0.12, 0.45), noise_deg=0.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit = fit_head_target(S, E, W, C, z_range=(0.0, 0.40))
+    assert abs(fit.target.z - 0.40) < 1e-9 and abs(fit.target.y + 0.12) < 0.02
+    R = np.full((3000, 3, 3), np.nan)
+    with pytest.raises(InvalidInputError, match="usable"):
+        fit_head_target(S, E, W, C, R)
+
+_angle = st.floats(-np.pi, np.pi, allow_nan=False)
+
+
+@settings(max_examples=150, deadline=None)
+@given(az=_angle, el=st.floats(-1.4, 1.4), frac=st.floats(0.2, 0.99),
+       px=st.floats(-0.4, 0.4), py=st.floats(-0.4, 0.4), pz=st.floats(-0.4, 0.5))
+def test_property_coplanar_and_better_than_the_other_elbow(az, el, frac, px, py, pz):
+    """For any reachable geometry plane S at phi_ref holds Pm and beats the other coplanar elbow."""
+    from exo_ctrl.manipulability import lemma1_ellipsoid
+
+    S = np.zeros(3)
+    W = frac * (U + L) * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    P = np.array([px, py, pz])
+    if np.linalg.norm(W - S) < abs(U - L) + 1e-3 or np.linalg.norm(P - W) < 1e-3:
+        return
+    phi, fl = reference_swivel(S, W, P, U, L, return_flags=True)
+    assert np.isfinite(phi) and -np.pi < phi <= np.pi
+    if fl & (ReferenceFlag.TARGET_ON_AXIS | ReferenceFlag.AXIS_ALONG_DOWN):
+        return
+    circ = elbow_circle(S, W, U, L)
+    E, E2 = circ.elbow(phi), circ.elbow(phi + np.pi)
+    normal = np.cross(E - S, W - S)
+    assert abs(np.dot(normal, P - S)) <= 1e-9 * np.linalg.norm(normal) * np.linalg.norm(P - S)
+    d = (P - W) / np.linalg.norm(P - W)
+    crit = abs(np.dot(lemma1_ellipsoid(S, E, W).u1, d))
+    other = abs(np.dot(lemma1_ellipsoid(S, E2, W).u1, d))
+    assert crit >= other - 1e-12
+
+
+def test_elbow_side_away_is_continuous_where_the_criterion_jumps():
+    """Hand passing the head along n: "criterion" jumps by pi where the elbows tie, "away" not."""
+    S = np.zeros(3)
+    P = np.array([-0.05, 0.18, 0.25])
+    t = np.linspace(0.0, 1.0, 2001)[:, None]
+    W = (1 - t) * np.array([0.30, 0.05, 0.0]) + t * np.array([0.0, 0.14, 0.20])
+    crit = reference_swivel(S, W, P, U, L)
+    away = reference_swivel(S, W, P, U, L, elbow_side="away")
+    n, u, v, _ = swivel_frame(S, W)
+    f = W - P
+    np.testing.assert_allclose(away, np.arctan2(np.einsum("ij,ij->i", f, v),
+                                                np.einsum("ij,ij->i", f, u)), atol=1e-12)
+    fn = np.einsum("ij,ij->i", f, n)
+    assert fn[0] > 0 > fn[-1]  # the hand passes the head along n
+    np.testing.assert_allclose(wrap(crit - away)[fn > 0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.abs(wrap(crit - away))[fn < 0], np.pi, atol=1e-12)
+    assert np.max(np.abs(wrap(np.diff(away)))) < 0.01
+    assert np.max(np.abs(wrap(np.diff(crit)))) > 3.0
+    for k in (0, 1500, 2000):
+        assert reference_swivel_scalar(S, W[k], P, U, L, elbow_side="away")[0] == \
+            pytest.approx(away[k], abs=1e-12)
+
+
+def test_fit_away_recovers_target_and_bad_side_raises(rng):
+    """fit_head_target(elbow_side="away") recovers Po from "away" data; unknown sides raise."""
+    s = sample_reaching_workspace(8000, rng, U, L)
+    C = s.p_shoulder + np.array([0.07, 0.18, -0.20])
+    P = HeadTarget(-0.10, 0.25).position(C)
+    phi = reference_swivel(s.p_shoulder, s.p_wrist, P, U, L, elbow_side="away")
+    E = elbow_circle(s.p_shoulder, s.p_wrist, U, L).elbow(phi + np.radians(1.0) *
+                                                          rng.normal(size=8000))
+    fit = fit_head_target(s.p_shoulder, E, s.p_wrist, C, elbow_side="away")
+    assert 1000 * np.hypot(fit.target.y + 0.10, fit.target.z - 0.25) < 5.0
+    for call in (lambda: reference_swivel(S0, W0, P0, U, L, elbow_side="toward"),
+                 lambda: reference_swivel_scalar(S0, W0, P0, U, L, elbow_side="x"),
+                 lambda: fit_head_target(s.p_shoulder, E, s.p_wrist, C, elbow_side="")):
+        with pytest.raises(InvalidInputError, match="elbow_side"):
+            call()
+
+
+S0, W0, P0 = np.zeros(3), np.array([0.3, 0.0, -0.2]), np.array([0.0, 0.2, 0.1])
