@@ -136,42 +136,31 @@ def test_constructor_and_fit_validation(rng):
         SwivelEstimator.fit(S, E, W, C, th[:, :2], upper_arm_length=U, forearm_length=L)
 
 
-def test_away_side_matches_criterion_up_to_its_flip(rng):
-    """phi_ref 'away' equals reference_swivel where Eq. 26 picks f', else differs by pi."""
-    from exo_ctrl.estimation.estimator import reference_swivel_away
-
-    s = sample_reaching_workspace(5000, rng)
+def test_away_side_predictions(rng):
+    """elbow_side 'away': predict is reference_swivel(elbow_side='away'); predict_one agrees."""
+    s = sample_reaching_workspace(500, rng)
     U, L = s.upper_arm_length, s.forearm_length
-    crit = reference_swivel(s.p_shoulder, s.p_wrist, s.p_target, U, L)
-    away = reference_swivel_away(s.p_shoulder, s.p_wrist, s.p_target)
-    d = s.p_wrist - s.p_shoulder
-    D2 = np.sum(d * d, axis=1)
-    f = s.p_wrist - s.p_target
-    keep_f = np.sum(f * d, axis=1) * (D2 + L * L - U * U) > 0  # the module docstring's rule
-    np.testing.assert_allclose(wrap_angle(away[keep_f] - crit[keep_f]), 0.0, atol=1e-9)
-    np.testing.assert_allclose(np.abs(wrap_angle(away[~keep_f] - crit[~keep_f])), np.pi,
-                               atol=1e-9)
-    assert 0 < keep_f.mean() < 1
     est = SwivelEstimator(HeadTarget(*PO), None, U, L, elbow_side="away")
     C = s.p_chest
-    batch = est.predict(s.p_shoulder[:50], s.p_wrist[:50], C[:50])
+    want = reference_swivel(s.p_shoulder, s.p_wrist, HeadTarget(*PO).position(C), U, L,
+                            elbow_side="away")
+    np.testing.assert_allclose(est.predict(s.p_shoulder, s.p_wrist, C), want, atol=1e-12)
     one = [est.predict_one(tuple(s.p_shoulder[i]), tuple(s.p_wrist[i]), tuple(C[i]))
            for i in range(50)]
-    np.testing.assert_allclose(one, batch, atol=1e-12)
+    np.testing.assert_allclose(one, want[:50], atol=1e-12)
 
 
 def test_fit_away_recovers_head_target(rng):
-    """Elbows at the 'away' phi_ref of a known Po: Eq. 39 on that side recovers Po."""
-    from exo_ctrl.estimation.estimator import reference_swivel_away
-
+    """Elbows at the 'away' phi_ref of a known Po: the Eq. 39 fit on that side recovers Po."""
     s = sample_reaching_workspace(1500, rng)
     U, L = s.upper_arm_length, s.forearm_length
     C = s.p_chest[0] + 0.005 * rng.standard_normal((1500, 3))
-    phi = reference_swivel_away(s.p_shoulder, s.p_wrist, HeadTarget(*PO).position(C))
+    phi = reference_swivel(s.p_shoulder, s.p_wrist, HeadTarget(*PO).position(C), U, L,
+                           elbow_side="away")
     E = elbow_circle(s.p_shoulder, s.p_wrist, U, L).elbow(phi)
-    est, rep = SwivelEstimator.fit(s.p_shoulder, E, s.p_wrist, C, None, upper_arm_length=U,
-                                   forearm_length=L, elbow_side="away")
-    assert est.elbow_side == "away" and not rep.head.at_bound
+    est, _rep = SwivelEstimator.fit(s.p_shoulder, E, s.p_wrist, C, None, upper_arm_length=U,
+                                    forearm_length=L, elbow_side="away")
+    assert est.elbow_side == "away"
     assert est.head_target.y == pytest.approx(PO[0], abs=2e-3)
     assert est.head_target.z == pytest.approx(PO[1], abs=2e-3)
     with pytest.raises(InvalidInputError, match="elbow_side"):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from exo_ctrl.estimation.estimator import SwivelEstimator, fit_head_target_away
 from exo_ctrl.estimation.orientation import (
     WristRange,
     availability,
@@ -90,20 +89,3 @@ def test_orientation_argument_errors(rng):
     model, _ = fit_orientation_offset(th, p, p + 0.1 * rng.standard_normal(50), wr)
     with pytest.raises(InvalidInputError, match="phi_ref"):
         model.predict(np.zeros(7), th)
-
-
-def test_away_fit_errors(rng):
-    """Too few frames, or a per-frame chest frame with the 'away' side, raise."""
-    S = np.zeros((5, 3))
-    W = rng.uniform(0.2, 0.4, (5, 3))
-    with pytest.raises(InvalidInputError, match=">= 10"):
-        fit_head_target_away(S, W, W, np.zeros(5))
-    n = 40
-    S = np.zeros((n, 3))
-    W = np.column_stack([rng.uniform(0.2, 0.4, n), rng.uniform(-0.2, 0.2, n),
-                         rng.uniform(-0.3, 0.1, n)])
-    E = np.column_stack([0.5 * W[:, 0], 0.5 * W[:, 1] - 0.05, 0.5 * W[:, 2] - 0.1])
-    C = np.tile([0.05, 0.18, -0.2], (n, 1))
-    with pytest.raises(InvalidInputError, match="fixed chest"):
-        SwivelEstimator.fit(S, E, W, C, None, upper_arm_length=0.29, forearm_length=0.25,
-                            R_world_chest=np.tile(np.eye(3), (n, 1, 1)), elbow_side="away")

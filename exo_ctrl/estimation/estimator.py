@@ -6,16 +6,11 @@ joints 5-7 (Eqs 29-37; :mod:`exo_ctrl.estimation.orientation`). ``fit`` fits Po
 by Eq. 39 on calibration frames and then delta_phi on the residual swivel of the
 same frames. Parameters are plain JSON, validated on load (never pickle).
 
-Elbow side of phi_ref. ``elbow_side="criterion"`` (default) is
-:func:`~exo_ctrl.estimation.reference.reference_swivel`: of the two elbows whose
-plane S contains Pm, the one that maximises Eq. 26, which is the elbow pointing
-away from the target when the wrist is farther than Pm along n and toward it
-otherwise (a jump of pi when the hand passes the head, as in comb hair).
-``elbow_side="away"`` keeps the elbow on the side of f' = (W - Pm) normal to n in
-every frame: phi_ref = atan2(f . v, f . u), the printed Eq. 28 with the orientation
-of Eq. 6 (the paper's phi_ref <= 0 for its tasks); it is continuous when the hand
-passes the head. Po is then fitted by the same Eq. 39 (grid plus Nelder-Mead,
-:func:`fit_head_target_away`).
+Elbow side of phi_ref (``elbow_side``, passed to
+:func:`~exo_ctrl.estimation.reference.reference_swivel` and ``fit_head_target``):
+"criterion" takes, of the two elbows whose plane S contains Pm, the one that
+maximises Eq. 26 (a jump of pi when the hand passes the head, as in comb hair);
+"away" keeps the elbow on the side of f' (Eq. 28 as printed), continuous.
 """
 
 from __future__ import annotations
@@ -39,6 +34,7 @@ from exo_ctrl.estimation.orientation import (
     fit_orientation_offset,
 )
 from exo_ctrl.estimation.reference import (
+    ELBOW_SIDES,
     HeadTarget,
     HeadTargetFit,
     fit_head_target,
@@ -46,7 +42,7 @@ from exo_ctrl.estimation.reference import (
     reference_swivel_scalar,
 )
 from exo_ctrl.exceptions import InvalidInputError, ParameterFileError
-from exo_ctrl.swivel import SwivelFlag, swivel_frame, swivel_from_points
+from exo_ctrl.swivel import SwivelFlag, swivel_from_points
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -67,146 +63,6 @@ def wrap_angle(x: npt.ArrayLike) -> FloatArray:
     return np.where(w == -np.pi, np.pi, w)
 
 
-ELBOW_SIDES = ("criterion", "away")
-
-
-def reference_swivel_away(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
-                          p_target: npt.ArrayLike, down: npt.ArrayLike = (0.0, 0.0, -1.0)
-                          ) -> FloatArray:
-    """phi_ref with the elbow on the side of f' = (W - Pm) normal to n (Eq. 28, no pi flip).
-
-    phi = atan2(f . v, f . u) with f = W - Pm and the elbow-circle frame (u, v) of
-    Eqs 2 and 6 (u and v are normal to n, so f and f' give the same angle).
-
-    Args:
-        p_shoulder, p_wrist, p_target: S, W, Pm [m], world, (3,) or (N, 3).
-        down: Swivel reference vector a, (3,).
-
-    Returns:
-        phi_ref [rad] in (-pi, pi], shape () or (N,).
-
-    Raises:
-        InvalidInputError: Shapes or non-finite values.
-    """
-    S, bs = _validate.vectors(p_shoulder, "p_shoulder", 3)
-    W, bw = _validate.vectors(p_wrist, "p_wrist", 3)
-    P, bp = _validate.vectors(p_target, "p_target", 3)
-    S, W, P = np.broadcast_arrays(S, W, P)
-    _n, u, v, _flags = swivel_frame(S, W, down)
-    f = W - P
-    phi = np.arctan2(np.einsum("ij,ij->i", f, v), np.einsum("ij,ij->i", f, u))
-    phi = np.where(phi == -np.pi, np.pi, phi)
-    return phi if (bs or bw or bp) else phi[0]
-
-
-def _reference_away_scalar(S: tuple[float, ...], W: tuple[float, ...], P: tuple[float, ...],
-                           a: tuple[float, float, float]) -> float:
-    """:func:`reference_swivel_away` for one frame with ``math`` (away from the degenerate
-    axis-along-down case, which falls back to the batched function)."""
-    dx, dy, dz = W[0] - S[0], W[1] - S[1], W[2] - S[2]
-    D = math.sqrt(dx * dx + dy * dy + dz * dz)
-    if D < 1e-12:
-        return float(reference_swivel_away(S, W, P, a))
-    nx, ny, nz = dx / D, dy / D, dz / D
-    an = a[0] * nx + a[1] * ny + a[2] * nz
-    ux, uy, uz = a[0] - an * nx, a[1] - an * ny, a[2] - an * nz
-    un = math.sqrt(ux * ux + uy * uy + uz * uz)
-    if un < 1e-9:
-        return float(reference_swivel_away(S, W, P, a))
-    ux, uy, uz = ux / un, uy / un, uz / un
-    vx, vy, vz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
-    fx, fy, fz = W[0] - P[0], W[1] - P[1], W[2] - P[2]
-    phi = math.atan2(fx * vx + fy * vy + fz * vz, fx * ux + fy * uy + fz * uz)
-    return math.pi if phi == -math.pi else phi
-
-
-@dataclass(frozen=True)
-class AwayHeadTargetFit:
-    """Result of :func:`fit_head_target_away` (Eq. 39 for the "away" elbow side).
-
-    Attributes:
-        target: The fitted head target.  error: Mean |phi_act - phi_ref| at it [rad].
-        n_used: Frames scored.  at_bound: The optimum lies on the search region's edge.
-    """
-
-    target: HeadTarget
-    error: float
-    n_used: int
-    at_bound: bool
-
-    @property
-    def error_deg(self) -> float:
-        """:attr:`error` in degrees."""
-        return math.degrees(self.error)
-
-
-def fit_head_target_away(p_shoulder: FloatArray, p_wrist: FloatArray, p_chest: FloatArray,
-                         phi_measured: FloatArray, *, down: npt.ArrayLike = (0.0, 0.0, -1.0),
-                         R_world_chest: npt.ArrayLike | None = None,
-                         y_range: tuple[float, float] = (-0.30, 0.10),
-                         z_range: tuple[float, float] = (0.00, 0.50),
-                         grid_step: float = 0.02) -> AwayHeadTargetFit:
-    """Po = (y, z) minimising mean |phi_measured - phi_ref_away(Po)| (Eq. 39), fixed chest frame.
-
-    A grid over ``y_range`` x ``z_range`` (step ``grid_step``) refined by a bounded
-    Nelder-Mead search. With f = W - Pch - y e_y - z e_z, f . u and f . v are linear in
-    (y, z), so each grid row costs a few multiply-adds and one atan2 per frame.
-
-    Args:
-        p_shoulder, p_wrist, p_chest: Finite, well-conditioned frames [m], world, (N, 3).
-        phi_measured: Measured swivel [rad], (N,).
-        down: Swivel reference vector a, (3,).
-        R_world_chest: Fixed chest orientation (3, 3); None: upright, facing world +x.
-        y_range, z_range: Search region of Po [m] (defaults as fit_head_target).
-        grid_step: Grid spacing [m].
-
-    Returns:
-        :class:`AwayHeadTargetFit`.
-
-    Raises:
-        InvalidInputError: Fewer than 10 frames.
-    """
-    from scipy.optimize import minimize
-
-    S, _ = _validate.vectors(p_shoulder, "p_shoulder", 3)
-    W, _ = _validate.vectors(p_wrist, "p_wrist", 3)
-    C, _ = _validate.vectors(p_chest, "p_chest", 3)
-    phi = _validate.as_float_array(phi_measured, "phi_measured")
-    if S.shape[0] < 10 or phi.shape != (S.shape[0],):
-        raise InvalidInputError(f"need >= 10 frames with one swivel each, got {S.shape[0]} "
-                                f"frames and phi of shape {phi.shape}", name="p_shoulder")
-    ht0 = HeadTarget(0.0, 0.0) if R_world_chest is None else HeadTarget(0.0, 0.0, R_world_chest)
-    R = ht0.R_world_chest
-    _n, u, v, _f = swivel_frame(S, W, down)
-    g = W - C
-    ey, ez = R[:, 1], R[:, 2]
-    gu, gv = np.einsum("ij,ij->i", g, u), np.einsum("ij,ij->i", g, v)
-    yu, yv, zu, zv = u @ ey, v @ ey, u @ ez, v @ ez
-    c, s_ = np.cos(phi), np.sin(phi)
-
-    def errors(y: FloatArray, z: float) -> FloatArray:
-        X = (gu - z * zu)[None] - y[:, None] * yu[None]
-        Y = (gv - z * zv)[None] - y[:, None] * yv[None]
-        return np.abs(np.arctan2(Y * c - X * s_, X * c + Y * s_)).mean(axis=1)
-
-    ys = np.arange(y_range[0], y_range[1] + 1e-9, grid_step)
-    zs = np.arange(z_range[0], z_range[1] + 1e-9, grid_step)
-    surf = np.array([errors(ys, float(z)) for z in zs])  # (nz, ny)
-    j, i = np.unravel_index(int(np.argmin(surf)), surf.shape)
-    best = (float(surf[j, i]), float(ys[i]), float(zs[j]))
-    res = minimize(lambda x: float(errors(np.array([x[0]]), float(x[1]))[0]),
-                   np.array([best[1], best[2]]), method="Nelder-Mead",
-                   bounds=(tuple(y_range), tuple(z_range)),
-                   options={"xatol": 1e-5, "fatol": 1e-10, "maxiter": 400})
-    if float(res.fun) < best[0]:
-        best = (float(res.fun), float(res.x[0]), float(res.x[1]))
-    tol = 1e-6
-    at_bound = (abs(best[1] - y_range[0]) < tol or abs(best[1] - y_range[1]) < tol
-                or abs(best[2] - z_range[0]) < tol or abs(best[2] - z_range[1]) < tol)
-    return AwayHeadTargetFit(HeadTarget(best[1], best[2], R), best[0], int(S.shape[0]),
-                             at_bound)
-
-
 def default_head_target() -> HeadTarget:
     """The unfitted head target (:data:`DEFAULT_HEAD_TARGET_Y`, ``_Z``), upright chest."""
     return HeadTarget(y=DEFAULT_HEAD_TARGET_Y, z=DEFAULT_HEAD_TARGET_Z)
@@ -224,7 +80,7 @@ class EstimatorFitReport:
         phi_fin_mae: Mean |phi_measured - phi_fin| on the used frames [rad].
     """
 
-    head: HeadTargetFit | AwayHeadTargetFit
+    head: HeadTargetFit
     orientation: OrientationFitReport | None
     n_frames: int
     n_used: int
@@ -283,10 +139,8 @@ class SwivelEstimator:
             InvalidInputError: Shapes or non-finite values.
         """
         Pm = self.head_target.position(p_chest, R_world_chest)
-        if self.elbow_side == "away":
-            return reference_swivel_away(p_shoulder, p_wrist, Pm, self.down)
         return reference_swivel(p_shoulder, p_wrist, Pm, self.upper_arm_length,
-                                self.forearm_length, self.down)
+                                self.forearm_length, self.down, elbow_side=self.elbow_side)
 
     def predict(self, p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike, p_chest: npt.ArrayLike,
                 theta_wrist: npt.ArrayLike | None = None,
@@ -323,12 +177,9 @@ class SwivelEstimator:
         cx, cy, cz = (float(c) for c in p_chest)
         pm = (cx + y * R[0, 1] + z * R[0, 2], cy + y * R[1, 1] + z * R[1, 2],
               cz + y * R[2, 1] + z * R[2, 2])
-        if self.elbow_side == "away":
-            phi = _reference_away_scalar(tuple(p_shoulder), tuple(p_wrist), pm, self.down)
-        else:
-            phi, _flags = reference_swivel_scalar(p_shoulder, p_wrist, pm,
-                                                  self.upper_arm_length, self.forearm_length,
-                                                  self.down)
+        phi, _flags = reference_swivel_scalar(p_shoulder, p_wrist, pm, self.upper_arm_length,
+                                              self.forearm_length, self.down,
+                                              elbow_side=self.elbow_side)
         if self.orientation is None:
             return phi
         out = phi + self.orientation.predict_one(phi, theta5, theta6, theta7)
@@ -365,7 +216,7 @@ class SwivelEstimator:
             norm_rule: See :func:`~exo_ctrl.estimation.orientation.fit_weights`.
             elbow_side: "criterion" or "away" (see the module docstring).
             **head_kwargs: Passed to :func:`~exo_ctrl.estimation.reference.fit_head_target`
-                or :func:`fit_head_target_away` (y_range, z_range, grid_step).
+                (y_range, z_range, grid_step, refine).
 
         Returns:
             (estimator, :class:`EstimatorFitReport`).
@@ -408,17 +259,9 @@ class SwivelEstimator:
         use = (flags & _EXCLUDED_FLAGS) == 0
         idx, phi_m = idx[use], phi_m[use]
         R_use = None if R_rows is None else R_rows[idx]
-        head: HeadTargetFit | AwayHeadTargetFit
-        if elbow_side == "criterion":
-            head = fit_head_target(S, E, W, C, R_world_chest, upper_arm_length=upper_arm_length,
-                                   forearm_length=forearm_length, down=down, window=(0, n),
-                                   **head_kwargs)
-        else:
-            if R_rows is not None:
-                raise InvalidInputError("elbow_side='away' fits a fixed chest frame; pass one "
-                                        "(3, 3) R_world_chest", name="R_world_chest")
-            head = fit_head_target_away(S[idx], W[idx], C[idx], phi_m, down=a,
-                                        R_world_chest=R_world_chest, **head_kwargs)
+        head = fit_head_target(S, E, W, C, R_world_chest, upper_arm_length=upper_arm_length,
+                               forearm_length=forearm_length, down=down, window=(0, n),
+                               elbow_side=elbow_side, **head_kwargs)
         est = cls(head.target, None, upper_arm_length, forearm_length, a, side, elbow_side)
         phi_r = est.phi_ref(S[idx], W[idx], C[idx], R_use)
         ref_mae = float(np.mean(np.abs(wrap_angle(phi_m - phi_r))))
