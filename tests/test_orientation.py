@@ -183,3 +183,17 @@ def test_wrist_range_from_data_handles_wrap_through_pi(rng):
     assert np.allclose(np.mod(np.array(wr.neutral), 2 * np.pi), (th.max(0) + th.min(0)) / 2)
     np.testing.assert_allclose(wr.half_range, (th.max(0) - th.min(0)) / 2)
     np.testing.assert_allclose(wr.normalized(wrapped), wr.normalized(th), atol=1e-12)
+
+
+def test_swivel_bounds_do_not_split_at_pi(rng):
+    """Swivels wrapping through +-pi give bounds on one branch (a span < 1 rad, not ~2 pi)."""
+    n = 400
+    th = rng.uniform(-1, 1, size=(n, 3))
+    wr = WristRange((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    pr = np.pi - 0.05 + 0.1 * rng.standard_normal(n)
+    pm = pr + 0.2 * rng.standard_normal(n)
+    wrap = lambda x: np.mod(x + np.pi, 2 * np.pi) - np.pi  # noqa: E731
+    model, _ = fit_orientation_offset(th, wrap(pr), wrap(pm), wr)
+    assert model.phi_max - model.phi_min < 1.0
+    lo, hi = model.delta_phi_max(wrap(pr))
+    assert np.all(lo >= -1.0) and np.all(hi <= 1.0)

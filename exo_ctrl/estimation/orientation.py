@@ -12,6 +12,9 @@ offset added to the position-based reference (Eq. 24):
   map per region: below (phi_fin <= phi_ref) delta_phi_max = phi_min - phi_ref <= 0, and
   above (phi_fin > phi_ref) delta_phi_max = phi_max - phi_ref >= 0. The paper takes
   phi_min = min(phi_fin) and phi_max = 0 (lowest elbow); here both are the extremes of the
+  measured swivel over the fitting data, taken on the branch (phi_center - pi,
+  phi_center + pi] around its circular mean (so that a swivel wrapping through +-pi, as
+  in comb hair, does not give a bound near 2 pi), with phi_ref mapped onto the same branch;
   swivel over the fitting data (so the left arm and swivels above 0 work too).
 - Region rule (not stated in the paper; Fig. 12 splits its data by the sign of the
   rotation of joint 5): region "above" when ``sign * (theta_j - theta_j_ref) > 0`` for one
@@ -289,7 +292,9 @@ class OrientationOffset:
         wrist_range: Neutral and half range of joints 5-7.
         rule: The region rule.
         below: Weights of region phi_fin <= phi_ref.  above: of region phi_fin > phi_ref.
-        phi_min, phi_max: Swivel extremes [rad] bounding delta_phi (delta_phi_max, Eq. 31).
+        phi_min, phi_max: Swivel extremes [rad] bounding delta_phi (delta_phi_max, Eq. 31),
+            on the branch (phi_center - pi, phi_center + pi].
+        phi_center: Centre of that branch [rad] (circular mean of the fitting swivels).
     """
 
     wrist_range: WristRange
@@ -298,10 +303,12 @@ class OrientationOffset:
     above: WeightFit
     phi_min: float
     phi_max: float
+    phi_center: float = 0.0
 
     def delta_phi_max(self, phi_ref: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         """(below, above) delta_phi_max of Eq. 31 [rad]: min(phi_min - phi_ref, 0), max(...)."""
         p = np.asarray(phi_ref, dtype=np.float64)
+        p = self.phi_center + _wrap(p - self.phi_center)
         return np.minimum(self.phi_min - p, 0.0), np.maximum(self.phi_max - p, 0.0)
 
     def predict(self, phi_ref: npt.ArrayLike, theta_wrist: npt.ArrayLike) -> FloatArray:
@@ -342,7 +349,8 @@ class OrientationOffset:
         for i in range(3):
             d = _wrap1(t[i] - n[i]) / h[i]
             c += w[i] * d * d
-        dmax = max(self.phi_max - phi_ref, 0.0) if above else min(self.phi_min - phi_ref, 0.0)
+        p = self.phi_center + _wrap1(phi_ref - self.phi_center)
+        dmax = max(self.phi_max - p, 0.0) if above else min(self.phi_min - p, 0.0)
         x = -SIGMOID_GAIN * (c - 0.5)
         return dmax / (1.0 + math.exp(x)) if x < 700.0 else 0.0
 
@@ -357,7 +365,7 @@ class OrientationOffset:
                          "agreement": None if math.isnan(self.rule.agreement)
                          else self.rule.agreement},
                 "below": fit(self.below), "above": fit(self.above),
-                "phi_min": self.phi_min, "phi_max": self.phi_max}
+                "phi_min": self.phi_min, "phi_max": self.phi_max, "phi_center": self.phi_center}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], where: str = "orientation") -> OrientationOffset:
@@ -382,10 +390,11 @@ class OrientationOffset:
                                   _params.integer(f, "n_samples", w))
         lo = _params.number(d, "phi_min", where)
         hi = _params.number(d, "phi_max", where)
+        centre = _params.number(d, "phi_center", where)
         if not (-2 * math.pi <= lo <= hi <= 2 * math.pi):
             raise ParameterFileError(f"{where}: need -2 pi <= phi_min <= phi_max <= 2 pi, got "
                                      f"{lo}, {hi}")
-        return cls(wr, rule, fits["below"], fits["above"], lo, hi)
+        return cls(wr, rule, fits["below"], fits["above"], lo, hi, centre)
 
 
 @dataclass(frozen=True)
@@ -420,7 +429,8 @@ def fit_orientation_offset(theta_wrist: npt.ArrayLike, phi_ref: npt.ArrayLike,
             difference is taken wrapped to (-pi, pi]).
         wrist_range: Neutral and half range of joints 5-7.
         region_joint: Wrist joint of the region rule (0: theta5, 1: theta6, 2: theta7).
-        phi_bounds: (phi_min, phi_max) [rad]; None: the extremes of phi_measured.
+        phi_bounds: (phi_min, phi_max) [rad] on the branch around ``phi_center``; None: the
+            extremes of phi_measured on that branch.
         norm_rule: See :func:`fit_weights`.
 
     Returns:
@@ -443,7 +453,9 @@ def fit_orientation_offset(theta_wrist: npt.ArrayLike, phi_ref: npt.ArrayLike,
         raise InvalidInputError(f"region_joint must be 0, 1 or 2, got {region_joint!r}",
                                 name="region_joint")
     d = np.angle(np.exp(1j * (pm - pr)))
-    pm_branch = pr + d
+    centre = float(np.angle(np.mean(np.exp(1j * pm))))
+    pm_branch = centre + _wrap(pm - centre)
+    pr_branch = centre + _wrap(pr - centre)
     lo_b, hi_b = (float(pm_branch.min()), float(pm_branch.max())) if phi_bounds is None \
         else (float(phi_bounds[0]), float(phi_bounds[1]))
     if not lo_b <= hi_b:
@@ -456,8 +468,8 @@ def fit_orientation_offset(theta_wrist: npt.ArrayLike, phi_ref: npt.ArrayLike,
     sign = 1 if agree_pos >= 0.5 else -1
     agreement = agree_pos if sign == 1 else float(np.mean((-dev > 0) == is_above))
     E_all = wrist_range.normalized(th)
-    lo_max = np.minimum(lo_b - pr, 0.0)
-    hi_max = np.maximum(hi_b - pr, 0.0)
+    lo_max = np.minimum(lo_b - pr_branch, 0.0)
+    hi_max = np.maximum(hi_b - pr_branch, 0.0)
     fits = {}
     clipped = {}
     counts = {}
@@ -475,7 +487,7 @@ def fit_orientation_offset(theta_wrist: npt.ArrayLike, phi_ref: npt.ArrayLike,
         c_prime = inverse_sigmoid(np.clip(ratio, RATIO_MIN, RATIO_MAX))
         fits[key] = fit_weights(E_all[mask], c_prime, norm_rule=norm_rule)
     model = OrientationOffset(wrist_range, RegionRule(region_joint, sign, agreement),
-                              fits["below"], fits["above"], lo_b, hi_b)
+                              fits["below"], fits["above"], lo_b, hi_b, centre)
     report = OrientationFitReport(counts["below"], counts["above"], clipped["below"],
                                   clipped["above"], agreement)
     return model, report
