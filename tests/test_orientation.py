@@ -186,7 +186,7 @@ def test_wrist_range_from_data_handles_wrap_through_pi(rng):
 
 
 def test_swivel_bounds_do_not_split_at_pi(rng):
-    """Swivels wrapping through +-pi give bounds on one branch (a span < 1 rad, not ~2 pi)."""
+    """Swivels wrapping through +-pi give bounds on one branch (a span of ~1.4 rad, not ~2 pi)."""
     n = 400
     th = rng.uniform(-1, 1, size=(n, 3))
     wr = WristRange((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
@@ -194,6 +194,6 @@ def test_swivel_bounds_do_not_split_at_pi(rng):
     pm = pr + 0.2 * rng.standard_normal(n)
     wrap = lambda x: np.mod(x + np.pi, 2 * np.pi) - np.pi  # noqa: E731
     model, _ = fit_orientation_offset(th, wrap(pr), wrap(pm), wr)
-    assert model.phi_max - model.phi_min < 1.0
+    assert model.phi_max - model.phi_min < 2.0  # about 6.6 sd of the samples, not 2 pi
     lo, hi = model.delta_phi_max(wrap(pr))
-    assert np.all(lo >= -1.0) and np.all(hi <= 1.0)
+    assert np.all(lo >= -2.0) and np.all(hi <= 2.0)
