@@ -119,6 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--norm-rule", choices=("equal", "at_most"), default="equal",
                    help="lambda of Eq. 37: ||W|| = 1 exactly (default, the paper) or "
                         "||W|| <= 1 (lambda = 0 when least squares is within the bound)")
+    p.add_argument("--region-joint", choices=("5", "6", "7", "best"), default="5",
+                   help="wrist joint whose deviation from neutral picks the sigmoid region "
+                        "(default 5, the paper's Fig. 12; best: the best-agreeing joint)")
     p.add_argument("--max-gap-frames", type=int, default=DEFAULT_MAX_GAP_FRAMES,
                    help="longest marker gap filled by a cubic spline [frames]")
     p.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
@@ -215,7 +218,9 @@ def main(argv: list[str] | None = None) -> int:
     wr = WristRange.from_limits(arm) if args.wrist_range == "limits" else None
     est, rep = SwivelEstimator.fit(S, E, W, C, TH, upper_arm_length=U, forearm_length=L,
                                    down=tuple(arm.down), side=args.side, wrist_range=wr,
-                                   norm_rule=args.norm_rule, elbow_side=args.elbow_side)
+                                   norm_rule=args.norm_rule, elbow_side=args.elbow_side,
+                                   region_joint=None if args.region_joint == "best"
+                                   else int(args.region_joint) - 5)
     est0 = SwivelEstimator(default_head_target(), None, U, L, tuple(arm.down), args.side,
                            args.elbow_side)
     y_rng, z_rng = (-0.30, 0.10), (0.00, 0.50)
@@ -292,8 +297,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"delta_phi: W_below = {np.round(ow.below.weights, 3).tolist()} (lambda "
               f"{ow.below.lam:.3g}), W_above = {np.round(ow.above.weights, 3).tolist()} "
               f"(lambda {ow.above.lam:.3g}); clipped {o.n_clipped_below}/{o.n_below} and "
-              f"{o.n_clipped_above}/{o.n_above}; region rule (joint 5) agreement "
-              f"{o.rule_agreement:.2f}")
+              f"{o.n_clipped_above}/{o.n_above}; region rule (joint {ow.rule.joint + 5}) "
+              f"agreement {o.rule_agreement:.2f}")
     print(f"human IK: {model['ik_frames_solved']} frames, within UL-EXO7 limits "
           f"{model['fraction_within_ul_exo7_limits']:.3f} (per joint "
           f"{np.round(model['fraction_within_limits_per_joint'], 3).tolist()}); elbow "

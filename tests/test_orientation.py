@@ -197,3 +197,13 @@ def test_swivel_bounds_do_not_split_at_pi(rng):
     assert model.phi_max - model.phi_min < 2.0  # about 6.6 sd of the samples, not 2 pi
     lo, hi = model.delta_phi_max(wrap(pr))
     assert np.all(lo >= -2.0) and np.all(hi <= 2.0)
+
+
+def test_region_rule_best_joint_is_found(rng):
+    """With region_joint=None the rule picks the wrist joint that separates the regions."""
+    wr, th, phi_ref, phi, _lo, _hi = _synthetic(rng, 800)
+    th = th[:, [1, 0, 2]]  # the deciding joint (theta5 in _synthetic) is now the second
+    wr = WristRange((wr.neutral[1], wr.neutral[0], wr.neutral[2]),
+                    (wr.half_range[1], wr.half_range[0], wr.half_range[2]))
+    model, rep = fit_orientation_offset(th, phi_ref, phi, wr, region_joint=None)
+    assert model.rule.joint == 1 and model.rule.sign == -1 and rep.rule_agreement == 1.0

@@ -197,7 +197,7 @@ class SwivelEstimator:
             upper_arm_length: float, forearm_length: float,
             R_world_chest: npt.ArrayLike | None = None,
             down: npt.ArrayLike = (0.0, 0.0, -1.0), side: str = "right",
-            wrist_range: WristRange | None = None, region_joint: int = 0,
+            wrist_range: WristRange | None = None, region_joint: int | None = 0,
             norm_rule: str = "equal", elbow_side: str = "criterion",
             **head_kwargs: Any) -> tuple[SwivelEstimator, EstimatorFitReport]:
         """Fit Po (Eq. 39) and then delta_phi (Eqs 32-37) on calibration frames.
@@ -212,7 +212,7 @@ class SwivelEstimator:
             down: Swivel reference vector a, (3,).
             side: "right" or "left".
             wrist_range: Neutral and range of joints 5-7; None: from ``theta_wrist``.
-            region_joint: Wrist joint of the region rule (0: theta5).
+            region_joint: Wrist joint of the region rule (0: theta5; None: best agreeing).
             norm_rule: See :func:`~exo_ctrl.estimation.orientation.fit_weights`.
             elbow_side: "criterion" or "away" (see the module docstring).
             **head_kwargs: Passed to :func:`~exo_ctrl.estimation.reference.fit_head_target`

@@ -417,9 +417,10 @@ class OrientationFitReport:
 
 def fit_orientation_offset(theta_wrist: npt.ArrayLike, phi_ref: npt.ArrayLike,
                            phi_measured: npt.ArrayLike, wrist_range: WristRange, *,
-                           region_joint: int = 0, phi_bounds: tuple[float, float] | None = None,
-                           norm_rule: str = "equal") -> tuple[OrientationOffset,
-                                                              OrientationFitReport]:
+                           region_joint: int | None = 0,
+                           phi_bounds: tuple[float, float] | None = None,
+                           norm_rule: str = "equal",
+                           ) -> tuple[OrientationOffset, OrientationFitReport]:
     """Fit the two-region delta_phi map from recorded wrist angles and swivels (Eqs 31-37).
 
     Args:
@@ -428,7 +429,8 @@ def fit_orientation_offset(theta_wrist: npt.ArrayLike, phi_ref: npt.ArrayLike,
         phi_measured: Measured swivel [rad], shape (N,) (same branch as phi_ref: the
             difference is taken wrapped to (-pi, pi]).
         wrist_range: Neutral and half range of joints 5-7.
-        region_joint: Wrist joint of the region rule (0: theta5, 1: theta6, 2: theta7).
+        region_joint: Wrist joint of the region rule (0: theta5, the paper's Fig. 12;
+            1: theta6; 2: theta7); None: the joint whose rule agrees best with the data.
         phi_bounds: (phi_min, phi_max) [rad] on the branch around ``phi_center``; None: the
             extremes of phi_measured on that branch.
         norm_rule: See :func:`fit_weights`.
@@ -449,8 +451,8 @@ def fit_orientation_offset(theta_wrist: npt.ArrayLike, phi_ref: npt.ArrayLike,
                                 f"{pr.shape} and {pm.shape}", name="phi_ref")
     _validate.check_finite(pr, "phi_ref")
     _validate.check_finite(pm, "phi_measured")
-    if region_joint not in (0, 1, 2):
-        raise InvalidInputError(f"region_joint must be 0, 1 or 2, got {region_joint!r}",
+    if region_joint not in (0, 1, 2, None):
+        raise InvalidInputError(f"region_joint must be 0, 1, 2 or None, got {region_joint!r}",
                                 name="region_joint")
     d = np.angle(np.exp(1j * (pm - pr)))
     centre = float(np.angle(np.mean(np.exp(1j * pm))))
@@ -463,10 +465,15 @@ def fit_orientation_offset(theta_wrist: npt.ArrayLike, phi_ref: npt.ArrayLike,
                                 name="phi_bounds")
     is_above = d > 0.0
     # Region rule: the polarity of joint j's deviation that best matches the true region.
-    dev = _wrap(th[:, region_joint] - wrist_range.neutral[region_joint])
-    agree_pos = float(np.mean((dev > 0) == is_above))
-    sign = 1 if agree_pos >= 0.5 else -1
-    agreement = agree_pos if sign == 1 else float(np.mean((-dev > 0) == is_above))
+    rules = []
+    for j in (0, 1, 2) if region_joint is None else (region_joint,):
+        dev = _wrap(th[:, j] - wrist_range.neutral[j])
+        agree_pos = float(np.mean((dev > 0) == is_above))
+        sign = 1 if agree_pos >= 0.5 else -1
+        agreement = agree_pos if sign == 1 else float(np.mean((-dev > 0) == is_above))
+        rules.append((agreement, -j, sign))
+    agreement, neg_j, sign = max(rules)
+    region_joint = -neg_j
     E_all = wrist_range.normalized(th)
     lo_max = np.minimum(lo_b - pr_branch, 0.0)
     hi_max = np.maximum(hi_b - pr_branch, 0.0)
