@@ -376,24 +376,27 @@ def _plots(args: argparse.Namespace, series: dict[str, Any], phi_const: float) -
             continue
         t, ref, fin, ref0 = rows[0]
         fig, ax = plt.subplots(figsize=(8, 3.5))
-        base = t.phi
-        unwrap = np.degrees(np.unwrap(base))
+        # one branch for every series: (c - 180, c + 180] deg around the trial's mean swivel
+        c = _circular_mean(t.phi[t.usable]) if t.usable.any() else 0.0
 
-        ax.plot(t.time, unwrap, "k-", lw=2, label="measured")
-        # each estimate is drawn on the measured swivel's unwrapped branch
+        def branch(y: np.ndarray, c: float = c) -> np.ndarray:
+            return np.degrees(c + wrap_angle(y - c))
+
+        meas = branch(t.phi)
+        ax.plot(t.time, meas, "k-", lw=2, label="measured")
         for y, kw in ((ref, {"color": "C0", "lw": 1.2, "label": "phi_ref"}),
                       (fin, {"color": "C3", "lw": 1.2, "ls": "--", "label": "phi_fin"}),
                       (ref0, {"color": "C2", "lw": 0.8, "ls": ":",
                               "label": "phi_ref, default Po"}),
-                      (np.full_like(base, phi_const), {"color": "0.5", "lw": 0.8,
-                                                        "label": "constant"})):
-            ax.plot(t.time, np.degrees(wrap_angle(y - base)) + unwrap, **kw)
+                      (np.full_like(t.phi, phi_const), {"color": "0.5", "lw": 0.8,
+                                                         "label": "constant"})):
+            ax.plot(t.time, branch(y), **kw)
         if t.calib.any():
             tc = t.time[t.calib]
             ax.axvspan(tc.min(), tc.max(), color="0.9", label="calibration")
         bad = ~t.usable
         if bad.any():
-            ax.plot(t.time[bad], unwrap[bad], "x", color="C1", ms=3, label="not scored")
+            ax.plot(t.time[bad], meas[bad], "x", color="C1", ms=3, label="not scored")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("swivel angle [deg]")
         ax.set_title(f"{t.label}: {TASKS[task]}")
