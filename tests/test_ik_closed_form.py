@@ -246,7 +246,7 @@ def test_respect_limits_filters_and_reports(arm, rng):
         sol = solve_ik(arm, T[i], phi[i])
         assert np.all(arm.within_limits(sol.solutions))
         assert len(sol.branches) == len(sol.solutions) >= 1
-        assert np.array_equal(sol.within_limits, arm.within_limits(sol.all_solutions))
+        assert sol.within_limits == tuple(bool(x) for x in arm.within_limits(sol.all_solutions))
         assert set(sol.branches) <= set(sol.all_branches) <= set(BRANCHES)
         assert sol.branch == sol.branches[sol.index]
         np.testing.assert_array_equal(sol.q, sol.solutions[sol.index])

@@ -126,8 +126,8 @@ class IKSolution:
         index: Row of ``q`` in ``solutions``.
         all_solutions: Every distinct real solution, limits ignored, shape (m, 7).
         all_branches: Labels of the rows of ``all_solutions``.
-        within_limits: Whether each row of ``all_solutions`` is within the limits, (m,).
-        flags: :class:`IKFlag` bits of each row of ``all_solutions``, shape (m,).
+        within_limits: Whether each row of ``all_solutions`` is within the limits (m bools).
+        flags: :class:`IKFlag` bits of each row of ``all_solutions`` (m ints).
         distance: Shoulder-wrist distance |W - S| [m].
         p_world_wrist: Wrist centre W [m], shape (3,).
         p_world_elbow: Elbow centre Pe(phi) of Eq. 6 [m], shape (3,).
@@ -139,16 +139,22 @@ class IKSolution:
     index: int
     all_solutions: FloatArray
     all_branches: tuple[str, ...]
-    within_limits: BoolArray
-    flags: IntArray
+    within_limits: tuple[bool, ...]
+    flags: tuple[int, ...]
     distance: float
     p_world_wrist: FloatArray
     p_world_elbow: FloatArray
 
     def __post_init__(self) -> None:
-        for name in ("q", "solutions", "all_solutions", "within_limits", "flags",
-                     "p_world_wrist", "p_world_elbow"):
+        for name in ("q", "solutions", "all_solutions", "p_world_wrist", "p_world_elbow"):
             getattr(self, name).setflags(write=False)
+
+    @classmethod
+    def _trusted(cls, **fields: object) -> IKSolution:
+        """Build from read-only arrays without the dataclass machinery (the scalar hot path)."""
+        self = object.__new__(cls)
+        self.__dict__.update(fields)
+        return self
 
     @property
     def branch(self) -> str:
@@ -657,8 +663,15 @@ def _make_solution_scalar(arm: Arm, c: IKConstants, q: list, valid: list, flags:
         dists = [_wrapped_sq(keep_q[ti], ref) for ti in sel]
         best = dists.index(min(dists))
     all_q = np.array(keep_q)
-    sols = all_q[sel] if len(sel) != len(keep_q) else all_q
-    return IKSolution(q=sols[best], solutions=sols, branches=tuple(keep_l[t] for t in sel),
-                      index=best, all_solutions=all_q, all_branches=tuple(keep_l),
-                      within_limits=np.array(keep_w), flags=np.array(keep_f, dtype=np.int64),
-                      distance=D, p_world_wrist=np.array(W), p_world_elbow=np.array(Pe))
+    all_q.setflags(write=False)
+    if len(sel) != len(keep_q):
+        sols = all_q[sel]
+        sols.setflags(write=False)
+    else:
+        sols = all_q
+    points = np.array((W, Pe))
+    points.setflags(write=False)
+    return IKSolution._trusted(
+        q=sols[best], solutions=sols, branches=tuple(keep_l[t] for t in sel), index=best,
+        all_solutions=all_q, all_branches=tuple(keep_l), within_limits=tuple(keep_w),
+        flags=tuple(keep_f), distance=D, p_world_wrist=points[0], p_world_elbow=points[1])

@@ -1,0 +1,208 @@
+"""Benchmarks of the closed-form swivel IK, beside Pinocchio FK and the peer library ssik.
+
+Figures: scalar ``solve_ik`` (all 8 branches) per call, with and without q_ref;
+its pure-math core alone; ``solve_ik_batch`` and ``solve_ik_branches_batch`` at
+N = 100,000 in poses per second; ssik's Python ``Manipulator.solve`` and its
+native ``self_motion(T)`` plus one chart evaluation ``chart.q(t)`` per pose
+(ssik's swivel is the paper's plus pi). Both libraries' accuracy is measured
+on the same poses through Pinocchio FK and exo_ctrl's swivel angle.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+import exo_ctrl
+from exo_ctrl.ik import _scalar
+from exo_ctrl.ik.closed_form import _scalar_constants
+
+GOAL_SCALAR_US = 30.0
+GOAL_BATCH_RATE = 1_000_000.0
+PICO = 1e12  # accuracy rows in pm / prad, so that the table's 3 decimals show them
+
+
+def _wrap(x: np.ndarray) -> np.ndarray:
+    return np.angle(np.exp(1j * np.asarray(x)))
+
+
+def _accuracy(arm: exo_ctrl.Arm, Q: np.ndarray, T: np.ndarray, phi: np.ndarray
+              ) -> tuple[float, float, float]:
+    """Max position [m], rotation [rad] and swivel [rad] error of rows Q against (T, phi)."""
+    ok = np.all(np.isfinite(Q), axis=1)
+    Q, T, phi = Q[ok], T[ok], phi[ok]
+    Tq = exo_ctrl.forward_kinematics(arm, Q)
+    dp = np.linalg.norm(Tq[:, :3, 3] - T[:, :3, 3], axis=1).max()
+    dr = (np.linalg.norm(Tq[:, :3, :3] - T[:, :3, :3], axis=(1, 2)) / np.sqrt(2.0)).max()
+    dphi = np.abs(_wrap(exo_ctrl.swivel_angle(arm, Q) - phi)).max()
+    return float(dp), float(dr), float(dphi)
+
+
+def _median_over_poses(fn, poses, median_time_us, budget_s: float = 0.05) -> float:
+    return float(np.median([median_time_us(lambda p=p: fn(*p), repeat=5, budget_s=budget_s)
+                            for p in poses]))
+
+
+def run(ctx) -> list:
+    """Rows of the IK benchmark (see the module docstring)."""
+    from bench import Row, median_time_us  # provided by scripts/bench.py
+
+    arm = ctx.arm
+    rng = ctx.rng
+    rows: list = []
+    n_poses = 20 if ctx.quick else 200
+    q = arm.random_configurations(n_poses, rng)
+    T = exo_ctrl.forward_kinematics(arm, q)
+    phi = np.asarray(exo_ctrl.swivel_angle(arm, q))
+    timed = [(T[i], float(phi[i])) for i in range(min(n_poses, 5 if ctx.quick else 20))]
+
+    # --- exo_ctrl scalar -------------------------------------------------------
+    t_scalar = _median_over_poses(lambda Ti, p: exo_ctrl.solve_ik(arm, Ti, p), timed,
+                                  median_time_us)
+    t_ref = _median_over_poses(
+        lambda Ti, p: exo_ctrl.solve_ik(arm, Ti, p, q_ref=q[0]), timed, median_time_us)
+    c, k = _scalar_constants(arm)
+    core = [(k, Ti.tolist(), p, (0.0,) * 7) for Ti, p in timed]
+    t_core = _median_over_poses(_scalar.branches, core, median_time_us)
+
+    # --- exo_ctrl batch --------------------------------------------------------
+    n_batch = 5_000 if ctx.quick else 100_000
+    qb = arm.random_configurations(n_batch, rng)
+    Tb = exo_ctrl.forward_kinematics(arm, qb)
+    phib = np.asarray(exo_ctrl.swivel_angle(arm, qb))
+    exo_ctrl.solve_ik_batch(arm, Tb[:10], phib[:10])
+
+    def best_of(fn, reps: int = 3) -> float:
+        ts = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+        return min(ts)
+
+    t_batch = best_of(lambda: exo_ctrl.solve_ik_batch(arm, Tb, phib))
+    t_batch_ref = best_of(lambda: exo_ctrl.solve_ik_batch(arm, Tb, phib, q_ref=qb))
+    t_branches = best_of(lambda: exo_ctrl.solve_ik_branches_batch(arm, Tb, phib))
+    t_validate = best_of(lambda: exo_ctrl._validate.poses(Tb))
+
+    # --- accuracy of exo_ctrl on the n_poses poses -----------------------------
+    Q, valid = exo_ctrl.solve_ik_branches_batch(arm, T, phi)
+    exo_acc = _accuracy(arm, Q.reshape(-1, 7), np.repeat(T, 8, axis=0), np.repeat(phi, 8))
+    exo_found = float(np.mean(np.abs(_wrap(Q - q[:, None])).max(axis=2).min(axis=1) < 1e-9))
+
+    # --- ssik -------------------------------------------------------------------
+    ss = _ssik_figures(arm, T, phi, q, timed, median_time_us, ctx.quick)
+
+    def vs(t_us: float) -> str:
+        parts = []
+        if ss.get("solve_us"):
+            parts.append(f"{ss['solve_us'] / t_us:,.0f}x faster than ssik solve")
+        if ss.get("chart_us"):
+            parts.append(f"{ss['chart_us'] / t_us:.2f}x ssik self_motion+q")
+        return "; ".join(parts)
+
+    rows.append(Row("ik", "solve_ik, one pose, all 8 branches", t_scalar, "us",
+                    ctx.ratio(t_scalar), f"<= {GOAL_SCALAR_US:.0f} us", vs(t_scalar)))
+    rows.append(Row("ik", "solve_ik with q_ref", t_ref, "us", ctx.ratio(t_ref), "", vs(t_ref)))
+    rows.append(Row("ik", "  of which pure-math core (_scalar.branches)", t_core, "us",
+                    ctx.ratio(t_core), "", "rest: validation + IKSolution arrays"))
+    for name, t in ((f"solve_ik_batch N={n_batch}", t_batch),
+                    (f"solve_ik_batch N={n_batch}, q_ref (N,7)", t_batch_ref),
+                    (f"solve_ik_branches_batch N={n_batch}", t_branches)):
+        rate = n_batch / t
+        per = t / n_batch * 1e6
+        rows.append(Row("ik", name, rate, "poses/s", None,
+                        f">= {GOAL_BATCH_RATE:,.0f}/s" if "solve_ik_batch" in name else "",
+                        f"{per:.3f} us/pose = {ctx.ratio(per):.2f} x FK; " + vs(per)))
+    rows.append(Row("ik", f"  of which _validate.poses N={n_batch}", t_validate / n_batch * 1e6,
+                    "us", ctx.ratio(t_validate / n_batch * 1e6), "", "per pose"))
+    rows.append(Row("ik", f"exo_ctrl accuracy, {n_poses} poses x 8 branches: position",
+                    exo_acc[0] * PICO, "pm", None, "<= 100 pm", f"q among branches: "
+                    f"{exo_found:.1%}; max {exo_acc[0]:.2g} m"))
+    rows.append(Row("ik", "exo_ctrl accuracy: rotation", exo_acc[1] * PICO, "prad", None,
+                    "<= 100 prad", f"max {exo_acc[1]:.2g} rad"))
+    rows.append(Row("ik", "exo_ctrl accuracy: swivel", exo_acc[2] * PICO, "prad", None,
+                    "<= 100 prad", f"max {exo_acc[2]:.2g} rad"))
+    if ss.get("error"):
+        rows.append(Row("ik", "ssik", float("nan"), "-", None, "", ss["error"]))
+        return rows
+    rows.append(Row("ik", "ssik Manipulator.solve (Python), one pose", ss["solve_us"], "us",
+                    ctx.ratio(ss["solve_us"]), "", f"{ss['solve_count']:.1f} solutions/pose"))
+    rows.append(Row("ik", "ssik native self_motion(T) + one chart.q(t)", ss["chart_us"], "us",
+                    ctx.ratio(ss["chart_us"]), "", f"self_motion alone {ss['sm_us']:.1f} us"))
+    rows.append(Row("ik", "ssik self_motion + charts[k].q(t) (public, all charts)",
+                    ss["charts_us"], "us", ctx.ratio(ss["charts_us"]), "",
+                    "enumerating .charts computes every domain"))
+    rows.append(Row("ik", f"ssik accuracy, {n_poses} poses x 8 charts at psi=phi+pi: position",
+                    ss["acc"][0] * PICO, "pm", None, "", f"q among charts: {ss['found']:.1%}; "
+                    f"max {ss['acc'][0]:.2g} m"))
+    rows.append(Row("ik", "ssik accuracy: rotation", ss["acc"][1] * PICO, "prad", None, "",
+                    f"max {ss['acc'][1]:.2g} rad"))
+    rows.append(Row("ik", "ssik accuracy: swivel (as phi = psi - pi)", ss["acc"][2] * PICO,
+                    "prad", None, "", f"max {ss['acc'][2]:.2g} rad"))
+    rows.append(Row("ik", "ssik solve accuracy: position", ss["solve_acc"][0] * PICO, "pm",
+                    None, "", f"rotation {ss['solve_acc'][1]:.2g} rad"))
+    return rows
+
+
+def _ssik_figures(arm, T, phi, q, timed, median_time_us, quick: bool) -> dict:
+    """Timings and accuracy of ssik on the same poses; {'error': ...} if it is unavailable."""
+    try:
+        import ssik
+    except ImportError:
+        return {"error": "ssik not installed (pip install 'ssik[urdf]', a benchmark-only extra)"}
+    try:
+        m = ssik.Manipulator.from_urdf(arm.urdf_path, base="base_link", ee=arm.tool_frame)
+    except Exception as err:  # noqa: BLE001  (a peer library's own errors)
+        return {"error": f"ssik cannot load {arm.urdf_path}: {err}"}
+    if np.abs(m.fk(q[0]) - T[0]).max() > 1e-9:
+        return {"error": "ssik's base/tool frames differ from exo_ctrl's; not comparable"}
+    out: dict = {}
+    n_solve = 3 if quick else 10
+    ts, counts, sol_q, sol_T = [], [], [], []
+    for i in range(n_solve):
+        t0 = time.perf_counter()
+        sols = m.solve(T[i])
+        ts.append(time.perf_counter() - t0)
+        counts.append(len(sols))
+        for s in sols:
+            sol_q.append(s.q)
+            sol_T.append(T[i])
+    out["solve_us"] = float(np.median(ts) * 1e6)
+    out["solve_count"] = float(np.mean(counts))
+    sq = np.array(sol_q)
+    if len(sq):
+        Tq = exo_ctrl.forward_kinematics(arm, sq)
+        sT = np.array(sol_T)
+        out["solve_acc"] = (float(np.linalg.norm(Tq[:, :3, 3] - sT[:, :3, 3], axis=1).max()),
+                            float((np.linalg.norm(Tq[:, :3, :3] - sT[:, :3, :3], axis=(1, 2))
+                                   / np.sqrt(2.0)).max()))
+    else:
+        out["solve_acc"] = (float("nan"), float("nan"))
+    # native self-motion + one chart evaluation at psi = phi + pi
+    sm0 = m.self_motion(timed[0][0])
+    k = 0
+    out["chart_us"] = float(np.median([median_time_us(
+        lambda Ti=Ti, p=p: m.self_motion(Ti)._chart(k).q(p + np.pi), repeat=5, budget_s=0.05)
+        for Ti, p in timed]))
+    out["sm_us"] = float(np.median([median_time_us(lambda Ti=Ti: m.self_motion(Ti), repeat=5,
+                                                   budget_s=0.05) for Ti, _ in timed]))
+    out["charts_us"] = float(np.median([median_time_us(
+        lambda Ti=Ti, p=p: m.self_motion(Ti).charts[0].q(p + np.pi), repeat=3, budget_s=0.05)
+        for Ti, p in timed[:5]]))
+    del sm0
+    # accuracy: every chart at every pose
+    rows_q, rows_T, rows_phi, found = [], [], [], []
+    for i in range(len(T)):
+        sm = m.self_motion(T[i])
+        qs = np.array([ch.q(phi[i] + np.pi) for ch in sm.charts])
+        rows_q.append(qs)
+        rows_T.append(np.repeat(T[i][None], len(qs), axis=0))
+        rows_phi.append(np.full(len(qs), phi[i]))
+        ok = np.all(np.isfinite(qs), axis=1)
+        found.append(bool(ok.any() and np.abs(_wrap(qs[ok] - q[i])).max(axis=1).min() < 1e-9))
+    out["acc"] = _accuracy(arm, np.concatenate(rows_q), np.concatenate(rows_T),
+                           np.concatenate(rows_phi))
+    out["found"] = float(np.mean(found))
+    return out
