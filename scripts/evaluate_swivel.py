@@ -303,7 +303,10 @@ def main(argv: list[str] | None = None) -> int:
           f"{model['fraction_within_ul_exo7_limits']:.3f} (per joint "
           f"{np.round(model['fraction_within_limits_per_joint'], 3).tolist()}); elbow "
           f"residual median {model['elbow_residual_median_m'] * 1000:.1f} mm, "
-          f"p95 {model['elbow_residual_p95_m'] * 1000:.1f} mm")
+          f"p95 {model['elbow_residual_p95_m'] * 1000:.1f} mm; hand pose residual max "
+          f"{model['hand_position_residual_max_m'] * 1000:.2g} mm, "
+          f"{model['hand_angle_residual_max_deg']:.2g} deg; wrist targets moved into reach "
+          f"{model['ik_wrist_targets_clamped_into_reach']}")
     ext_col = args.exclude_extended_deg > 0
     head = (f"{'task':<14}{'frames':>7}{'ill':>6}{'gaps':>6}" + (f"{'ext':>6}" if ext_col else "")
             + f"   {'constant':<12}"
