@@ -509,3 +509,34 @@ def test_branches_are_continuous_in_swivel(any_arm, rng):
     assert np.percentile(steps.max(axis=2), 99.9) < 0.01
     # wrapped steps are small everywhere away from singular crossings
     assert (steps.max(axis=2) > 0.05).sum() <= 8
+
+
+def test_ik_subproblems_match_the_generic_ones(any_arm, rng):
+    """The IK's specialised subproblem-2 steps (shoulder on Pe0, wrist on P7) give the angles
+    of the generic subproblem2, fed with targets read from Pinocchio (Eqs 8, 22)."""
+    from exo_ctrl.ik.subproblems import subproblem2
+
+    arm = any_arm
+    q = arm.random_configurations(200, rng)
+    q = q[_singular_measure(arm, q) > 1e-2]
+    T = forward_kinematics(arm, q)
+    Q, _ = solve_ik_branches_batch(arm, T, swivel_angle(arm, q))
+    data = arm.create_data()
+    pin.forwardKinematics(arm.model, data, np.zeros(7))
+    R4_0 = data.oMi[4].rotation.copy()
+    w = arm.axes
+    p_sh = w[2] * np.sign(np.dot(w[2], arm.p_world_elbow0 - arm.p_world_shoulder))
+    for i in range(len(q)):
+        J = pin.computeJointJacobians(arm.model, data, q[i])
+        d_sh = J[3:, 2] * np.sign(np.dot(w[2], p_sh))  # world axis 3 = R12 w3
+        R1234 = data.oMi[4].rotation @ R4_0.T
+        d_w = R1234.T @ J[3:, 6]  # R567 w7
+        sh = subproblem2(w[0], w[1], p_sh, d_sh)
+        wr = subproblem2(w[4], w[5], w[6], d_w)
+        b = int(np.argmin(np.abs(_wrap(Q[i] - q[i])).max(axis=1)))
+        s_col = (b >> 2) & 1  # column 0 = "+" sign of Eq. 14, as the branch label
+        w_col = b & 1
+        np.testing.assert_allclose(_wrap(Q[i, b, :2] - [sh.theta_i[0, s_col],
+                                                        sh.theta_j[0, s_col]]), 0, atol=1e-9)
+        np.testing.assert_allclose(_wrap(Q[i, b, 4:6] - [wr.theta_i[0, w_col],
+                                                         wr.theta_j[0, w_col]]), 0, atol=1e-9)

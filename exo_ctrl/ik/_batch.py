@@ -10,6 +10,7 @@ products; no Python loop runs over the poses.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -41,8 +42,8 @@ def _wrap(x: FloatArray, mid: float) -> FloatArray:
     return mid + d - _TWO_PI * np.ceil((d - math.pi) / _TWO_PI)
 
 
-def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tuple:
-    """Every branch of N poses (the batch twin of ``_scalar.branches``).
+def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Components:
+    """Every branch of N poses (the batch twin of ``_scalar.branches``), per joint.
 
     Args:
         k: Constants from :func:`exo_ctrl.ik._scalar.build`.
@@ -51,9 +52,8 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
         q_def: Values for undetermined joints [rad], shape (N, 7).
 
     Returns:
-        (q, valid, flags, D, in_reach, W, Pe): q (N, 8, 7) wrapped, branch order
-        index = 4 shoulder + 2 elbow + wrist; valid (N, 8); flags (N, 8) int; D (N,);
-        in_reach (N,); W, Pe (N, 3).
+        The :class:`Components` (joint values wrapped); :func:`assemble` gives
+        q (N, 8, 7) in branch order 4 shoulder + 2 elbow + wrist.
     """
     flat, vec = k
     (S0, S1, S2, a0, a1, a2, b0, b1, b2, t0, t1, t2, U, h, r_w, ca0, sa0, alpha0, D2min,
@@ -261,21 +261,152 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
     u5_ = (1.0 - c5) * w56
     th7 = np.arctan2(c5 * b670 + s5 * b671 + u5_ * b672,
                      (c5 * b60 + s5 * b61 + u5_ * b62) - (c5 * w6d + s5 * dcw + u5_ * w5d) * w76)
-    # ---- assemble (7, s, e, w, N) -> (N, 8, 7)
-    qT = np.empty((7, 2, 2, 2, N))
-    qT[0] = _wrap(th1, mid0)[:, :, None, :]
-    qT[1] = _wrap(th2, mid1)[:, :, None, :]
-    qT[2] = _wrap(th3, mid2)[:, :, None, :]
-    qT[3] = th4[None, :, None, :]
-    qT[4] = _wrap(th5, mid4).transpose(1, 0, 2)[None]
-    qT[5] = _wrap(th6, mid5).transpose(1, 0, 2)[None]
-    qT[6] = _wrap(th7, mid6).transpose(1, 0, 2)[None]
-    q = np.ascontiguousarray(qT.reshape(7, 8, N).transpose(2, 1, 0))
     ok = in_reach & sh_ok & wr_ok  # (2e, N)
-    valid = np.broadcast_to(ok[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
-    flags = np.broadcast_to(fl[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
     W = np.stack([Wx, Wy, Wz], axis=-1)
-    return q, np.ascontiguousarray(valid), np.ascontiguousarray(flags), D, in_reach, W, Pe
+    th = (_wrap(th1, mid0), _wrap(th2, mid1), _wrap(th3, mid2), th4,
+          _wrap(th5, mid4), _wrap(th6, mid5), _wrap(th7, mid6))
+    return Components(th, ok, fl, D, in_reach, W, Pe)
+
+
+class Components(NamedTuple):
+    """Per-joint solution arrays of a chunk, before assembly into (N, 8, 7).
+
+    ``theta[0..2]`` (joints 1-3) have shape (2 shoulder, 2 elbow, N), ``theta[3]``
+    (2 elbow, N), ``theta[4..6]`` (2 wrist, 2 elbow, N); ``ok`` and ``flags`` (2 elbow, N).
+    """
+
+    theta: tuple
+    ok: npt.NDArray[np.bool_]
+    flags: npt.NDArray[np.int64]
+    D: FloatArray
+    in_reach: npt.NDArray[np.bool_]
+    W: FloatArray
+    Pe: FloatArray
+
+
+def assemble(c: Components) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.int64]]:
+    """q (N, 8, 7), valid (N, 8), flags (N, 8) in branch order 4 shoulder + 2 elbow + wrist."""
+    th1, th2, th3, th4, th5, th6, th7 = c.theta
+    N = th4.shape[1]
+    qT = np.empty((7, 2, 2, 2, N))
+    qT[0] = th1[:, :, None, :]
+    qT[1] = th2[:, :, None, :]
+    qT[2] = th3[:, :, None, :]
+    qT[3] = th4[None, :, None, :]
+    qT[4] = th5.transpose(1, 0, 2)[None]
+    qT[5] = th6.transpose(1, 0, 2)[None]
+    qT[6] = th7.transpose(1, 0, 2)[None]
+    q = np.ascontiguousarray(qT.reshape(7, 8, N).transpose(2, 1, 0))
+    valid = np.broadcast_to(c.ok[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
+    flags = np.broadcast_to(c.flags[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
+    return q, np.ascontiguousarray(valid), np.ascontiguousarray(flags)
+
+
+def _in_range(x: FloatArray, lo: float, hi: float) -> npt.NDArray[np.bool_]:
+    return (x >= lo) & (x <= hi)
+
+
+def _sq_wrapped(x: FloatArray) -> FloatArray:
+    x = x - _TWO_PI * np.rint(x / _TWO_PI)
+    return x * x
+
+
+def select(c: Components, lower: FloatArray, upper: FloatArray, tol: float,
+           respect_limits: bool, q_ref: FloatArray | None, natural: int
+           ) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """The commanded solution per pose, without assembling every branch.
+
+    Candidates are the valid branches (within the limits, to ``tol``, if
+    ``respect_limits``); the pick is the candidate nearest to ``q_ref`` (angle-wrapped
+    squared distance), or without it the natural branch if a candidate, else the
+    candidate nearest to the natural branch's values. The distance and limit tests are
+    sums and products of per-joint terms, evaluated on the per-joint arrays.
+
+    Returns:
+        (q, found, any_valid): q (N, 7) (rows without a candidate are undefined and are
+        replaced by the caller), whether a candidate exists, whether any branch is valid.
+    """
+    th = c.theta
+    N = th[3].shape[1]
+    lo = lower - tol
+    hi = upper + tol
+    valid8 = np.broadcast_to(c.ok[None, :, None, :], (2, 2, 2, N))
+    if respect_limits:
+        sh_in = _in_range(th[0], lo[0], hi[0]) & _in_range(th[1], lo[1], hi[1]) \
+            & _in_range(th[2], lo[2], hi[2])
+        e_in = _in_range(th[3], lo[3], hi[3])
+        wr_in = _in_range(th[4], lo[4], hi[4]) & _in_range(th[5], lo[5], hi[5]) \
+            & _in_range(th[6], lo[6], hi[6])
+        cand = valid8 & sh_in[:, :, None, :] & e_in[None, :, None, :] \
+            & wr_in.transpose(1, 0, 2)[None]
+    else:
+        cand = valid8
+    cand = cand.reshape(8, N)
+    ns, ne, nw = natural >> 2, (natural >> 1) & 1, natural & 1
+    ar = np.arange(N)
+
+    def dist_to(ref: FloatArray, rows: npt.NDArray[np.intp] | slice) -> FloatArray:
+        d1 = (_sq_wrapped(th[0][:, :, rows] - ref[:, 0])
+              + _sq_wrapped(th[1][:, :, rows] - ref[:, 1])
+              + _sq_wrapped(th[2][:, :, rows] - ref[:, 2]))
+        d4 = _sq_wrapped(th[3][:, rows] - ref[:, 3])
+        d5 = (_sq_wrapped(th[4][:, :, rows] - ref[:, 4])
+              + _sq_wrapped(th[5][:, :, rows] - ref[:, 5])
+              + _sq_wrapped(th[6][:, :, rows] - ref[:, 6]))
+        return (d1[:, :, None, :] + d4[None, :, None, :] + d5.transpose(1, 0, 2)[None]).reshape(
+            8, -1)
+
+    if q_ref is None:
+        idx = np.full(N, natural, dtype=np.intp)
+        other = np.flatnonzero(~cand[natural])
+        if len(other):
+            ref = np.stack([th[0][ns, ne, other], th[1][ns, ne, other], th[2][ns, ne, other],
+                            th[3][ne, other], th[4][nw, ne, other], th[5][nw, ne, other],
+                            th[6][nw, ne, other]], axis=-1)
+            dist = np.where(cand[:, other], dist_to(ref, other), np.inf)
+            idx[other] = np.argmin(dist, axis=0)
+    else:
+        dist = np.where(cand, dist_to(q_ref, slice(None)), np.inf)
+        idx = np.argmin(dist, axis=0)
+    s, e, w = idx >> 2, (idx >> 1) & 1, idx & 1
+    q = np.stack([th[0][s, e, ar], th[1][s, e, ar], th[2][s, e, ar], th[3][e, ar],
+                  th[4][w, e, ar], th[5][w, e, ar], th[6][w, e, ar]], axis=-1)
+    found = cand[idx, ar]
+    # snap values within tol outside a limit onto it, for in-limit selections
+    in_lim = np.all((q >= lo) & (q <= hi), axis=1) & found
+    np.clip(q, lower, upper, out=q, where=in_lim[:, None])
+    return q, found, c.ok.any(axis=0)
+
+
+def poses_ok(T: FloatArray, tol: float = 1e-6) -> bool:
+    """Fast vectorised version of the checks of ``_validate.poses`` on (N, 4, 4) arrays.
+
+    True when every pose is finite, has an orthonormal rotation with det > 0 and the last
+    row 0 0 0 1 (tolerance ``tol``, as ``_validate.poses``); False means: call
+    ``_validate.poses`` for the error.
+    """
+    if not np.isfinite(T).all():
+        return False
+    R = T[:, :3, :3]
+    c0, c1, c2 = R[:, :, 0], R[:, :, 1], R[:, :, 2]
+
+    def dot(a: FloatArray, b: FloatArray) -> FloatArray:
+        return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+    bad = np.abs(dot(c0, c0) - 1.0) > tol
+    bad |= np.abs(dot(c1, c1) - 1.0) > tol
+    bad |= np.abs(dot(c2, c2) - 1.0) > tol
+    bad |= np.abs(dot(c0, c1)) > tol
+    bad |= np.abs(dot(c0, c2)) > tol
+    bad |= np.abs(dot(c1, c2)) > tol
+    det = (c0[:, 0] * (c1[:, 1] * c2[:, 2] - c1[:, 2] * c2[:, 1])
+           - c0[:, 1] * (c1[:, 0] * c2[:, 2] - c1[:, 2] * c2[:, 0])
+           + c0[:, 2] * (c1[:, 0] * c2[:, 1] - c1[:, 1] * c2[:, 0]))
+    bad |= det < 0.0
+    last = T[:, 3, :]
+    bad |= (np.abs(last[:, 0]) > tol) | (np.abs(last[:, 1]) > tol) | (np.abs(last[:, 2]) > tol)
+    bad |= np.abs(last[:, 3] - 1.0) > tol
+    return not bool(bad.any())
 
 
 def _on_axis(w: tuple, d: FloatArray) -> npt.NDArray[np.bool_]:

@@ -314,7 +314,9 @@ def _branches_np(c: IKConstants, T: FloatArray, phi: FloatArray, q_def: FloatArr
     Returns q (N, 8, 7) wrapped, valid (N, 8), flags (N, 8), D (N,), in_reach (N,),
     W (N, 3), Pe (N, 3).
     """
-    return _batch.branches(_scalar_constants_of(c), T, phi, q_def)
+    comp = _batch.branches(_scalar_constants_of(c), T, phi, q_def)
+    q, valid, flags = _batch.assemble(comp)
+    return q, valid, flags, comp.D, comp.in_reach, comp.W, comp.Pe
 
 
 # --- input handling ---------------------------------------------------------
@@ -379,9 +381,8 @@ def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.A
     q_def = _ZEROS7 if qr is None else qr
     for lo in range(0, n, CHUNK):
         sl = slice(lo, min(lo + CHUNK, n))
-        out = _batch.branches(k, T[sl], phi[sl], np.broadcast_to(q_def, (n, 7))[sl])
-        q[sl] = out[0]
-        valid[sl] = out[1]
+        comp = _batch.branches(k, T[sl], phi[sl], np.broadcast_to(q_def, (n, 7))[sl])
+        q[sl], valid[sl], _ = _batch.assemble(comp)
     return q, valid
 
 
@@ -393,29 +394,15 @@ _ZEROS7 = np.zeros(7)
 
 def _solve_rows(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
                 q_ref: npt.ArrayLike | None) -> tuple:
-    T, _batched = _validate.poses(T_world_tool, "T_world_tool")
+    T = _validate.as_float_array(T_world_tool, "T_world_tool")
+    if T.shape == (4, 4):
+        T = T[None]
+    if not (T.ndim == 3 and T.shape[1:] == (4, 4) and _batch.poses_ok(T)):
+        T, _batched = _validate.poses(T_world_tool, "T_world_tool")  # raises the error
     n = T.shape[0]
     phi = _swivels(swivel, n)
     qr = _q_ref_rows(q_ref, n)
     return T, phi, qr, ik_constants(arm)
-
-
-def _select(q: FloatArray, cand: BoolArray, qr: FloatArray | None, natural: int) -> IntArray:
-    """Index of the commanded branch per row (N,) among candidates (N, 8)."""
-    if qr is None:
-        idx = np.full(q.shape[0], natural, dtype=np.int64)
-        other = np.flatnonzero(~cand[:, natural])
-        if len(other):
-            qo = q[other]
-            x = qo - qo[:, natural, None, :]
-            x -= TWO_PI * np.rint(x / TWO_PI)
-            dist = np.where(cand[other], np.einsum("nbj,nbj->nb", x, x), np.inf)
-            idx[other] = np.argmin(dist, axis=1)
-        return idx
-    x = q - qr[:, None, :]
-    x -= TWO_PI * np.rint(x / TWO_PI)
-    dist = np.where(cand, np.einsum("nbj,nbj->nb", x, x), np.inf)
-    return np.argmin(dist, axis=1)
 
 
 def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike, *,
@@ -446,22 +433,17 @@ def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
     n = T.shape[0]
     out = np.empty((n, 7))
     status = np.empty(n, dtype=np.int64)
-    lo_lim, hi_lim = c.lower - LIMIT_TOLERANCE, c.upper + LIMIT_TOLERANCE
     for lo in range(0, n, CHUNK):
         sl = slice(lo, min(lo + CHUNK, n))
         m = sl.stop - sl.start
         qr_c = None if qr is None else qr[sl]
         q_def = np.broadcast_to(_ZEROS7, (m, 7)) if qr_c is None else qr_c
-        q, valid, *_ = _batch.branches(k, T[sl], phi[sl], q_def)
-        in_lim = valid & np.all((q >= lo_lim) & (q <= hi_lim), axis=-1)
-        np.clip(q, c.lower, c.upper, out=q, where=in_lim[..., None])
-        cand = in_lim if respect_limits else valid
-        idx = _select(q, cand, qr_c, c.natural_index)
-        ok = cand.any(axis=1)
-        res = q[np.arange(m), idx]
-        out[sl] = np.where(ok[:, None], res, q_def)
-        status[sl] = np.where(ok, IKStatus.OK, np.where(valid.any(axis=1), IKStatus.LIMITS,
-                                                        IKStatus.UNREACHABLE))
+        comp = _batch.branches(k, T[sl], phi[sl], q_def)
+        res, found, any_valid = _batch.select(comp, c.lower, c.upper, LIMIT_TOLERANCE,
+                                              respect_limits, qr_c, c.natural_index)
+        out[sl] = np.where(found[:, None], res, q_def)
+        status[sl] = np.where(found, IKStatus.OK, np.where(any_valid, IKStatus.LIMITS,
+                                                           IKStatus.UNREACHABLE))
     return out, status
 
 

@@ -119,8 +119,9 @@ def _sp1(w: FloatArray, u: FloatArray, v: FloatArray, default: npt.ArrayLike = 0
     wv = _dot(w, v)
     y = _dot(w, np.cross(u, v))
     x = _dot(u, v) - wu * wv
-    nu = _dot(u, u) - wu * wu
-    nv = _dot(v, v) - wv * wv
+    wxu, wxv = np.cross(w, u), np.cross(w, v)
+    nu = _dot(wxu, wxu)  # squared distances from the axis, without cancellation
+    nv = _dot(wxv, wxv)
     scale = np.maximum(_dot(u, u), _dot(v, v))
     degenerate = (nu <= (ON_AXIS_TOLERANCE**2) * scale) | (nv <= (ON_AXIS_TOLERANCE**2) * scale)
     theta = np.where(degenerate, default, np.arctan2(y, x))
