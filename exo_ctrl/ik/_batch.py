@@ -35,11 +35,16 @@ _TWO_PI = 2.0 * math.pi
 _SIGN2 = np.array([1.0, -1.0])[:, None, None]  # + / - of Eq. 14, leading axis
 
 
-def _wrap(x: FloatArray, mid: float) -> FloatArray:
+def _wrap(x: FloatArray, mid: float, general: bool = False) -> FloatArray:
+    """x into (mid - pi, mid + pi]; x from atan2, in (-pi, pi], needs one shift at most."""
+    if general or abs(mid) >= math.pi:
+        d = x - mid
+        return mid + d - _TWO_PI * np.ceil((d - math.pi) / _TWO_PI)
     if mid == 0.0:
-        return x  # atan2 already returns (-pi, pi]
-    d = x - mid
-    return mid + d - _TWO_PI * np.ceil((d - math.pi) / _TWO_PI)
+        return x
+    if mid > 0.0:
+        return np.where(x <= mid - math.pi, x + _TWO_PI, x)
+    return np.where(x > mid + math.pi, x - _TWO_PI, x)
 
 
 def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Components:
@@ -63,7 +68,7 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
      w1x, w1y, w1z, w2x, w2y, w2z, crx, cry, crz, Vx, Vy, Vz,
      pa, pb, pc, qa, qb, qc, ra, rb, rc, sa, sb, sc,
      x5a, x5b, x5c, x6a, x6b, x6c, xca, xcb, xcc, xva, xvb, xvc,
-     y7x, y7y, y7z, y67x, y67y, y67z, y6x, y6y, y6z) = flat
+     y7x, y7y, y7z, y67x, y67y, y67z, y6x, y6y, y6z, shared) = flat
     # x of subproblem 1 from the parts normal to the axis (no cancellation near singular)
     K3w = K3 - w12 * w2p
     L3w = L3 - w56 * w6p
@@ -158,11 +163,16 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
         kb = kb / nk
         kc = kc / nk
     ma, mb, mc = nb * kc - nc * kb, -na * kc, na * kb
-    th4 = _wrap(np.arctan2(sal, cal) - alpha0, mid3)
+    th4 = _wrap(np.arctan2(sal, cal) - alpha0, mid3, general=True)
     ct4 = cal * ca0 + sal * sa0
     st4 = sal * ca0 - cal * sa0
     # ---- shoulder
-    np_, mp_, kp_ = na * pa + nb * pb + nc * pc, ma * pa + mb * pb + mc * pc, kb * pb + kc * pc
+    # with Pe0 on axis 3 the subproblem-2 target is the same for both elbows: solve once
+    e_sh = slice(0, 1) if shared else slice(None)
+    nae, nbe, nce, mae, mbe, mce, kbe, kce = (x[e_sh] for x in (na, nb, nc, ma, mb, mc, kb, kc))
+    np_ = nae * pa + nbe * pb + nce * pc
+    mp_ = mae * pa + mbe * pb + mce * pc
+    kp_ = kbe * pb + kce * pc
     n23, m23, k23 = na * qa + nb * qb + nc * qc, ma * qa + mb * qb + mc * qc, kb * qb + kc * qc
     n2y, m2y, k2y = na * ra + nb * rb + nc * rc, ma * ra + mb * rb + mc * rc, kb * rb + kc * rc
     n3y, m3y, k3y = na * sa + nb * sb + nc * sc, ma * sa + mb * sb + mc * sc, kb * sb + kc * sc
@@ -194,7 +204,10 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
             t2s = _theta_j_fixed(vec, 0, t1s, dvec[sing])
             th1[:, e_s, n_s] = t1s
             th2[:, e_s, n_s] = t2s
-            fl[e_s, n_s] |= _SH_SING
+            if shared:
+                fl[:, n_s] |= _SH_SING
+            else:
+                fl[e_s, n_s] |= _SH_SING
     c1, s1 = np.cos(th1), np.sin(th1)
     u1_ = (1.0 - c1) * w12
     a230 = nw2 * n23 + mw2 * m23 + kw2 * k23
@@ -263,6 +276,8 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
                      (c5 * b60 + s5 * b61 + u5_ * b62) - (c5 * w6d + s5 * dcw + u5_ * w5d) * w76)
     ok = in_reach & sh_ok & wr_ok  # (2e, N)
     W = np.stack([Wx, Wy, Wz], axis=-1)
+    th1 = np.broadcast_to(th1, (2, 2, N))
+    th2 = np.broadcast_to(th2, (2, 2, N))
     th = (_wrap(th1, mid0), _wrap(th2, mid1), _wrap(th3, mid2), th4,
           _wrap(th5, mid4), _wrap(th6, mid5), _wrap(th7, mid6))
     return Components(th, ok, fl, D, in_reach, W, Pe)

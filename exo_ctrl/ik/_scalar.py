@@ -100,6 +100,8 @@ def build(c: object) -> tuple:
         _dot(w7, cr56), _dot(w7, w6),
         *w1, *w2, *cr12, *V2,
         *(x for v in Ys for x in v), *(x for v in Xw for x in v), *(x for v in Yw for x in v),
+        # Pe0 direction along y (normal to w4): shoulder targets equal for both elbows
+        abs(Ys[0][1]) < 1e-14 and abs(Ys[0][2]) < 1e-14,
     )
     vectors = {"y": y, "z": z, "w": tuple(w), "p": p, "w2xp": w2xp, "w6x7": w6x7}
     return flat, vectors
@@ -138,7 +140,7 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
      w1x, w1y, w1z, w2x, w2y, w2z, crx, cry, crz, Vx, Vy, Vz,
      pa, pb, pc, qa, qb, qc, ra, rb, rc, sa, sb, sc,
      x5a, x5b, x5c, x6a, x6b, x6c, xca, xcb, xcc, xva, xvb, xvc,
-     y7x, y7y, y7z, y67x, y67y, y67z, y6x, y6y, y6z) = flat
+     y7x, y7y, y7z, y67x, y67y, y67z, y6x, y6y, y6z, shared) = flat
     # x of subproblem 1 from the parts normal to the axis (no cancellation near singular)
     K3w = K3 - w12 * w2p
     L3w = L3 - w56 * w6p
@@ -231,32 +233,48 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
         ct4 = cal * ca0 + sal * sa0
         st4 = sal * ca0 - cal * sa0
         # ---- shoulder: X . R123 Y = (n.X)(n0.Y) + (m.X)(m0.Y) + (kt.X)(k0.Y)
-        np_, mp_, kp_ = na * pa + nb * pb + nc * pc, ma * pa + mb * pb + mc * pc, kb * pb + kc * pc
         n23, m23, k23 = na * qa + nb * qb + nc * qc, ma * qa + mb * qb + mc * qc, kb * qb + kc * qc
         n2y, m2y, k2y = na * ra + nb * rb + nc * rc, ma * ra + mb * rb + mc * rc, kb * rb + kc * rc
         n3y, m3y, k3y = na * sa + nb * sb + nc * sc, ma * sa + mb * sb + mc * sc, kb * sb + kc * sc
-        w1d = nw1 * np_ + mw1 * mp_ + kw1 * kp_
-        w2d = nw2 * np_ + mw2 * mp_ + kw2 * kp_
-        dc = ncr * np_ + mcr * mp_ + kcr * kp_
-        dV = nV * np_ + mV * mp_ + kV * kp_
-        al = (w1d - w12 * w2p) / cn12
-        be = (w2p - w12 * w1d) / cn12
-        # Eq. 17 as |d x w1|^2 / |w1 x w2|^2 - beta^2: no cancellation near singular sets
-        g2 = (dc * dc + dV * dV) / (cn12 * cn12) - be * be
-        if g2 > _ROOT_TOL:
-            sh_ok = True
-            ga = math.sqrt(g2)
-        else:
-            sh_ok = g2 >= -_ROOT_TOL
-            ga = 0.0
-            if sh_ok:
-                fl |= _SH_FOLD
-        # d = R123 p on axis 1 needs |w1 . d| = |d| = 1: test exactly only near there
-        sh_sing = abs(w1d) > 1.0 - 1e-6 and _singular(
-            vec["w"][0], _world((np_, mp_, kp_), (n0_, n1_, n2_), (m0_, m1_, m2_),
-                                (k0_, k1_, k2_)))
-        if sh_sing:
-            fl |= _SH_SING
+        if e == 0 or not shared:
+            # subproblem 2 of joints 1-2; with Pe0 on axis 3 its target is the elbow
+            # direction, the same for both elbow branches (then solved once)
+            np_, mp_, kp_ = (na * pa + nb * pb + nc * pc, ma * pa + mb * pb + mc * pc,
+                             kb * pb + kc * pc)
+            w1d = nw1 * np_ + mw1 * mp_ + kw1 * kp_
+            w2d = nw2 * np_ + mw2 * mp_ + kw2 * kp_
+            dc = ncr * np_ + mcr * mp_ + kcr * kp_
+            dV = nV * np_ + mV * mp_ + kV * kp_
+            al = (w1d - w12 * w2p) / cn12
+            be = (w2p - w12 * w1d) / cn12
+            # Eq. 17 as |d x w1|^2 / |w1 x w2|^2 - beta^2: no cancellation near singular sets
+            g2 = (dc * dc + dV * dV) / (cn12 * cn12) - be * be
+            fl_sh = 0
+            if g2 > _ROOT_TOL:
+                sh_ok = True
+                ga = math.sqrt(g2)
+            else:
+                sh_ok = g2 >= -_ROOT_TOL
+                ga = 0.0
+                if sh_ok:
+                    fl_sh = _SH_FOLD
+            # d = R123 p on axis 1 needs |w1 . d| = |d| = 1: test exactly only near there
+            if abs(w1d) > 1.0 - 1e-6 and _singular(
+                    vec["w"][0], _world((np_, mp_, kp_), (n0_, n1_, n2_), (m0_, m1_, m2_),
+                                        (k0_, k1_, k2_))):
+                fl_sh |= _SH_SING
+                th1 = q_def[0]
+                th2 = _theta_j_singular(vec, 0, th1, _world(
+                    (np_, mp_, kp_), (n0_, n1_, n2_), (m0_, m1_, m2_), (k0_, k1_, k2_)))
+                c1, s1 = math.cos(th1), math.sin(th1)
+                sh12 = ((th1, th2, c1, s1), (th1, th2, c1, s1))
+            else:
+                sh12 = []
+                for gs in (ga, -ga):
+                    th2 = math.atan2(al * K1 + gs * K2, al * K3w + gs * K5)
+                    th1 = math.atan2(be * dc + gs * dV, be * (w2d - w12 * w1d) + gs * dc)
+                    sh12.append((th1, th2, math.cos(th1), math.sin(th1)))
+        fl |= fl_sh
         # theta3 needs (w2, cr12, w1) . R123 Y for Y = w2 x w3, w2, w3
         a230 = nw2 * n23 + mw2 * m23 + kw2 * k23
         a231 = ncr * n23 + mcr * m23 + kcr * k23
@@ -268,15 +286,7 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
         a31 = ncr * n3y + mcr * m3y + kcr * k3y
         a32 = nw1 * n3y + mw1 * m3y + kw1 * k3y
         sh_sol = []
-        for gs in (ga, -ga):
-            if sh_sing:
-                th1 = q_def[0]
-                th2 = _theta_j_singular(vec, 0, th1, _world(
-                    (np_, mp_, kp_), (n0_, n1_, n2_), (m0_, m1_, m2_), (k0_, k1_, k2_)))
-            else:
-                th2 = math.atan2(al * K1 + gs * K2, al * K3w + gs * K5)
-                th1 = math.atan2(be * dc + gs * dV, be * (w2d - w12 * w1d) + gs * dc)
-            c1, s1 = math.cos(th1), math.sin(th1)
+        for th1, th2, c1, s1 in sh12:
             u1_ = (1.0 - c1) * w12
             th3 = math.atan2(c1 * a230 + s1 * a231 + u1_ * a232,
                              (c1 * a20 + s1 * a21 + u1_ * a22)

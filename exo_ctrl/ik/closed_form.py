@@ -388,7 +388,7 @@ def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.A
 
 #: Poses per vectorised chunk: large enough to amortise numpy's per-call cost, small enough
 #: that the temporaries stay in the CPU cache (the batch is memory-bound otherwise).
-CHUNK = 4096
+CHUNK = 8192
 _ZEROS7 = np.zeros(7)
 
 
