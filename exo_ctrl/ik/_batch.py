@@ -35,6 +35,23 @@ _TWO_PI = 2.0 * math.pi
 _SIGN2 = np.array([1.0, -1.0])[:, None, None]  # + / - of Eq. 14, leading axis
 
 
+def _lin(*args: object) -> FloatArray:
+    """sum(arr * coef) over (arr, coef) pairs, skipping zero coefficients and unit products.
+
+    The arm's constant vectors are often axis-aligned (many exact zeros and ones), so this
+    drops a large share of the elementwise operations at no cost in generality.
+    """
+    out = None
+    for arr, c in zip(args[::2], args[1::2], strict=True):
+        if c == 0.0:
+            continue
+        t = arr if c == 1.0 else (-arr if c == -1.0 else arr * c)
+        out = t if out is None else out + t
+    if out is None:
+        return np.zeros(np.shape(args[0]))
+    return out
+
+
 def _wrap(x: FloatArray, mid: float, general: bool = False) -> FloatArray:
     """x into (mid - pi, mid + pi]; x from atan2, in (-pi, pi], needs one shift at most."""
     if general or abs(mid) >= math.pi:
@@ -47,7 +64,8 @@ def _wrap(x: FloatArray, mid: float, general: bool = False) -> FloatArray:
     return np.where(x > mid + math.pi, x - _TWO_PI, x)
 
 
-def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Components:
+def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray, *,
+             extras: bool = True) -> Components:
     """Every branch of N poses (the batch twin of ``_scalar.branches``), per joint.
 
     Args:
@@ -55,6 +73,7 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
         T: Validated tool poses, shape (N, 4, 4).
         phi: Swivel angles [rad], shape (N,).
         q_def: Values for undetermined joints [rad], shape (N, 7).
+        extras: Also compute the flags, W and Pe (else they are None).
 
     Returns:
         The :class:`Components` (joint values wrapped); :func:`assemble` gives
@@ -77,9 +96,9 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
     T00, T01, T02, T03 = Tt[0]
     T10, T11, T12, T13 = Tt[1]
     T20, T21, T22, T23 = Tt[2]
-    Wx = T00 * t0 + T01 * t1 + T02 * t2 + T03
-    Wy = T10 * t0 + T11 * t1 + T12 * t2 + T13
-    Wz = T20 * t0 + T21 * t1 + T22 * t2 + T23
+    Wx = _lin(T00, t0, T01, t1, T02, t2) + T03
+    Wy = _lin(T10, t0, T11, t1, T12, t2) + T13
+    Wz = _lin(T20, t0, T21, t1, T22, t2) + T23
     dx, dy, dz = Wx - S0, Wy - S1, Wz - S2
     D2 = dx * dx + dy * dy + dz * dz
     D = np.sqrt(D2)
@@ -93,47 +112,50 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
     cal = np.clip((U * U + r_w * r_w + h * h - D2) / two_ur, -1.0, 1.0)
     sal_abs = np.minimum(np.sqrt(np.maximum(D2 - D2min, 0.0) * np.maximum(D2max - D2, 0.0))
                          / two_ur, 1.0)
-    base_flags = np.where(sal_abs <= 1e-12, _ELBOW_FOLD, 0)
+    base_flags = np.where(sal_abs <= 1e-12, _ELBOW_FOLD, 0) if extras else 0
     # target frame (Eqs 1-2, 6)
-    an = n0_ * a0 + n1_ * a1 + n2_ * a2
+    an = _lin(n0_, a0, n1_, a1, n2_, a2)
     u0, u1, u2 = a0 - an * n0_, a1 - an * n1_, a2 - an * n2_
     un = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
     par = un < _EPS_PARALLEL
     if np.any(par):
-        bn = n0_ * b0 + n1_ * b1 + n2_ * b2
+        bn = _lin(n0_, b0, n1_, b1, n2_, b2)
         u0 = np.where(par, b0 - bn * n0_, u0)
         u1 = np.where(par, b1 - bn * n1_, u1)
         u2 = np.where(par, b2 - bn * n2_, u2)
         un = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-        base_flags = base_flags | np.where(par, _ALONG_DOWN, 0)
+        if extras:
+            base_flags = base_flags | np.where(par, _ALONG_DOWN, 0)
     u0, u1, u2 = u0 / un, u1 / un, u2 / un
     v0, v1, v2 = n1_ * u2 - n2_ * u1, n2_ * u0 - n0_ * u2, n0_ * u1 - n1_ * u0
     cp, sp = np.cos(phi), np.sin(phi)
     m0_, m1_, m2_ = cp * u0 + sp * v0, cp * u1 + sp * v1, cp * u2 + sp * v2
     k0_, k1_, k2_ = m1_ * n2_ - m2_ * n1_, m2_ * n0_ - m0_ * n2_, m0_ * n1_ - m1_ * n0_
-    cosO = np.clip((U * U + D2 - (r_w * r_w + h * h)) / (2.0 * U * np.maximum(D, 1e-300)),
-                   -1.0, 1.0)
-    sinO = np.sqrt(1.0 - cosO * cosO)
-    Pe = np.stack([S0 + U * (cosO * n0_ + sinO * m0_), S1 + U * (cosO * n1_ + sinO * m1_),
-                   S2 + U * (cosO * n2_ + sinO * m2_)], axis=-1)
+    Pe = None
+    if extras:
+        cosO = np.clip((U * U + D2 - (r_w * r_w + h * h)) / (2.0 * U * np.maximum(D, 1e-300)),
+                       -1.0, 1.0)
+        sinO = np.sqrt(1.0 - cosO * cosO)
+        Pe = np.stack([S0 + U * (cosO * n0_ + sinO * m0_), S1 + U * (cosO * n1_ + sinO * m1_),
+                       S2 + U * (cosO * n2_ + sinO * m2_)], axis=-1)
     # per pose: target frame against the shoulder X-set (w1, w2, cr12, V2)
-    nw1 = n0_ * w1x + n1_ * w1y + n2_ * w1z
-    mw1 = m0_ * w1x + m1_ * w1y + m2_ * w1z
-    kw1 = k0_ * w1x + k1_ * w1y + k2_ * w1z
-    nw2 = n0_ * w2x + n1_ * w2y + n2_ * w2z
-    mw2 = m0_ * w2x + m1_ * w2y + m2_ * w2z
-    kw2 = k0_ * w2x + k1_ * w2y + k2_ * w2z
-    ncr = n0_ * crx + n1_ * cry + n2_ * crz
-    mcr = m0_ * crx + m1_ * cry + m2_ * crz
-    kcr = k0_ * crx + k1_ * cry + k2_ * crz
-    nV = n0_ * Vx + n1_ * Vy + n2_ * Vz
-    mV = m0_ * Vx + m1_ * Vy + m2_ * Vz
-    kV = k0_ * Vx + k1_ * Vy + k2_ * Vz
+    nw1 = _lin(n0_, w1x, n1_, w1y, n2_, w1z)
+    mw1 = _lin(m0_, w1x, m1_, w1y, m2_, w1z)
+    kw1 = _lin(k0_, w1x, k1_, w1y, k2_, w1z)
+    nw2 = _lin(n0_, w2x, n1_, w2y, n2_, w2z)
+    mw2 = _lin(m0_, w2x, m1_, w2y, m2_, w2z)
+    kw2 = _lin(k0_, w2x, k1_, w2y, k2_, w2z)
+    ncr = _lin(n0_, crx, n1_, cry, n2_, crz)
+    mcr = _lin(m0_, crx, m1_, cry, m2_, crz)
+    kcr = _lin(k0_, crx, k1_, cry, k2_, crz)
+    nV = _lin(n0_, Vx, n1_, Vy, n2_, Vz)
+    mV = _lin(m0_, Vx, m1_, Vy, m2_, Vz)
+    kV = _lin(k0_, Vx, k1_, Vy, k2_, Vz)
 
     def gvec(yx: float, yy: float, yz: float) -> tuple[FloatArray, ...]:
-        rx = T00 * yx + T01 * yy + T02 * yz
-        ry = T10 * yx + T11 * yy + T12 * yz
-        rz = T20 * yx + T21 * yy + T22 * yz
+        rx = _lin(T00, yx, T01, yy, T02, yz)
+        ry = _lin(T10, yx, T11, yy, T12, yz)
+        rz = _lin(T20, yx, T21, yy, T22, yz)
         return (n0_ * rx + n1_ * ry + n2_ * rz, m0_ * rx + m1_ * ry + m2_ * rz,
                 k0_ * rx + k1_ * ry + k2_ * rz)
 
@@ -143,7 +165,7 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
     # ---- per elbow branch, shape (2, N): elbow+ has sin(alpha) <= 0
     es = np.array([1.0, -1.0])[:, None]
     sal = -es * sal_abs
-    fl = np.broadcast_to(base_flags, (2, N)).copy()
+    fl = np.broadcast_to(np.asarray(base_flags, dtype=np.int64), (2, N)).copy()
     rU = r_w * cal - U
     nb = r_w * sal
     D0 = np.sqrt(rU * rU + nb * nb + h * h)
@@ -158,7 +180,8 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
         nks = np.where(stretched, 1.0, nk)
         kb = np.where(stretched, 0.0, kb / nks)
         kc = np.where(stretched, es, kc / nks)
-        fl |= np.where(stretched, _STRETCHED, 0)
+        if extras:
+            fl |= np.where(stretched, _STRETCHED, 0)
     else:
         kb = kb / nk
         kc = kc / nk
@@ -170,12 +193,18 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
     # with Pe0 on axis 3 the subproblem-2 target is the same for both elbows: solve once
     e_sh = slice(0, 1) if shared else slice(None)
     nae, nbe, nce, mae, mbe, mce, kbe, kce = (x[e_sh] for x in (na, nb, nc, ma, mb, mc, kb, kc))
-    np_ = nae * pa + nbe * pb + nce * pc
-    mp_ = mae * pa + mbe * pb + mce * pc
-    kp_ = kbe * pb + kce * pc
-    n23, m23, k23 = na * qa + nb * qb + nc * qc, ma * qa + mb * qb + mc * qc, kb * qb + kc * qc
-    n2y, m2y, k2y = na * ra + nb * rb + nc * rc, ma * ra + mb * rb + mc * rc, kb * rb + kc * rc
-    n3y, m3y, k3y = na * sa + nb * sb + nc * sc, ma * sa + mb * sb + mc * sc, kb * sb + kc * sc
+    np_ = _lin(nae, pa, nbe, pb, nce, pc)
+    mp_ = _lin(mae, pa, mbe, pb, mce, pc)
+    kp_ = _lin(kbe, pb, kce, pc)
+    n23 = _lin(na, qa, nb, qb, nc, qc)
+    m23 = _lin(ma, qa, mb, qb, mc, qc)
+    k23 = _lin(kb, qb, kc, qc)
+    n2y = _lin(na, ra, nb, rb, nc, rc)
+    m2y = _lin(ma, ra, mb, rb, mc, rc)
+    k2y = _lin(kb, rb, kc, rc)
+    n3y = _lin(na, sa, nb, sb, nc, sc)
+    m3y = _lin(ma, sa, mb, sb, mc, sc)
+    k3y = _lin(kb, sb, kc, sc)
     w1d = nw1 * np_ + mw1 * mp_ + kw1 * kp_
     w2d = nw2 * np_ + mw2 * mp_ + kw2 * kp_
     dc = ncr * np_ + mcr * mp_ + kcr * kp_
@@ -185,7 +214,8 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
     # Eq. 17 as |d x w1|^2 / |w1 x w2|^2 - beta^2: no cancellation near the singular set
     g2 = (dc * dc + dV * dV) / (cn12 * cn12) - be * be
     sh_ok = g2 >= -_ROOT_TOL
-    fl |= np.where(sh_ok & (g2 <= _ROOT_TOL), _SH_FOLD, 0)
+    if extras:
+        fl |= np.where(sh_ok & (g2 <= _ROOT_TOL), _SH_FOLD, 0)
     ga = np.where(g2 > _ROOT_TOL, np.sqrt(np.maximum(g2, 0.0)), 0.0)
     gs = _SIGN2 * ga  # (2s, 2e, N)
     th2 = np.arctan2(al * K1 + gs * K2, al * K3w + gs * K5)
@@ -225,18 +255,18 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
     rna, rnb = na * ct4 + nb * st4, nb * ct4 - na * st4
     rma, rmb = ma * ct4 + mb * st4, mb * ct4 - ma * st4
     rka, rkb = kb * st4, kb * ct4
-    n5 = rna * x5a + rnb * x5b + nc * x5c
-    m5 = rma * x5a + rmb * x5b + mc * x5c
-    k5 = rka * x5a + rkb * x5b + kc * x5c
-    n6 = rna * x6a + rnb * x6b + nc * x6c
-    m6 = rma * x6a + rmb * x6b + mc * x6c
-    k6 = rka * x6a + rkb * x6b + kc * x6c
-    ncw = rna * xca + rnb * xcb + nc * xcc
-    mcw = rma * xca + rmb * xcb + mc * xcc
-    kcw = rka * xca + rkb * xcb + kc * xcc
-    nvw = rna * xva + rnb * xvb + nc * xvc
-    mvw = rma * xva + rmb * xvb + mc * xvc
-    kvw = rka * xva + rkb * xvb + kc * xvc
+    n5 = _lin(rna, x5a, rnb, x5b, nc, x5c)
+    m5 = _lin(rma, x5a, rmb, x5b, mc, x5c)
+    k5 = _lin(rka, x5a, rkb, x5b, kc, x5c)
+    n6 = _lin(rna, x6a, rnb, x6b, nc, x6c)
+    m6 = _lin(rma, x6a, rmb, x6b, mc, x6c)
+    k6 = _lin(rka, x6a, rkb, x6b, kc, x6c)
+    ncw = _lin(rna, xca, rnb, xcb, nc, xcc)
+    mcw = _lin(rma, xca, rmb, xcb, mc, xcc)
+    kcw = _lin(rka, xca, rkb, xcb, kc, xcc)
+    nvw = _lin(rna, xva, rnb, xvb, nc, xvc)
+    mvw = _lin(rma, xva, rmb, xvb, mc, xvc)
+    kvw = _lin(rka, xva, rkb, xvb, kc, xvc)
     w5d = n5 * g70 + m5 * g71 + k5 * g72
     w6d = n6 * g70 + m6 * g71 + k6 * g72
     dcw = ncw * g70 + mcw * g71 + kcw * g72
@@ -245,7 +275,8 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
     be = (w6p - w56 * w5d) / cn56
     g2 = (dcw * dcw + dVw * dVw) / (cn56 * cn56) - be * be
     wr_ok = g2 >= -_ROOT_TOL
-    fl |= np.where(wr_ok & (g2 <= _ROOT_TOL), _WR_FOLD, 0)
+    if extras:
+        fl |= np.where(wr_ok & (g2 <= _ROOT_TOL), _WR_FOLD, 0)
     ga = np.where(g2 > _ROOT_TOL, np.sqrt(np.maximum(g2, 0.0)), 0.0)
     gs = _SIGN2 * ga
     th6 = np.arctan2(al * L1 + gs * L2, al * L3w + gs * L5)
@@ -275,7 +306,7 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> Com
     th7 = np.arctan2(c5 * b670 + s5 * b671 + u5_ * b672,
                      (c5 * b60 + s5 * b61 + u5_ * b62) - (c5 * w6d + s5 * dcw + u5_ * w5d) * w76)
     ok = in_reach & sh_ok & wr_ok  # (2e, N)
-    W = np.stack([Wx, Wy, Wz], axis=-1)
+    W = np.stack([Wx, Wy, Wz], axis=-1) if extras else None
     th1 = np.broadcast_to(th1, (2, 2, N))
     th2 = np.broadcast_to(th2, (2, 2, N))
     th = (_wrap(th1, mid0), _wrap(th2, mid1), _wrap(th3, mid2), th4,
@@ -299,7 +330,8 @@ class Components(NamedTuple):
     Pe: FloatArray
 
 
-def assemble(c: Components) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.int64]]:
+def assemble(c: Components, flags: bool = True
+             ) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.int64] | None]:
     """q (N, 8, 7), valid (N, 8), flags (N, 8) in branch order 4 shoulder + 2 elbow + wrist."""
     th1, th2, th3, th4, th5, th6, th7 = c.theta
     N = th4.shape[1]
@@ -313,8 +345,10 @@ def assemble(c: Components) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDAr
     qT[6] = th7.transpose(1, 0, 2)[None]
     q = np.ascontiguousarray(qT.reshape(7, 8, N).transpose(2, 1, 0))
     valid = np.broadcast_to(c.ok[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
-    flags = np.broadcast_to(c.flags[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
-    return q, np.ascontiguousarray(valid), np.ascontiguousarray(flags)
+    if not flags:
+        return q, np.ascontiguousarray(valid), None
+    fl = np.broadcast_to(c.flags[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
+    return q, np.ascontiguousarray(valid), np.ascontiguousarray(fl)
 
 
 def _in_range(x: FloatArray, lo: float, hi: float) -> npt.NDArray[np.bool_]:

@@ -381,8 +381,9 @@ def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.A
     q_def = _ZEROS7 if qr is None else qr
     for lo in range(0, n, CHUNK):
         sl = slice(lo, min(lo + CHUNK, n))
-        comp = _batch.branches(k, T[sl], phi[sl], np.broadcast_to(q_def, (n, 7))[sl])
-        q[sl], valid[sl], _ = _batch.assemble(comp)
+        comp = _batch.branches(k, T[sl], phi[sl], np.broadcast_to(q_def, (n, 7))[sl],
+                               extras=False)
+        q[sl], valid[sl], _ = _batch.assemble(comp, flags=False)
     return q, valid
 
 
@@ -438,7 +439,7 @@ def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
         m = sl.stop - sl.start
         qr_c = None if qr is None else qr[sl]
         q_def = np.broadcast_to(_ZEROS7, (m, 7)) if qr_c is None else qr_c
-        comp = _batch.branches(k, T[sl], phi[sl], q_def)
+        comp = _batch.branches(k, T[sl], phi[sl], q_def, extras=False)
         res, found, any_valid = _batch.select(comp, c.lower, c.upper, LIMIT_TOLERANCE,
                                               respect_limits, qr_c, c.natural_index)
         out[sl] = np.where(found[:, None], res, q_def)

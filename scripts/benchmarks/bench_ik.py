@@ -4,7 +4,8 @@ Figures: scalar ``solve_ik`` (all 8 branches) per call, with and without q_ref;
 its pure-math core alone; ``solve_ik_batch`` and ``solve_ik_branches_batch`` at
 N = 100,000 in poses per second; ssik's Python ``Manipulator.solve`` and its
 native ``self_motion(T)`` plus one chart evaluation ``chart.q(t)`` per pose
-(ssik's swivel is the paper's plus pi). Both libraries' accuracy is measured
+(ssik's swivel is the paper's plus pi, except within ~8 deg of vertical shoulder-wrist
+axes where its reference switches to world x). Both libraries' accuracy is measured
 on the same poses through Pinocchio FK and exo_ctrl's swivel angle.
 """
 
@@ -39,6 +40,17 @@ def _accuracy(arm: exo_ctrl.Arm, Q: np.ndarray, T: np.ndarray, phi: np.ndarray
     return float(dp), float(dr), float(dphi)
 
 
+def _cpu_us(fn, number: int, repeat: int = 5) -> float:
+    """Best-of-``repeat`` CPU time per call [us] (process time: steadier on a shared host)."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.process_time()
+        for _ in range(number):
+            fn()
+        best = min(best, time.process_time() - t0)
+    return best / number * 1e6
+
+
 def _median_over_poses(fn, poses, median_time_us, budget_s: float = 0.05) -> float:
     return float(np.median([median_time_us(lambda p=p: fn(*p), repeat=5, budget_s=budget_s)
                             for p in poses]))
@@ -66,6 +78,14 @@ def run(ctx) -> list:
     core = [(k, Ti.tolist(), p, (0.0,) * 7) for Ti, p in timed]
     t_core = _median_over_poses(_scalar.branches, core, median_time_us)
 
+    # the same figures in CPU time, beside a CPU-time FK measured now (robust to host load)
+    import pinocchio as pin
+
+    data = arm.create_data()
+    fk_cpu = _cpu_us(lambda: pin.forwardKinematics(arm.model, data, q[0]), 20_000)
+    T0, p0 = timed[0]
+    cpu_scalar = _cpu_us(lambda: exo_ctrl.solve_ik(arm, T0, p0), 500 if ctx.quick else 3000)
+
     # --- exo_ctrl batch --------------------------------------------------------
     n_batch = 5_000 if ctx.quick else 100_000
     qb = arm.random_configurations(n_batch, rng)
@@ -82,6 +102,9 @@ def run(ctx) -> list:
         return min(ts)
 
     t_batch = best_of(lambda: exo_ctrl.solve_ik_batch(arm, Tb, phib))
+    t0 = time.process_time()
+    exo_ctrl.solve_ik_batch(arm, Tb, phib)
+    cpu_batch = (time.process_time() - t0) / n_batch * 1e6
     t_batch_ref = best_of(lambda: exo_ctrl.solve_ik_batch(arm, Tb, phib, q_ref=qb))
     t_branches = best_of(lambda: exo_ctrl.solve_ik_branches_batch(arm, Tb, phib))
     t_validate = best_of(lambda: exo_ctrl._validate.poses(Tb))
@@ -105,6 +128,15 @@ def run(ctx) -> list:
     rows.append(Row("ik", "solve_ik, one pose, all 8 branches", t_scalar, "us",
                     ctx.ratio(t_scalar), f"<= {GOAL_SCALAR_US:.0f} us", vs(t_scalar)))
     rows.append(Row("ik", "solve_ik with q_ref", t_ref, "us", ctx.ratio(t_ref), "", vs(t_ref)))
+    rows.append(Row("ik", "pin.forwardKinematics, CPU time (reference below)", fk_cpu, "us",
+                    ctx.ratio(fk_cpu), "", "process time, best of 5"))
+    rows.append(Row("ik", "solve_ik, CPU time", cpu_scalar, "us", ctx.ratio(cpu_scalar),
+                    f"<= {GOAL_SCALAR_US:.0f} us", f"{cpu_scalar / fk_cpu:.1f} x FK(cpu); at "
+                    f"FK = 0.34 us: {cpu_scalar / fk_cpu * 0.34:.1f} us"))
+    rows.append(Row("ik", f"solve_ik_batch N={n_batch}, CPU time", 1e6 / cpu_batch, "poses/s",
+                    None, f">= {GOAL_BATCH_RATE:,.0f}/s", f"{cpu_batch:.3f} us/pose = "
+                    f"{cpu_batch / fk_cpu:.2f} x FK(cpu); at FK = 0.34 us: "
+                    f"{1e6 / (cpu_batch / fk_cpu * 0.34):,.0f} poses/s"))
     rows.append(Row("ik", "  of which pure-math core (_scalar.branches)", t_core, "us",
                     ctx.ratio(t_core), "", "rest: validation + IKSolution arrays"))
     for name, t in ((f"solve_ik_batch N={n_batch}", t_batch),
@@ -134,16 +166,39 @@ def run(ctx) -> list:
     rows.append(Row("ik", "ssik self_motion + charts[k].q(t) (public, all charts)",
                     ss["charts_us"], "us", ctx.ratio(ss["charts_us"]), "",
                     "enumerating .charts computes every domain"))
-    rows.append(Row("ik", f"ssik accuracy, {n_poses} poses x 8 charts at psi=phi+pi: position",
+    rows.append(Row("ik", f"ssik accuracy, {n_poses} poses x 8 charts at its psi: position",
                     ss["acc"][0] * PICO, "pm", None, "", f"q among charts: {ss['found']:.1%}; "
                     f"max {ss['acc'][0]:.2g} m"))
     rows.append(Row("ik", "ssik accuracy: rotation", ss["acc"][1] * PICO, "prad", None, "",
                     f"max {ss['acc'][1]:.2g} rad"))
-    rows.append(Row("ik", "ssik accuracy: swivel (as phi = psi - pi)", ss["acc"][2] * PICO,
-                    "prad", None, "", f"max {ss['acc'][2]:.2g} rad"))
+    rows.append(Row("ik", "ssik accuracy: swivel", ss["acc"][2] * PICO,
+                    "prad", None, "", f"max {ss['acc'][2]:.2g} rad; psi = phi + pi on "
+                    f"{ss['plus_pi']:.1%} of the poses (elsewhere ssik's reference is x)"))
     rows.append(Row("ik", "ssik solve accuracy: position", ss["solve_acc"][0] * PICO, "pm",
                     None, "", f"rotation {ss['solve_acc'][1]:.2g} rad"))
     return rows
+
+
+def _ssik_swivel(arm: exo_ctrl.Arm, q: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, float]:
+    """ssik's swivel psi of the elbow that exo_ctrl places at phi, and the share of poses
+    where psi = phi + pi.
+
+    ssik (solvers/seven_r/srs.py, ``_swivel_basis``) measures psi from the world z axis
+    projected normal to the shoulder-wrist axis n, switching to world x when
+    |n_z| >= 0.99; with down = -z this is the paper's phi + pi away from that cone.
+    """
+    c = exo_ctrl.joint_centers(arm, q)
+    circle = exo_ctrl.elbow_circle(c.shoulder, c.wrist, arm.upper_arm_length,
+                                   arm.forearm_length, arm.down)
+    n = circle.n
+    e = np.cos(phi)[:, None] * circle.u + np.sin(phi)[:, None] * circle.v
+    ref = np.where((np.abs(n[:, 2]) < 0.99)[:, None], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+    p1 = ref - np.einsum("ni,ni->n", ref, n)[:, None] * n
+    p1 /= np.linalg.norm(p1, axis=1)[:, None]
+    p2 = np.cross(n, p1)
+    psi = np.arctan2(np.einsum("ni,ni->n", e, p2), np.einsum("ni,ni->n", e, p1))
+    plus_pi = float(np.mean(np.abs(_wrap(psi - phi - np.pi)) < 1e-9))
+    return psi, plus_pi
 
 
 def _ssik_figures(arm, T, phi, q, timed, median_time_us, quick: bool) -> dict:
@@ -192,11 +247,13 @@ def _ssik_figures(arm, T, phi, q, timed, median_time_us, quick: bool) -> dict:
         lambda Ti=Ti, p=p: m.self_motion(Ti).charts[0].q(p + np.pi), repeat=3, budget_s=0.05)
         for Ti, p in timed[:5]]))
     del sm0
-    # accuracy: every chart at every pose
+    # accuracy: every chart at every pose, at ssik's swivel of the same elbow position
+    psi, n_plus_pi = _ssik_swivel(arm, q, phi)
+    out["plus_pi"] = n_plus_pi
     rows_q, rows_T, rows_phi, found = [], [], [], []
     for i in range(len(T)):
         sm = m.self_motion(T[i])
-        qs = np.array([ch.q(phi[i] + np.pi) for ch in sm.charts])
+        qs = np.array([ch.q(psi[i]) for ch in sm.charts])
         rows_q.append(qs)
         rows_T.append(np.repeat(T[i][None], len(qs), axis=0))
         rows_phi.append(np.full(len(qs), phi[i]))
