@@ -21,6 +21,7 @@ from exo_ctrl.ik._scalar import (
     _ELBOW_FOLD,
     _EPS_LENGTH,
     _EPS_PARALLEL,
+    _REACH_TOL,
     _ROOT_TOL,
     _SH_FOLD,
     _SH_SING,
@@ -102,7 +103,7 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray, *,
     dx, dy, dz = Wx - S0, Wy - S1, Wz - S2
     D2 = dx * dx + dy * dy + dz * dz
     D = np.sqrt(D2)
-    in_reach = np.abs(D - 0.5 * (rmin + rmax)) <= 0.5 * (rmax - rmin) + 1e-12
+    in_reach = np.abs(D - 0.5 * (rmin + rmax)) <= 0.5 * (rmax - rmin) + _REACH_TOL
     at_sh = D < _EPS_LENGTH
     Dn = np.where(at_sh, 1.0, D)
     n0_ = np.where(at_sh, a0, dx / Dn)

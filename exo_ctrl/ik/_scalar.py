@@ -19,6 +19,7 @@ _ROOT_TOL = 1e-12  # as subproblems.ROOT_TOLERANCE
 _AXIS_TOL2 = 1e-24  # as subproblems.ON_AXIS_TOLERANCE ** 2
 _EPS_PARALLEL = 1e-9
 _EPS_LENGTH = 1e-12
+_REACH_TOL = 1e-12  # [m] wrist-centre distance beyond the reach still solved (clamped)
 
 # flags, as closed_form.IKFlag
 _STRETCHED = 1
@@ -152,7 +153,7 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
     dx, dy, dz = Wx - S0, Wy - S1, Wz - S2
     D2 = dx * dx + dy * dy + dz * dz
     D = math.sqrt(D2)
-    in_reach = abs(D - 0.5 * (rmin + rmax)) <= 0.5 * (rmax - rmin) + 1e-12
+    in_reach = abs(D - 0.5 * (rmin + rmax)) <= 0.5 * (rmax - rmin) + _REACH_TOL
     if D < _EPS_LENGTH:
         n0_, n1_, n2_ = a0, a1, a2
     else:

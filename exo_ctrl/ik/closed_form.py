@@ -42,6 +42,16 @@ the shoulder-wrist frame is completed with the elbow axis, which is the limit of
 the regular solutions at the same swivel, so the answer is continuous. Elbow on
 axis 1 (shoulder) or axis 7 on axis 5 (wrist): theta1 (theta5) is undetermined
 and taken from ``q_ref`` (else 0); theta3 (theta7) then completes the rotation.
+
+**Implementation.** Two twins compute the same formulas: a pure-``math`` path on
+floats for :func:`solve_ik` (the control cycle; :mod:`exo_ctrl.ik._scalar`) and
+a numpy path vectorised over the poses in cache-sized chunks for the batch
+functions (:mod:`exo_ctrl.ik._batch`). Both write subproblems 1 and 2 as
+bilinear forms in the arm's fixed vectors (R123 = F F0^T with F the target
+frame [n, Pe direction, normal] and F0 the same frame of the zero-side triangle)
+and Eq. 17 as |d x w_i|^2 / |w_i x w_j|^2 - beta^2, which keeps full precision
+next to the singular sets; :mod:`exo_ctrl.ik.subproblems` is the generic,
+independently tested form the tests compare them with.
 """
 
 from __future__ import annotations
@@ -84,11 +94,9 @@ BRANCH_SIGNS = np.array([[1 - 2 * (b >> 2 & 1), 1 - 2 * (b >> 1 & 1), 1 - 2 * (b
 BRANCH_SIGNS.setflags(write=False)
 
 #: Wrist-centre distance tolerance [m] beyond the reach interval still solved (clamped).
-REACH_TOLERANCE = 1e-12
+REACH_TOLERANCE = _scalar._REACH_TOL
 #: Joint-limit tolerance [rad]: values this close outside a limit are clipped onto it.
 LIMIT_TOLERANCE = 1e-12
-_EPS_PARALLEL = 1e-9  # as exo_ctrl.swivel: |a - (a.n) n| below which the fallback reference is used
-_EPS_LENGTH = 1e-12
 
 
 class IKStatus(enum.IntEnum):
