@@ -1,10 +1,10 @@
 """The closed-form IK of one pose in pure ``math`` on floats: the control-cycle path.
 
-The same computation as the numpy core of :mod:`exo_ctrl.ik.closed_form`
-(``_branches_np``), written out on Python floats with the arm's constants
-precomputed into one flat tuple, because tiny numpy operations cost about 1 us
-each. Subproblems 1 and 2 are specialised to the fixed points of the arm: the
-inner dot products that Eqs 15-19 need are constants of the arm.
+The same computation as the vectorised twin :func:`exo_ctrl.ik._batch.branches`,
+written out on Python floats with the arm's constants precomputed into one flat
+tuple (:func:`build`), because tiny numpy operations cost about 1 us each.
+Subproblems 1 and 2 (Eqs 9-19) are specialised to the fixed points of the arm
+(Pe0 on axis 3, P7 on axis 7): the inner dot products they need are constants.
 """
 
 from __future__ import annotations
@@ -37,14 +37,6 @@ def _cross(a: tuple, b: tuple) -> tuple[float, float, float]:
 
 def _dot(a: tuple, b: tuple) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _sub(a: tuple, b: tuple) -> tuple[float, float, float]:
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-def _matvec(R: list, x: tuple) -> tuple[float, float, float]:
-    return (_dot(R[0], x), _dot(R[1], x), _dot(R[2], x))
 
 
 def _matTvec(R: list, x: tuple) -> tuple[float, float, float]:
