@@ -10,6 +10,7 @@ products; no Python loop runs over the poses.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -20,6 +21,7 @@ from exo_ctrl.ik._scalar import (
     _ELBOW_FOLD,
     _EPS_LENGTH,
     _EPS_PARALLEL,
+    _REACH_TOL,
     _ROOT_TOL,
     _SH_FOLD,
     _SH_SING,
@@ -34,26 +36,49 @@ _TWO_PI = 2.0 * math.pi
 _SIGN2 = np.array([1.0, -1.0])[:, None, None]  # + / - of Eq. 14, leading axis
 
 
-def _wrap(x: FloatArray, mid: float) -> FloatArray:
+def _lin(*args: object) -> FloatArray:
+    """sum(arr * coef) over (arr, coef) pairs, skipping zero coefficients and unit products.
+
+    The arm's constant vectors are often axis-aligned (many exact zeros and ones), so this
+    drops a large share of the elementwise operations at no cost in generality.
+    """
+    out = None
+    for arr, c in zip(args[::2], args[1::2], strict=True):
+        if c == 0.0:
+            continue
+        t = arr if c == 1.0 else (-arr if c == -1.0 else arr * c)
+        out = t if out is None else out + t
+    if out is None:
+        return np.zeros(np.shape(args[0]))
+    return out
+
+
+def _wrap(x: FloatArray, mid: float, general: bool = False) -> FloatArray:
+    """x into (mid - pi, mid + pi]; x from atan2, in (-pi, pi], needs one shift at most."""
+    if general or abs(mid) >= math.pi:
+        d = x - mid
+        return mid + d - _TWO_PI * np.ceil((d - math.pi) / _TWO_PI)
     if mid == 0.0:
-        return x  # atan2 already returns (-pi, pi]
-    d = x - mid
-    return mid + d - _TWO_PI * np.ceil((d - math.pi) / _TWO_PI)
+        return x
+    if mid > 0.0:
+        return np.where(x <= mid - math.pi, x + _TWO_PI, x)
+    return np.where(x > mid + math.pi, x - _TWO_PI, x)
 
 
-def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tuple:
-    """Every branch of N poses (the batch twin of ``_scalar.branches``).
+def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray, *,
+             extras: bool = True) -> Components:
+    """Every branch of N poses (the batch twin of ``_scalar.branches``), per joint.
 
     Args:
         k: Constants from :func:`exo_ctrl.ik._scalar.build`.
         T: Validated tool poses, shape (N, 4, 4).
         phi: Swivel angles [rad], shape (N,).
         q_def: Values for undetermined joints [rad], shape (N, 7).
+        extras: Also compute the flags, W and Pe (else they are None).
 
     Returns:
-        (q, valid, flags, D, in_reach, W, Pe): q (N, 8, 7) wrapped, branch order
-        index = 4 shoulder + 2 elbow + wrist; valid (N, 8); flags (N, 8) int; D (N,);
-        in_reach (N,); W, Pe (N, 3).
+        The :class:`Components` (joint values wrapped); :func:`assemble` gives
+        q (N, 8, 7) in branch order 4 shoulder + 2 elbow + wrist.
     """
     flat, vec = k
     (S0, S1, S2, a0, a1, a2, b0, b1, b2, t0, t1, t2, U, h, r_w, ca0, sa0, alpha0, D2min,
@@ -63,7 +88,7 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
      w1x, w1y, w1z, w2x, w2y, w2z, crx, cry, crz, Vx, Vy, Vz,
      pa, pb, pc, qa, qb, qc, ra, rb, rc, sa, sb, sc,
      x5a, x5b, x5c, x6a, x6b, x6c, xca, xcb, xcc, xva, xvb, xvc,
-     y7x, y7y, y7z, y67x, y67y, y67z, y6x, y6y, y6z) = flat
+     y7x, y7y, y7z, y67x, y67y, y67z, y6x, y6y, y6z, shared) = flat
     # x of subproblem 1 from the parts normal to the axis (no cancellation near singular)
     K3w = K3 - w12 * w2p
     L3w = L3 - w56 * w6p
@@ -72,13 +97,13 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
     T00, T01, T02, T03 = Tt[0]
     T10, T11, T12, T13 = Tt[1]
     T20, T21, T22, T23 = Tt[2]
-    Wx = T00 * t0 + T01 * t1 + T02 * t2 + T03
-    Wy = T10 * t0 + T11 * t1 + T12 * t2 + T13
-    Wz = T20 * t0 + T21 * t1 + T22 * t2 + T23
+    Wx = _lin(T00, t0, T01, t1, T02, t2) + T03
+    Wy = _lin(T10, t0, T11, t1, T12, t2) + T13
+    Wz = _lin(T20, t0, T21, t1, T22, t2) + T23
     dx, dy, dz = Wx - S0, Wy - S1, Wz - S2
     D2 = dx * dx + dy * dy + dz * dz
     D = np.sqrt(D2)
-    in_reach = np.abs(D - 0.5 * (rmin + rmax)) <= 0.5 * (rmax - rmin) + 1e-12
+    in_reach = np.abs(D - 0.5 * (rmin + rmax)) <= 0.5 * (rmax - rmin) + _REACH_TOL
     at_sh = D < _EPS_LENGTH
     Dn = np.where(at_sh, 1.0, D)
     n0_ = np.where(at_sh, a0, dx / Dn)
@@ -88,47 +113,50 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
     cal = np.clip((U * U + r_w * r_w + h * h - D2) / two_ur, -1.0, 1.0)
     sal_abs = np.minimum(np.sqrt(np.maximum(D2 - D2min, 0.0) * np.maximum(D2max - D2, 0.0))
                          / two_ur, 1.0)
-    base_flags = np.where(sal_abs <= 1e-12, _ELBOW_FOLD, 0)
+    base_flags = np.where(sal_abs <= 1e-12, _ELBOW_FOLD, 0) if extras else 0
     # target frame (Eqs 1-2, 6)
-    an = n0_ * a0 + n1_ * a1 + n2_ * a2
+    an = _lin(n0_, a0, n1_, a1, n2_, a2)
     u0, u1, u2 = a0 - an * n0_, a1 - an * n1_, a2 - an * n2_
     un = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
     par = un < _EPS_PARALLEL
     if np.any(par):
-        bn = n0_ * b0 + n1_ * b1 + n2_ * b2
+        bn = _lin(n0_, b0, n1_, b1, n2_, b2)
         u0 = np.where(par, b0 - bn * n0_, u0)
         u1 = np.where(par, b1 - bn * n1_, u1)
         u2 = np.where(par, b2 - bn * n2_, u2)
         un = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-        base_flags = base_flags | np.where(par, _ALONG_DOWN, 0)
+        if extras:
+            base_flags = base_flags | np.where(par, _ALONG_DOWN, 0)
     u0, u1, u2 = u0 / un, u1 / un, u2 / un
     v0, v1, v2 = n1_ * u2 - n2_ * u1, n2_ * u0 - n0_ * u2, n0_ * u1 - n1_ * u0
     cp, sp = np.cos(phi), np.sin(phi)
     m0_, m1_, m2_ = cp * u0 + sp * v0, cp * u1 + sp * v1, cp * u2 + sp * v2
     k0_, k1_, k2_ = m1_ * n2_ - m2_ * n1_, m2_ * n0_ - m0_ * n2_, m0_ * n1_ - m1_ * n0_
-    cosO = np.clip((U * U + D2 - (r_w * r_w + h * h)) / (2.0 * U * np.maximum(D, 1e-300)),
-                   -1.0, 1.0)
-    sinO = np.sqrt(1.0 - cosO * cosO)
-    Pe = np.stack([S0 + U * (cosO * n0_ + sinO * m0_), S1 + U * (cosO * n1_ + sinO * m1_),
-                   S2 + U * (cosO * n2_ + sinO * m2_)], axis=-1)
+    Pe = None
+    if extras:
+        cosO = np.clip((U * U + D2 - (r_w * r_w + h * h)) / (2.0 * U * np.maximum(D, 1e-300)),
+                       -1.0, 1.0)
+        sinO = np.sqrt(1.0 - cosO * cosO)
+        Pe = np.stack([S0 + U * (cosO * n0_ + sinO * m0_), S1 + U * (cosO * n1_ + sinO * m1_),
+                       S2 + U * (cosO * n2_ + sinO * m2_)], axis=-1)
     # per pose: target frame against the shoulder X-set (w1, w2, cr12, V2)
-    nw1 = n0_ * w1x + n1_ * w1y + n2_ * w1z
-    mw1 = m0_ * w1x + m1_ * w1y + m2_ * w1z
-    kw1 = k0_ * w1x + k1_ * w1y + k2_ * w1z
-    nw2 = n0_ * w2x + n1_ * w2y + n2_ * w2z
-    mw2 = m0_ * w2x + m1_ * w2y + m2_ * w2z
-    kw2 = k0_ * w2x + k1_ * w2y + k2_ * w2z
-    ncr = n0_ * crx + n1_ * cry + n2_ * crz
-    mcr = m0_ * crx + m1_ * cry + m2_ * crz
-    kcr = k0_ * crx + k1_ * cry + k2_ * crz
-    nV = n0_ * Vx + n1_ * Vy + n2_ * Vz
-    mV = m0_ * Vx + m1_ * Vy + m2_ * Vz
-    kV = k0_ * Vx + k1_ * Vy + k2_ * Vz
+    nw1 = _lin(n0_, w1x, n1_, w1y, n2_, w1z)
+    mw1 = _lin(m0_, w1x, m1_, w1y, m2_, w1z)
+    kw1 = _lin(k0_, w1x, k1_, w1y, k2_, w1z)
+    nw2 = _lin(n0_, w2x, n1_, w2y, n2_, w2z)
+    mw2 = _lin(m0_, w2x, m1_, w2y, m2_, w2z)
+    kw2 = _lin(k0_, w2x, k1_, w2y, k2_, w2z)
+    ncr = _lin(n0_, crx, n1_, cry, n2_, crz)
+    mcr = _lin(m0_, crx, m1_, cry, m2_, crz)
+    kcr = _lin(k0_, crx, k1_, cry, k2_, crz)
+    nV = _lin(n0_, Vx, n1_, Vy, n2_, Vz)
+    mV = _lin(m0_, Vx, m1_, Vy, m2_, Vz)
+    kV = _lin(k0_, Vx, k1_, Vy, k2_, Vz)
 
     def gvec(yx: float, yy: float, yz: float) -> tuple[FloatArray, ...]:
-        rx = T00 * yx + T01 * yy + T02 * yz
-        ry = T10 * yx + T11 * yy + T12 * yz
-        rz = T20 * yx + T21 * yy + T22 * yz
+        rx = _lin(T00, yx, T01, yy, T02, yz)
+        ry = _lin(T10, yx, T11, yy, T12, yz)
+        rz = _lin(T20, yx, T21, yy, T22, yz)
         return (n0_ * rx + n1_ * ry + n2_ * rz, m0_ * rx + m1_ * ry + m2_ * rz,
                 k0_ * rx + k1_ * ry + k2_ * rz)
 
@@ -138,7 +166,7 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
     # ---- per elbow branch, shape (2, N): elbow+ has sin(alpha) <= 0
     es = np.array([1.0, -1.0])[:, None]
     sal = -es * sal_abs
-    fl = np.broadcast_to(base_flags, (2, N)).copy()
+    fl = np.broadcast_to(np.asarray(base_flags, dtype=np.int64), (2, N)).copy()
     rU = r_w * cal - U
     nb = r_w * sal
     D0 = np.sqrt(rU * rU + nb * nb + h * h)
@@ -153,19 +181,31 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
         nks = np.where(stretched, 1.0, nk)
         kb = np.where(stretched, 0.0, kb / nks)
         kc = np.where(stretched, es, kc / nks)
-        fl |= np.where(stretched, _STRETCHED, 0)
+        if extras:
+            fl |= np.where(stretched, _STRETCHED, 0)
     else:
         kb = kb / nk
         kc = kc / nk
     ma, mb, mc = nb * kc - nc * kb, -na * kc, na * kb
-    th4 = _wrap(np.arctan2(sal, cal) - alpha0, mid3)
+    th4 = _wrap(np.arctan2(sal, cal) - alpha0, mid3, general=True)
     ct4 = cal * ca0 + sal * sa0
     st4 = sal * ca0 - cal * sa0
     # ---- shoulder
-    np_, mp_, kp_ = na * pa + nb * pb + nc * pc, ma * pa + mb * pb + mc * pc, kb * pb + kc * pc
-    n23, m23, k23 = na * qa + nb * qb + nc * qc, ma * qa + mb * qb + mc * qc, kb * qb + kc * qc
-    n2y, m2y, k2y = na * ra + nb * rb + nc * rc, ma * ra + mb * rb + mc * rc, kb * rb + kc * rc
-    n3y, m3y, k3y = na * sa + nb * sb + nc * sc, ma * sa + mb * sb + mc * sc, kb * sb + kc * sc
+    # with Pe0 on axis 3 the subproblem-2 target is the same for both elbows: solve once
+    e_sh = slice(0, 1) if shared else slice(None)
+    nae, nbe, nce, mae, mbe, mce, kbe, kce = (x[e_sh] for x in (na, nb, nc, ma, mb, mc, kb, kc))
+    np_ = _lin(nae, pa, nbe, pb, nce, pc)
+    mp_ = _lin(mae, pa, mbe, pb, mce, pc)
+    kp_ = _lin(kbe, pb, kce, pc)
+    n23 = _lin(na, qa, nb, qb, nc, qc)
+    m23 = _lin(ma, qa, mb, qb, mc, qc)
+    k23 = _lin(kb, qb, kc, qc)
+    n2y = _lin(na, ra, nb, rb, nc, rc)
+    m2y = _lin(ma, ra, mb, rb, mc, rc)
+    k2y = _lin(kb, rb, kc, rc)
+    n3y = _lin(na, sa, nb, sb, nc, sc)
+    m3y = _lin(ma, sa, mb, sb, mc, sc)
+    k3y = _lin(kb, sb, kc, sc)
     w1d = nw1 * np_ + mw1 * mp_ + kw1 * kp_
     w2d = nw2 * np_ + mw2 * mp_ + kw2 * kp_
     dc = ncr * np_ + mcr * mp_ + kcr * kp_
@@ -175,7 +215,8 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
     # Eq. 17 as |d x w1|^2 / |w1 x w2|^2 - beta^2: no cancellation near the singular set
     g2 = (dc * dc + dV * dV) / (cn12 * cn12) - be * be
     sh_ok = g2 >= -_ROOT_TOL
-    fl |= np.where(sh_ok & (g2 <= _ROOT_TOL), _SH_FOLD, 0)
+    if extras:
+        fl |= np.where(sh_ok & (g2 <= _ROOT_TOL), _SH_FOLD, 0)
     ga = np.where(g2 > _ROOT_TOL, np.sqrt(np.maximum(g2, 0.0)), 0.0)
     gs = _SIGN2 * ga  # (2s, 2e, N)
     th2 = np.arctan2(al * K1 + gs * K2, al * K3w + gs * K5)
@@ -194,7 +235,10 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
             t2s = _theta_j_fixed(vec, 0, t1s, dvec[sing])
             th1[:, e_s, n_s] = t1s
             th2[:, e_s, n_s] = t2s
-            fl[e_s, n_s] |= _SH_SING
+            if shared:
+                fl[:, n_s] |= _SH_SING
+            else:
+                fl[e_s, n_s] |= _SH_SING
     c1, s1 = np.cos(th1), np.sin(th1)
     u1_ = (1.0 - c1) * w12
     a230 = nw2 * n23 + mw2 * m23 + kw2 * k23
@@ -212,18 +256,18 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
     rna, rnb = na * ct4 + nb * st4, nb * ct4 - na * st4
     rma, rmb = ma * ct4 + mb * st4, mb * ct4 - ma * st4
     rka, rkb = kb * st4, kb * ct4
-    n5 = rna * x5a + rnb * x5b + nc * x5c
-    m5 = rma * x5a + rmb * x5b + mc * x5c
-    k5 = rka * x5a + rkb * x5b + kc * x5c
-    n6 = rna * x6a + rnb * x6b + nc * x6c
-    m6 = rma * x6a + rmb * x6b + mc * x6c
-    k6 = rka * x6a + rkb * x6b + kc * x6c
-    ncw = rna * xca + rnb * xcb + nc * xcc
-    mcw = rma * xca + rmb * xcb + mc * xcc
-    kcw = rka * xca + rkb * xcb + kc * xcc
-    nvw = rna * xva + rnb * xvb + nc * xvc
-    mvw = rma * xva + rmb * xvb + mc * xvc
-    kvw = rka * xva + rkb * xvb + kc * xvc
+    n5 = _lin(rna, x5a, rnb, x5b, nc, x5c)
+    m5 = _lin(rma, x5a, rmb, x5b, mc, x5c)
+    k5 = _lin(rka, x5a, rkb, x5b, kc, x5c)
+    n6 = _lin(rna, x6a, rnb, x6b, nc, x6c)
+    m6 = _lin(rma, x6a, rmb, x6b, mc, x6c)
+    k6 = _lin(rka, x6a, rkb, x6b, kc, x6c)
+    ncw = _lin(rna, xca, rnb, xcb, nc, xcc)
+    mcw = _lin(rma, xca, rmb, xcb, mc, xcc)
+    kcw = _lin(rka, xca, rkb, xcb, kc, xcc)
+    nvw = _lin(rna, xva, rnb, xvb, nc, xvc)
+    mvw = _lin(rma, xva, rmb, xvb, mc, xvc)
+    kvw = _lin(rka, xva, rkb, xvb, kc, xvc)
     w5d = n5 * g70 + m5 * g71 + k5 * g72
     w6d = n6 * g70 + m6 * g71 + k6 * g72
     dcw = ncw * g70 + mcw * g71 + kcw * g72
@@ -232,7 +276,8 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
     be = (w6p - w56 * w5d) / cn56
     g2 = (dcw * dcw + dVw * dVw) / (cn56 * cn56) - be * be
     wr_ok = g2 >= -_ROOT_TOL
-    fl |= np.where(wr_ok & (g2 <= _ROOT_TOL), _WR_FOLD, 0)
+    if extras:
+        fl |= np.where(wr_ok & (g2 <= _ROOT_TOL), _WR_FOLD, 0)
     ga = np.where(g2 > _ROOT_TOL, np.sqrt(np.maximum(g2, 0.0)), 0.0)
     gs = _SIGN2 * ga
     th6 = np.arctan2(al * L1 + gs * L2, al * L3w + gs * L5)
@@ -261,21 +306,157 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray) -> tup
     u5_ = (1.0 - c5) * w56
     th7 = np.arctan2(c5 * b670 + s5 * b671 + u5_ * b672,
                      (c5 * b60 + s5 * b61 + u5_ * b62) - (c5 * w6d + s5 * dcw + u5_ * w5d) * w76)
-    # ---- assemble (7, s, e, w, N) -> (N, 8, 7)
-    qT = np.empty((7, 2, 2, 2, N))
-    qT[0] = _wrap(th1, mid0)[:, :, None, :]
-    qT[1] = _wrap(th2, mid1)[:, :, None, :]
-    qT[2] = _wrap(th3, mid2)[:, :, None, :]
-    qT[3] = th4[None, :, None, :]
-    qT[4] = _wrap(th5, mid4).transpose(1, 0, 2)[None]
-    qT[5] = _wrap(th6, mid5).transpose(1, 0, 2)[None]
-    qT[6] = _wrap(th7, mid6).transpose(1, 0, 2)[None]
-    q = np.ascontiguousarray(qT.reshape(7, 8, N).transpose(2, 1, 0))
     ok = in_reach & sh_ok & wr_ok  # (2e, N)
-    valid = np.broadcast_to(ok[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
-    flags = np.broadcast_to(fl[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
-    W = np.stack([Wx, Wy, Wz], axis=-1)
-    return q, np.ascontiguousarray(valid), np.ascontiguousarray(flags), D, in_reach, W, Pe
+    W = np.stack([Wx, Wy, Wz], axis=-1) if extras else None
+    th1 = np.broadcast_to(th1, (2, 2, N))
+    th2 = np.broadcast_to(th2, (2, 2, N))
+    th = (_wrap(th1, mid0), _wrap(th2, mid1), _wrap(th3, mid2), th4,
+          _wrap(th5, mid4), _wrap(th6, mid5), _wrap(th7, mid6))
+    return Components(th, ok, fl, D, in_reach, W, Pe)
+
+
+class Components(NamedTuple):
+    """Per-joint solution arrays of a chunk, before assembly into (N, 8, 7).
+
+    ``theta[0..2]`` (joints 1-3) have shape (2 shoulder, 2 elbow, N), ``theta[3]``
+    (2 elbow, N), ``theta[4..6]`` (2 wrist, 2 elbow, N); ``ok`` and ``flags`` (2 elbow, N).
+    """
+
+    theta: tuple
+    ok: npt.NDArray[np.bool_]
+    flags: npt.NDArray[np.int64]
+    D: FloatArray
+    in_reach: npt.NDArray[np.bool_]
+    W: FloatArray
+    Pe: FloatArray
+
+
+def assemble(c: Components, flags: bool = True
+             ) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.int64] | None]:
+    """q (N, 8, 7), valid (N, 8), flags (N, 8) in branch order 4 shoulder + 2 elbow + wrist."""
+    th1, th2, th3, th4, th5, th6, th7 = c.theta
+    N = th4.shape[1]
+    qT = np.empty((7, 2, 2, 2, N))
+    qT[0] = th1[:, :, None, :]
+    qT[1] = th2[:, :, None, :]
+    qT[2] = th3[:, :, None, :]
+    qT[3] = th4[None, :, None, :]
+    qT[4] = th5.transpose(1, 0, 2)[None]
+    qT[5] = th6.transpose(1, 0, 2)[None]
+    qT[6] = th7.transpose(1, 0, 2)[None]
+    q = np.ascontiguousarray(qT.reshape(7, 8, N).transpose(2, 1, 0))
+    valid = np.broadcast_to(c.ok[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
+    if not flags:
+        return q, np.ascontiguousarray(valid), None
+    fl = np.broadcast_to(c.flags[None, :, None, :], (2, 2, 2, N)).reshape(8, N).T
+    return q, np.ascontiguousarray(valid), np.ascontiguousarray(fl)
+
+
+def _in_range(x: FloatArray, lo: float, hi: float) -> npt.NDArray[np.bool_]:
+    return (x >= lo) & (x <= hi)
+
+
+def _sq_wrapped(x: FloatArray) -> FloatArray:
+    x = x - _TWO_PI * np.rint(x / _TWO_PI)
+    return x * x
+
+
+def select(c: Components, lower: FloatArray, upper: FloatArray, tol: float,
+           respect_limits: bool, q_ref: FloatArray | None, natural: int
+           ) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """The commanded solution per pose, without assembling every branch.
+
+    Candidates are the valid branches (within the limits, to ``tol``, if
+    ``respect_limits``); the pick is the candidate nearest to ``q_ref`` (angle-wrapped
+    squared distance), or without it the natural branch if a candidate, else the
+    candidate nearest to the natural branch's values. The distance and limit tests are
+    sums and products of per-joint terms, evaluated on the per-joint arrays.
+
+    Returns:
+        (q, found, any_valid): q (N, 7) (rows without a candidate are undefined and are
+        replaced by the caller), whether a candidate exists, whether any branch is valid.
+    """
+    th = c.theta
+    N = th[3].shape[1]
+    lo = lower - tol
+    hi = upper + tol
+    valid8 = np.broadcast_to(c.ok[None, :, None, :], (2, 2, 2, N))
+    if respect_limits:
+        sh_in = _in_range(th[0], lo[0], hi[0]) & _in_range(th[1], lo[1], hi[1]) \
+            & _in_range(th[2], lo[2], hi[2])
+        e_in = _in_range(th[3], lo[3], hi[3])
+        wr_in = _in_range(th[4], lo[4], hi[4]) & _in_range(th[5], lo[5], hi[5]) \
+            & _in_range(th[6], lo[6], hi[6])
+        cand = valid8 & sh_in[:, :, None, :] & e_in[None, :, None, :] \
+            & wr_in.transpose(1, 0, 2)[None]
+    else:
+        cand = valid8
+    cand = cand.reshape(8, N)
+    ns, ne, nw = natural >> 2, (natural >> 1) & 1, natural & 1
+    ar = np.arange(N)
+
+    def dist_to(ref: FloatArray, rows: npt.NDArray[np.intp] | slice) -> FloatArray:
+        d1 = (_sq_wrapped(th[0][:, :, rows] - ref[:, 0])
+              + _sq_wrapped(th[1][:, :, rows] - ref[:, 1])
+              + _sq_wrapped(th[2][:, :, rows] - ref[:, 2]))
+        d4 = _sq_wrapped(th[3][:, rows] - ref[:, 3])
+        d5 = (_sq_wrapped(th[4][:, :, rows] - ref[:, 4])
+              + _sq_wrapped(th[5][:, :, rows] - ref[:, 5])
+              + _sq_wrapped(th[6][:, :, rows] - ref[:, 6]))
+        return (d1[:, :, None, :] + d4[None, :, None, :] + d5.transpose(1, 0, 2)[None]).reshape(
+            8, -1)
+
+    if q_ref is None:
+        idx = np.full(N, natural, dtype=np.intp)
+        other = np.flatnonzero(~cand[natural])
+        if len(other):
+            ref = np.stack([th[0][ns, ne, other], th[1][ns, ne, other], th[2][ns, ne, other],
+                            th[3][ne, other], th[4][nw, ne, other], th[5][nw, ne, other],
+                            th[6][nw, ne, other]], axis=-1)
+            dist = np.where(cand[:, other], dist_to(ref, other), np.inf)
+            idx[other] = np.argmin(dist, axis=0)
+    else:
+        dist = np.where(cand, dist_to(q_ref, slice(None)), np.inf)
+        idx = np.argmin(dist, axis=0)
+    s, e, w = idx >> 2, (idx >> 1) & 1, idx & 1
+    q = np.stack([th[0][s, e, ar], th[1][s, e, ar], th[2][s, e, ar], th[3][e, ar],
+                  th[4][w, e, ar], th[5][w, e, ar], th[6][w, e, ar]], axis=-1)
+    found = cand[idx, ar]
+    # snap values within tol outside a limit onto it, for in-limit selections
+    in_lim = np.all((q >= lo) & (q <= hi), axis=1) & found
+    np.clip(q, lower, upper, out=q, where=in_lim[:, None])
+    return q, found, c.ok.any(axis=0)
+
+
+def poses_ok(T: FloatArray, tol: float = 1e-6) -> bool:
+    """Fast vectorised version of the checks of ``_validate.poses`` on (N, 4, 4) arrays.
+
+    True when every pose is finite, has an orthonormal rotation with det > 0 and the last
+    row 0 0 0 1 (tolerance ``tol``, as ``_validate.poses``); False means: call
+    ``_validate.poses`` for the error.
+    """
+    if not np.isfinite(T).all():
+        return False
+    R = T[:, :3, :3]
+    c0, c1, c2 = R[:, :, 0], R[:, :, 1], R[:, :, 2]
+
+    def dot(a: FloatArray, b: FloatArray) -> FloatArray:
+        return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+    bad = np.abs(dot(c0, c0) - 1.0) > tol
+    bad |= np.abs(dot(c1, c1) - 1.0) > tol
+    bad |= np.abs(dot(c2, c2) - 1.0) > tol
+    bad |= np.abs(dot(c0, c1)) > tol
+    bad |= np.abs(dot(c0, c2)) > tol
+    bad |= np.abs(dot(c1, c2)) > tol
+    det = (c0[:, 0] * (c1[:, 1] * c2[:, 2] - c1[:, 2] * c2[:, 1])
+           - c0[:, 1] * (c1[:, 0] * c2[:, 2] - c1[:, 2] * c2[:, 0])
+           + c0[:, 2] * (c1[:, 0] * c2[:, 1] - c1[:, 1] * c2[:, 0]))
+    bad |= det < 0.0
+    last = T[:, 3, :]
+    bad |= (np.abs(last[:, 0]) > tol) | (np.abs(last[:, 1]) > tol) | (np.abs(last[:, 2]) > tol)
+    bad |= np.abs(last[:, 3] - 1.0) > tol
+    return not bool(bad.any())
 
 
 def _on_axis(w: tuple, d: FloatArray) -> npt.NDArray[np.bool_]:
