@@ -87,3 +87,12 @@ __all__ = [
     "swivel_frame",
     "swivel_from_points",
 ]
+
+# --- feasible swivel intervals and clamping (exo_ctrl.ik.feasible) ---
+from exo_ctrl.ik.feasible import (  # noqa: E402
+    SwivelIntervals,
+    clamp_swivel,
+    feasible_swivel_intervals,
+)
+
+__all__ += ["SwivelIntervals", "clamp_swivel", "feasible_swivel_intervals"]

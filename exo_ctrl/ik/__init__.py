@@ -29,3 +29,26 @@ __all__ = [
     "subproblem2",
     "subproblem3",
 ]
+
+# --- feasible swivel intervals and clamping ---
+from exo_ctrl.ik.feasible import (  # noqa: E402
+    FULL_CIRCLE,
+    SwivelIntervals,
+    arcs_contain,
+    branch_configurations,
+    branch_of,
+    clamp_swivel,
+    clamp_to_arcs,
+    feasible_swivel_intervals,
+)
+
+__all__ += [
+    "FULL_CIRCLE",
+    "SwivelIntervals",
+    "arcs_contain",
+    "branch_configurations",
+    "branch_of",
+    "clamp_swivel",
+    "clamp_to_arcs",
+    "feasible_swivel_intervals",
+]

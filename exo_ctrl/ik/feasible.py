@@ -49,13 +49,18 @@ import numpy.typing as npt
 from exo_ctrl import _validate
 from exo_ctrl.arm import Arm
 from exo_ctrl.exceptions import InvalidInputError, NoFeasibleSolution, UnreachableError
-from exo_ctrl.ik.closed_form import BRANCHES, natural_branch
+from exo_ctrl.ik.closed_form import (
+    BRANCHES,
+    LIMIT_TOLERANCE,
+    REACH_TOLERANCE,
+    natural_branch,
+)
 
 FloatArray = npt.NDArray[np.float64]
 
 TWO_PI = 2.0 * math.pi
 #: Distance tolerance [m] beyond the reach interval still treated as the boundary (as the IK).
-REACH_TOL = 1e-12
+REACH_TOL = REACH_TOLERANCE
 
 
 
@@ -298,7 +303,8 @@ def _self_motion(const: _ArmConstants, T_world_tool: FloatArray) -> _SelfMotion:
     # W - E = h w4 + r_w (cos(al) y + sin(al) z) and D^2 = U^2 + r_w^2 + h^2 - 2 U r_w cos(al);
     # elbow+ has sin(al) <= 0 (the labels of exo_ctrl.ik.closed_form), q4 = al - al0.
     U, r_w, h = const.U, const.r_w, const.h
-    D2 = D * D
+    d = Wa - np.asarray(const.S)
+    D2 = float(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])  # not D * D: the sqrt(eps) of q4
     two_ur = 2.0 * U * r_w
     cal = min(max((U * U + r_w * r_w + h * h - D2) / two_ur, -1.0), 1.0)
     sal_abs = min(math.sqrt(max(D2 - const.D2_min, 0.0) * max(const.D2_max - D2, 0.0)) / two_ur,
@@ -414,8 +420,12 @@ def _branch_joints(const: _ArmConstants, sm: _SelfMotion,
 
 
 def _within(const: _ArmConstants, q: FloatArray) -> FloatArray:
-    """Whether each joint angle, wrapped into (mid - pi, mid + pi], is within its limits."""
-    return (q >= const.lower) & (q <= const.upper)
+    """Whether each joint angle, wrapped into (mid - pi, mid + pi], is within its limits.
+
+    Values within LIMIT_TOLERANCE (1e-12 rad) outside a limit count as on it, as in
+    :func:`~exo_ctrl.ik.closed_form.solve_ik` (which clips them onto the limit).
+    """
+    return (q >= const.lower - LIMIT_TOLERANCE) & (q <= const.upper + LIMIT_TOLERANCE)
 
 
 # --- the result -----------------------------------------------------------------
@@ -604,7 +614,7 @@ def _arcs_from_cells(cuts: FloatArray, feasible: npt.NDArray[np.bool_]) -> tuple
 def _q4_within(const: _ArmConstants, sm: _SelfMotion) -> npt.NDArray[np.bool_]:
     x = sm.q4 - const.mid[3]
     q4 = const.mid[3] + x - TWO_PI * np.ceil((x - math.pi) / TWO_PI)
-    return (q4 >= const.lower[3]) & (q4 <= const.upper[3])
+    return (q4 >= const.lower[3] - LIMIT_TOLERANCE) & (q4 <= const.upper[3] + LIMIT_TOLERANCE)
 
 
 def _intervals(arm: Arm, const: _ArmConstants, sm: _SelfMotion) -> SwivelIntervals:
@@ -681,14 +691,45 @@ def _violations(arm: Arm, const: _ArmConstants, q: FloatArray,
     return out
 
 
+def branch_of(arm: Arm, q: npt.ArrayLike) -> str:
+    """The IK branch label (:data:`~exo_ctrl.ik.closed_form.BRANCHES`) of a configuration.
+
+    Computed from q alone, by the IK's definitions: shoulder sign = sign of gamma in Eq. 14
+    for subproblem 2 of joints 1-2 on Pe0, i.e. of (exp([w2] q2) p_sh) . (w1 x w2) with p_sh
+    the unit vector along w3 towards the elbow; elbow+ when sin(alpha) <= 0 for the wrist
+    angle alpha = q4 + alpha0 about the elbow axis; wrist sign = sign of
+    (exp([w6] q6) w7) . (w5 x w6). A zero gamma (two solutions merged) counts as +.
+
+    Args:
+        arm: The arm.
+        q: Joint positions [rad], shape (7,).
+
+    Raises:
+        InvalidInputError: ``q`` is not a finite vector of shape (7,).
+    """
+    qa = _validate.as_float_array(q, "q")
+    if qa.shape != (7,):
+        raise InvalidInputError(f"q must have shape (7,), got {qa.shape}", name="q", value=q)
+    _validate.check_finite(qa, "q")
+    const = _constants(arm)
+    w = np.asarray(arm.axes)
+    p_sh = w[2] * (1.0 if float(np.dot(w[2], arm.p_world_elbow0 - arm.p_world_shoulder)) >= 0.0
+                   else -1.0)
+    g_s = float(_rodrigues(w[1], qa[1]) @ p_sh @ np.cross(w[0], w[1]))
+    g_w = float(_rodrigues(w[5], qa[5]) @ w[6] @ np.cross(w[4], w[5]))
+    elbow_plus = math.sin(float(qa[3]) + const.alpha0) <= 0.0
+    return (f"shoulder{'+' if g_s >= 0.0 else '-'} elbow{'+' if elbow_plus else '-'} "
+            f"wrist{'+' if g_w >= 0.0 else '-'}")
+
+
 def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
                  branch: str | None = None, q_ref: npt.ArrayLike | None = None) -> float:
     """The feasible swivel angle nearest to ``swivel`` (angle-wrapped) on one IK branch.
 
-    Which branch: ``branch`` if given; else with ``q_ref`` the branch whose solution at
-    ``swivel`` is nearest to ``q_ref`` (angle-wrapped joint distance, limits ignored: the
-    branch a tracking controller is on); else :meth:`SwivelIntervals.default_branch` (the
-    natural branch, or the feasible branch that needs the smallest swivel change).
+    Which branch: ``branch`` if given; else with ``q_ref`` the branch ``q_ref`` is on
+    (:func:`branch_of`: a tracking controller passes its last command and stays on its
+    branch); else :meth:`SwivelIntervals.default_branch` (the natural branch, or the
+    feasible branch that needs the smallest swivel change).
 
     Cost: one branch evaluation (about 0.1 ms) when ``swivel`` is feasible, else the
     full :func:`feasible_swivel_intervals` (about 0.3 ms). For several swivel angles of one
@@ -699,7 +740,7 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
         T_world_tool: Tool pose in the world frame, shape (4, 4).
         swivel: Desired swivel angle [rad] (Eq. 6).
         branch: Branch label (:data:`~exo_ctrl.ik.closed_form.BRANCHES`), or None.
-        q_ref: Reference configuration [rad], shape (7,); used only when branch is None.
+        q_ref: Configuration [rad], shape (7,), whose branch is used when branch is None.
 
     Returns:
         ``swivel`` itself when it is feasible, else the nearest end of a feasible arc,
@@ -726,10 +767,8 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
     sm = _self_motion(const, _pose(T_world_tool))
     q, ok = _branch_joints(const, sm, np.array([phi]))
     q, ok = q[0], ok[0]
-    if branch is None and qr is not None and ok.any():
-        x = q - qr
-        x = x - TWO_PI * np.ceil((x - math.pi) / TWO_PI)
-        branch = BRANCHES[int(np.argmin(np.where(ok, np.einsum("bi,bi->b", x, x), np.inf)))]
+    if branch is None and qr is not None:
+        branch = branch_of(arm, qr)
     feasible_now = ok & _within(const, q).all(axis=-1)
     if branch is not None and feasible_now[BRANCHES.index(branch)]:
         return phi
