@@ -122,9 +122,19 @@ class _ArmConstants:
     D2_max: float
     R_tool0: FloatArray  # (3, 3)
     p_tool_wrist: FloatArray  # wrist centre in the tool frame (3,)
+    p_tool_wrist_t: tuple[float, ...]  # float tuples of the same, for the scalar path
+    y_t: tuple[float, ...]
+    z_t: tuple[float, ...]
+    w4_t: tuple[float, ...]
+    R_tool0_t: tuple[tuple[float, ...], ...]
+    mid_t: tuple[float, ...]
+    lower_t: tuple[float, ...]
+    upper_t: tuple[float, ...]
     A: FloatArray  # (2, 3) first axis of each group
     C: FloatArray  # (2, 3) last axis
     dec: dict[str, FloatArray]  # constants of the vectorised decomposition, see _decompose
+    scalar_groups: tuple[tuple, tuple]  # the decomposition constants as floats, per group
+    label_consts: tuple[tuple[float, float, float], tuple[float, float, float]]  # branch_of
     form_l: FloatArray  # (2 groups, 21, 3) left vectors of the per-pose bilinear forms
     form_r: FloatArray  # (2, 21, 3) right vectors
     eq_l: FloatArray  # (2 groups, 8, 3) left vectors of the crossing equations
@@ -135,7 +145,7 @@ class _ArmConstants:
     upper: FloatArray
     span: FloatArray  # upper - lower
     limited: npt.NDArray[np.bool_]  # span < 2 pi
-    mid: FloatArray  # centre of each joint's range (0 where unlimited)
+    mid: FloatArray  # centre of each joint's range
     sign_order: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]  # label order of the roots
     reach: tuple[float, float]
 
@@ -168,7 +178,7 @@ def _constants(arm: Arm) -> _ArmConstants:
     upper = np.array(arm.upper, dtype=np.float64)
     span = upper - lower
     limited = span < TWO_PI - 1e-12
-    mid = np.where(limited, 0.5 * (lower + upper), 0.0)
+    mid = 0.5 * (lower + upper)  # joints wrap into (mid - pi, mid + pi], as in the IK
     # Branch labels: sign of gamma in Eq. 14 (subproblem 2 on the point sigma c of the group's
     # last axis c) = -sigma * (sign of the middle root t2 = base +- delta used here).
     s3 = float(np.dot(w[2], e0))
@@ -231,13 +241,35 @@ def _constants(arm: Arm) -> _ArmConstants:
     form_l = np.concatenate([xc_side, np.broadcast_to(A[:, None], (2, 7, 3)), eq_l], axis=1)
     form_r = np.concatenate([np.broadcast_to(C[:, None], (2, 6, 3)), xa_side, C[:, None], eq_y],
                             axis=1)
+    def tup(v: FloatArray) -> tuple[float, ...]:
+        return tuple(float(x) for x in np.ravel(v))
+
+    scalar_groups = tuple(
+        (tup(A[g]), tup(C[g]), float(ab[g] * bc[g]), float(rho[g]), float(dec["base"][g]),
+         *(tup(dec[k][g]) for k in ("y_c", "y_s", "y_1", "Axy_c", "Axy_s", "Axy_1",
+                                    "z_c", "z_s", "z_1", "zxC_c", "zxC_s", "zxC_1")),
+         *(float(dec[k][g]) for k in ("Ay_c", "Ay_s", "Ay_1", "Cz_c", "Cz_s", "Cz_1")))
+        for g in range(2))
+    # branch_of: gamma of Eq. 14 ~ (exp([b] t) p) . (a x b) = cos t (p.k) + sin t ((b x p).k)
+    #   + (1 - cos t)(b.p)(b.k), k = a x b, p = sigma c (towards the elbow) for the shoulder
+    p_sh = w[2] * (1.0 if float(np.dot(w[2], e0)) >= 0.0 else -1.0)
+    label_consts = []
+    for a_, b_, p_ in ((w[0], w[1], p_sh), (w[4], w[5], w[6])):
+        k_ = np.cross(a_, b_)
+        label_consts.append((float(p_ @ k_), float(np.cross(b_, p_) @ k_),
+                             float((b_ @ p_) * (b_ @ k_))))
     const = _ArmConstants(
+        label_consts=(label_consts[0], label_consts[1]),
+        scalar_groups=scalar_groups,
         form_l=np.ascontiguousarray(form_l), form_r=np.ascontiguousarray(form_r),
         S=(float(S[0]), float(S[1]), float(S[2])),
         down=tuple(float(x) for x in arm.down),  # type: ignore[arg-type]
         w4=w4, y=y, z=z, U=U, h=h, r_w=r_w, alpha0=alpha0,
         D2_min=(U - r_w) ** 2 + h * h, D2_max=(U + r_w) ** 2 + h * h,
         R_tool0=R_tool0, p_tool_wrist=p_tool_wrist,
+        p_tool_wrist_t=tup(p_tool_wrist), y_t=tup(y), z_t=tup(z), w4_t=tup(w4),
+        R_tool0_t=tuple(tup(r) for r in R_tool0), mid_t=tup(0.5 * (lower + upper)),
+        lower_t=tup(lower), upper_t=tup(upper),
         A=A, C=C, dec=dec, eq_l=eq_l, eq_y=eq_y, eq_k=eq_k,
         eq_use=eq_use, lower=lower, upper=upper, span=span, limited=limited, mid=mid,
         sign_order=sign_order,
@@ -426,6 +458,158 @@ def _within(const: _ArmConstants, q: FloatArray) -> FloatArray:
     :func:`~exo_ctrl.ik.closed_form.solve_ik` (which clips them onto the limit).
     """
     return (q >= const.lower - LIMIT_TOLERANCE) & (q <= const.upper + LIMIT_TOLERANCE)
+
+
+# --- scalar fast path: one branch at one swivel angle, pure math ----------------------
+
+
+def _dot(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross3(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _mv(M: tuple[tuple[float, ...], ...], v: tuple[float, ...]) -> tuple[float, float, float]:
+    return (_dot(M[0], v), _dot(M[1], v), _dot(M[2], v))
+
+
+def _mtv(M: tuple[tuple[float, ...], ...], v: tuple[float, ...]) -> tuple[float, float, float]:
+    return (M[0][0] * v[0] + M[1][0] * v[1] + M[2][0] * v[2],
+            M[0][1] * v[0] + M[1][1] * v[1] + M[2][1] * v[2],
+            M[0][2] * v[0] + M[1][2] * v[1] + M[2][2] * v[2])
+
+
+def _decompose_scalar(k: tuple, X: tuple[tuple[float, ...], ...],
+                      root: int) -> tuple[float, float, float] | None:
+    """One solution (root 0: t2 = base + delta) of X = e^[a]t1 e^[b]t2 e^[c]t3, or None.
+
+    ``k`` is a group's ``scalar_groups`` entry (the constants of :func:`_decompose`).
+    """
+    (a, c, abbc, rho, base, y_c, y_s, y_1, axy_c, axy_s, axy_1, z_c, z_s, z_1,
+     zxc_c, zxc_s, zxc_1, ay_c, ay_s, ay_1, cz_c, cz_s, cz_1) = k
+    Xc = _mv(X, c)
+    aXc = _dot(a, Xc)
+    r = aXc - abbc
+    h2 = (rho - r) * (rho + r)
+    if h2 < 0.0:
+        return None
+    delta = math.atan2(math.sqrt(h2), r)
+    t2 = base + delta if root == 0 else base - delta
+    ct, st = math.cos(t2), math.sin(t2)
+    om = 1.0 - ct
+    XTa = _mtv(X, a)
+    ay = ct * ay_c + st * ay_s + om * ay_1
+    cz = ct * cz_c + st * cz_s + om * cz_1
+    t1 = math.atan2(ct * _dot(axy_c, Xc) + st * _dot(axy_s, Xc) + om * _dot(axy_1, Xc),
+                    ct * _dot(y_c, Xc) + st * _dot(y_s, Xc) + om * _dot(y_1, Xc) - ay * aXc)
+    t3 = math.atan2(ct * _dot(zxc_c, XTa) + st * _dot(zxc_s, XTa) + om * _dot(zxc_1, XTa),
+                    ct * _dot(z_c, XTa) + st * _dot(z_s, XTa) + om * _dot(z_1, XTa) - cz * aXc)
+    return t1, t2, t3
+
+
+def _quick_pose(T_world_tool: object) -> list[list[float]] | None:
+    """The pose as nested floats when it is plainly a finite rigid (4, 4) transform, else None."""
+    try:
+        T = T_world_tool.tolist() if isinstance(T_world_tool, np.ndarray) else None
+    except (TypeError, ValueError):
+        return None
+    if T is None or len(T) != 4 or any(len(row) != 4 for row in T):
+        return None
+    try:
+        flat = [float(x) for row in T for x in row]
+    except (TypeError, ValueError):
+        return None
+    if not all(math.isfinite(x) for x in flat) or T[3] != [0.0, 0.0, 0.0, 1.0]:
+        return None
+    R = (T[0][:3], T[1][:3], T[2][:3])
+    for i in range(3):
+        for j in range(i, 3):
+            g = R[0][i] * R[0][j] + R[1][i] * R[1][j] + R[2][i] * R[2][j]
+            if abs(g - (1.0 if i == j else 0.0)) > 1e-6:
+                return None
+    if _dot(_cross3(R[0], R[1]), R[2]) < 0.0:
+        return None
+    return T
+
+
+def _branch_at(const: _ArmConstants, T: list[list[float]], phi: float,
+               branch: int) -> tuple[list[float], bool] | None:
+    """Joint angles of one branch at one swivel angle (pure math), and whether within limits.
+
+    Returns None if the branch does not exist there; raises UnreachableError out of reach.
+    """
+    R = (tuple(T[0][:3]), tuple(T[1][:3]), tuple(T[2][:3]))
+    p = const.p_tool_wrist_t
+    W = (_dot(R[0], p) + T[0][3], _dot(R[1], p) + T[1][3], _dot(R[2], p) + T[2][3])
+    n, u, v, D = _swivel_axes(const, W)
+    lo, hi = const.reach
+    if abs(D - 0.5 * (lo + hi)) > 0.5 * (hi - lo) + REACH_TOL:
+        raise UnreachableError(D, const.reach)
+    S = const.S
+    d = (W[0] - S[0], W[1] - S[1], W[2] - S[2])
+    D2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    U, r_w, h = const.U, const.r_w, const.h
+    two_ur = 2.0 * U * r_w
+    cal = min(max((U * U + r_w * r_w + h * h - D2) / two_ur, -1.0), 1.0)
+    sal_abs = min(math.sqrt(max(D2 - const.D2_min, 0.0) * max(const.D2_max - D2, 0.0)) / two_ur,
+                  1.0)
+    s_lab, e_lab, w_lab = branch >> 2 & 1, branch >> 1 & 1, branch & 1
+    esign = 1.0 if e_lab == 0 else -1.0
+    sal = -esign * sal_abs
+    q4 = math.atan2(sal, cal) - const.alpha0
+    y, z, w4 = const.y_t, const.z_t, const.w4_t
+    a1 = r_w * cal - U
+    a3 = r_w * sal
+    w0 = (a1 * y[0] + h * w4[0] + a3 * z[0], a1 * y[1] + h * w4[1] + a3 * z[1],
+          a1 * y[2] + h * w4[2] + a3 * z[2])
+    nw0 = math.sqrt(_dot(w0, w0))
+    b1 = (w0[0] / nw0, w0[1] / nw0, w0[2] / nw0)
+    ku, kw = U * h, -U * r_w * sal
+    k_raw = (ku * z[0] + kw * w4[0], ku * z[1] + kw * w4[1], ku * z[2] + kw * w4[2])
+    nk = math.sqrt(_dot(k_raw, k_raw))
+    if nk <= 1e-12 * U * max(r_w, abs(h)):
+        b3 = (-esign * w4[0], -esign * w4[1], -esign * w4[2])
+    else:
+        b3 = (-k_raw[0] / nk, -k_raw[1] / nk, -k_raw[2] / nk)
+    b2 = _cross3(b3, b1)
+    cp, sp = math.cos(phi), math.sin(phi)
+    m = (cp * u[0] + sp * v[0], cp * u[1] + sp * v[1], cp * u[2] + sp * v[2])
+    nm = _cross3(n, m)
+    # M = n b1^T + m b2^T + (n x m) b3^T  (Eq. 8: the zero-pose triangle onto the target one)
+    M = tuple(tuple(n[i] * b1[j] + m[i] * b2[j] + nm[i] * b3[j] for j in range(3))
+              for i in range(3))
+    sh = _decompose_scalar(const.scalar_groups[0], M, int(const.sign_order[0][s_lab]))
+    if sh is None:
+        return None
+    # N = E4^T M^T G, G = R R_tool0^T
+    c4, s4 = math.cos(q4), math.sin(q4)
+    wx, wy, wz = w4
+    o4 = 1.0 - c4
+    Rot4 = ((c4 + o4 * wx * wx, o4 * wx * wy - s4 * wz, o4 * wx * wz + s4 * wy),
+            (o4 * wx * wy + s4 * wz, c4 + o4 * wy * wy, o4 * wy * wz - s4 * wx),
+            (o4 * wx * wz - s4 * wy, o4 * wy * wz + s4 * wx, c4 + o4 * wz * wz))
+    R0 = const.R_tool0_t
+    G = tuple(tuple(_dot(R[i], R0[j]) for j in range(3)) for i in range(3))
+    ME4 = tuple(tuple(M[i][0] * Rot4[0][j] + M[i][1] * Rot4[1][j] + M[i][2] * Rot4[2][j]
+                      for j in range(3)) for i in range(3))
+    N = tuple(tuple(ME4[0][i] * G[0][j] + ME4[1][i] * G[1][j] + ME4[2][i] * G[2][j]
+                    for j in range(3)) for i in range(3))
+    wr = _decompose_scalar(const.scalar_groups[1], N, int(const.sign_order[1][w_lab]))
+    if wr is None:
+        return None
+    q = [sh[0], sh[1], sh[2], q4, wr[0], wr[1], wr[2]]
+    inside = True
+    tol = LIMIT_TOLERANCE
+    for j in range(7):
+        mid = const.mid_t[j]
+        x = q[j] - mid
+        x = mid + x - TWO_PI * math.ceil((x - math.pi) / TWO_PI)
+        q[j] = x
+        if x < const.lower_t[j] - tol or x > const.upper_t[j] + tol:
+            inside = False
+    return q, inside
 
 
 # --- the result -----------------------------------------------------------------
@@ -670,6 +854,8 @@ def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIn
 
 
 def _scalar(x: object, name: str) -> float:
+    if isinstance(x, float | int) and math.isfinite(x):
+        return float(x)
     arr = _validate.as_float_array(x, name)
     if arr.shape != ():
         raise InvalidInputError(f"{name} must be a scalar angle [rad], got shape {arr.shape}",
@@ -711,15 +897,17 @@ def branch_of(arm: Arm, q: npt.ArrayLike) -> str:
     if qa.shape != (7,):
         raise InvalidInputError(f"q must have shape (7,), got {qa.shape}", name="q", value=q)
     _validate.check_finite(qa, "q")
-    const = _constants(arm)
-    w = np.asarray(arm.axes)
-    p_sh = w[2] * (1.0 if float(np.dot(w[2], arm.p_world_elbow0 - arm.p_world_shoulder)) >= 0.0
-                   else -1.0)
-    g_s = float(_rodrigues(w[1], qa[1]) @ p_sh @ np.cross(w[0], w[1]))
-    g_w = float(_rodrigues(w[5], qa[5]) @ w[6] @ np.cross(w[4], w[5]))
-    elbow_plus = math.sin(float(qa[3]) + const.alpha0) <= 0.0
-    return (f"shoulder{'+' if g_s >= 0.0 else '-'} elbow{'+' if elbow_plus else '-'} "
-            f"wrist{'+' if g_w >= 0.0 else '-'}")
+    return BRANCHES[_branch_index(_constants(arm), qa.tolist())]
+
+
+def _branch_index(const: _ArmConstants, q: list[float]) -> int:
+    (p_s, s_s, o_s), (p_w, s_w, o_w) = const.label_consts
+    c2, s2 = math.cos(q[1]), math.sin(q[1])
+    c6, s6 = math.cos(q[5]), math.sin(q[5])
+    g_s = c2 * p_s + s2 * s_s + (1.0 - c2) * o_s
+    g_w = c6 * p_w + s6 * s_w + (1.0 - c6) * o_w
+    elbow_minus = math.sin(q[3] + const.alpha0) > 0.0
+    return 4 * (g_s < 0.0) + 2 * elbow_minus + (g_w < 0.0)
 
 
 def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
@@ -731,8 +919,8 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
     branch); else :meth:`SwivelIntervals.default_branch` (the natural branch, or the
     feasible branch that needs the smallest swivel change).
 
-    Cost: one branch evaluation (about 0.1 ms) when ``swivel`` is feasible, else the
-    full :func:`feasible_swivel_intervals` (about 0.3 ms). For several swivel angles of one
+    Cost: one pure-math branch evaluation (about 15 us) when ``swivel`` is feasible, else
+    the full :func:`feasible_swivel_intervals` (about 0.3 ms). For several swivels of one
     pose, compute the intervals once and call :meth:`SwivelIntervals.clamp` (a few us).
 
     Args:
@@ -754,31 +942,35 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
             and by how much ([] where the branch does not exist at ``swivel``).
     """
     phi = _scalar(swivel, "swivel")
+    const = _constants(arm)
     if branch is not None:
-        _check_branch(branch)
-    qr = None
-    if q_ref is not None:
+        index = BRANCHES.index(_check_branch(branch))
+    elif q_ref is not None:
         qr = _validate.as_float_array(q_ref, "q_ref")
         if qr.shape != (7,):
             raise InvalidInputError(f"q_ref must have shape (7,), got {qr.shape}",
                                     name="q_ref", value=q_ref)
         _validate.check_finite(qr, "q_ref")
-    const = _constants(arm)
-    sm = _self_motion(const, _pose(T_world_tool))
-    q, ok = _branch_joints(const, sm, np.array([phi]))
-    q, ok = q[0], ok[0]
-    if branch is None and qr is not None:
-        branch = branch_of(arm, qr)
-    feasible_now = ok & _within(const, q).all(axis=-1)
-    if branch is not None and feasible_now[BRANCHES.index(branch)]:
+        index = _branch_index(const, qr.tolist())
+    else:
+        index = -1  # the natural branch when it is feasible here, else default_branch
+    T = _quick_pose(T_world_tool)
+    if T is None:
+        T = _pose(T_world_tool).tolist()  # raises the validation error, or accepts the pose
+    # fast path: the requested swivel is feasible on the branch (pure math, ~15 us)
+    first = BRANCHES.index(natural_branch(arm)) if index < 0 else index
+    now = _branch_at(const, T, phi, first)
+    if now is not None and now[1]:
         return phi
+    sm = _self_motion(const, np.array(T))
     result = _intervals(arm, const, sm)
-    label = result.default_branch(phi) if branch is None else branch
+    label = result.default_branch(phi) if index < 0 else BRANCHES[index]
     out = None if label is None else clamp_to_arcs(result.intervals[label], phi)
     if out is None:
         labels = (label,) if label is not None else BRANCHES
+        q, ok = _branch_joints(const, sm, np.array([phi]))
         raise NoFeasibleSolution(
-            {b: _violations(arm, const, q[BRANCHES.index(b)], bool(ok[BRANCHES.index(b)]))
+            {b: _violations(arm, const, q[0, BRANCHES.index(b)], bool(ok[0, BRANCHES.index(b)]))
              for b in labels}, _no_swivel_message(label, result.feasible_branches))
     return out
 
