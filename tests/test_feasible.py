@@ -119,6 +119,27 @@ def test_branch_configurations_match_ik_and_pinocchio(arm_name, request, rng):
     assert np.abs(_wrapdiff(phi_fk, np.concatenate(phi_all))).max() < 1e-10
 
 
+@pytest.mark.parametrize("arm_name", ARMS)
+def test_scalar_branch_evaluation_matches_the_vectorised_one(arm_name, request, rng):
+    """The pure-math one-branch path (clamp_swivel's early exit) equals the batch evaluator."""
+    arm = request.getfixturevalue(arm_name)
+    const = F._constants(arm)
+    _q0, Ts, _phi0 = _poses(arm, 300, rng)
+    worst = 0.0
+    for T in Ts:
+        phi = float(rng.uniform(-math.pi, math.pi))
+        q, ok = F.branch_configurations(arm, T, phi)
+        inside = ok[0] & np.all((q[0] >= arm.lower - LIMIT_TOLERANCE)
+                                & (q[0] <= arm.upper + LIMIT_TOLERANCE), axis=1)
+        for b in range(8):
+            r = F._branch_at(const, T.tolist(), phi, b)
+            assert (r is not None) == bool(ok[0, b])
+            if r is not None:
+                worst = max(worst, float(np.abs(np.array(r[0]) - q[0, b]).max()))
+                assert r[1] == bool(inside[b])
+    assert worst < 1e-11
+
+
 # --- the intervals against dense sampling ------------------------------------------
 
 
@@ -482,6 +503,19 @@ def test_bad_pose_raises(arm, T):
     """Poses that are not one finite rigid 4x4 transform raise InvalidInputError."""
     with pytest.raises(InvalidInputError):
         exo_ctrl.feasible_swivel_intervals(arm, T)
+    with pytest.raises(InvalidInputError):
+        exo_ctrl.clamp_swivel(arm, T, 0.0)
+    with pytest.raises(InvalidInputError):
+        F.branch_configurations(arm, T, 0.0)
+
+
+def test_pose_given_as_nested_lists_is_accepted(arm):
+    """A pose as nested Python lists gives the same arcs and clamp as the array."""
+    T = exo_ctrl.forward_kinematics(arm, arm.neutral())
+    a = exo_ctrl.feasible_swivel_intervals(arm, T)
+    b = exo_ctrl.feasible_swivel_intervals(arm, T.tolist())
+    assert dict(a.intervals) == dict(b.intervals)
+    assert exo_ctrl.clamp_swivel(arm, T.tolist(), 2.0) == exo_ctrl.clamp_swivel(arm, T, 2.0)
 
 
 def test_unknown_branch_on_result_raises(arm):

@@ -66,6 +66,9 @@ REACH_TOL = REACH_TOLERANCE
 
 # --- small geometry helpers ----------------------------------------------------
 
+_PLUS_MINUS = np.array([1.0, -1.0])
+_COS_SIN_SHIFT = np.array([0.0, 0.5 * math.pi])
+
 
 def _rodrigues(w: FloatArray, theta: FloatArray) -> FloatArray:
     """exp([w] theta) for a unit axis w (3,) and angles (...,): shape (..., 3, 3)."""
@@ -93,9 +96,11 @@ def _trig_roots(alpha: FloatArray, beta: FloatArray,
     h2 = (rho - gamma) * (rho + gamma)
     ok = (rho > 1e-13) & (h2 >= -1e-12 * rho * rho)
     delta = np.arctan2(np.sqrt(np.maximum(h2, 0.0)), gamma)
-    roots = np.stack([base + delta, base - delta], axis=-1)
-    roots = np.remainder(roots + math.pi, TWO_PI) - math.pi
-    return roots, np.stack([ok, ok], axis=-1)
+    roots = delta[..., None] * _PLUS_MINUS
+    roots += (base + math.pi)[..., None]
+    np.remainder(roots, TWO_PI, out=roots)
+    roots -= math.pi
+    return roots, np.broadcast_to(ok[..., None], roots.shape)
 
 
 # --- per-arm constants --------------------------------------------------------
@@ -290,6 +295,7 @@ class _SelfMotion:
         X: (3 terms, 2 elbow, 2 groups, 3, 3): shoulder M and wrist N as X0 + c X1 + s X2.
         F: (3 terms, 2 elbow, 2 groups, 21): the bilinear forms ``form_l^T X form_r`` of the
             decomposition and of the crossing equations, likewise affine in (cos, sin).
+        F13: The decomposition forms (the first 13) as a (3, 52) matrix.
         distance: Shoulder-wrist distance D [m].
         radius: Elbow circle radius [m].
     """
@@ -297,6 +303,7 @@ class _SelfMotion:
     q4: FloatArray
     X: FloatArray
     F: FloatArray
+    F13: FloatArray
     distance: float
     radius: float
 
@@ -323,58 +330,99 @@ def _swivel_axes(const: _ArmConstants, W: tuple[float, float, float]) -> tuple[
     return n, u, v, D
 
 
-def _self_motion(const: _ArmConstants, T_world_tool: FloatArray) -> _SelfMotion:
-    """Elbow angles and the shoulder / wrist rotation coefficients for one pose (Eqs 1-8, 20)."""
-    R = T_world_tool[:3, :3]
-    Wa = R @ const.p_tool_wrist + T_world_tool[:3, 3]
-    n, u, v, D = _swivel_axes(const, (float(Wa[0]), float(Wa[1]), float(Wa[2])))
-    lo, hi = const.reach
-    if abs(D - 0.5 * (lo + hi)) > 0.5 * (hi - lo) + REACH_TOL:
-        raise UnreachableError(D, const.reach)
-    # elbow (Eq. 20 for any elbow axis): in the frame (y, z, w4) at E0, with y towards S,
-    # W - E = h w4 + r_w (cos(al) y + sin(al) z) and D^2 = U^2 + r_w^2 + h^2 - 2 U r_w cos(al);
-    # elbow+ has sin(al) <= 0 (the labels of exo_ctrl.ik.closed_form), q4 = al - al0.
+def _zero_pose_frames(const: _ArmConstants, D2: float) -> tuple[list, list[float], float]:
+    """Elbow angles and zero-pose frames (b1, b2, b3) of both elbow branches (Eq. 20).
+
+    In the frame (y, z, w4) at E0, with y towards S, W - E = h w4 + r_w (cos(al) y +
+    sin(al) z) and D^2 = U^2 + r_w^2 + h^2 - 2 U r_w cos(al); elbow+ has sin(al) <= 0 (the
+    labels of exo_ctrl.ik.closed_form) and q4 = al - al0. With the shoulder joints at 0,
+    b1 runs along S -> W, b2 towards the elbow, b3 = b1 x b2 = -(e0 x w0) / |e0 x w0|,
+    written without cancellation. Fully stretched arm (radius 0): b3 is the limit of the
+    regular case, -+ the elbow axis (as exo_ctrl.ik.closed_form does), so the swivel still
+    turns the straight arm about the shoulder-wrist line continuously.
+
+    Returns (frames [(b1, b2, b3)] * 2, q4 [2], elbow circle radius [m]).
+    """
     U, r_w, h = const.U, const.r_w, const.h
-    d = Wa - np.asarray(const.S)
-    D2 = float(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])  # not D * D: the sqrt(eps) of q4
+    y, z, w4 = const.y_t, const.z_t, const.w4_t
     two_ur = 2.0 * U * r_w
     cal = min(max((U * U + r_w * r_w + h * h - D2) / two_ur, -1.0), 1.0)
     sal_abs = min(math.sqrt(max(D2 - const.D2_min, 0.0) * max(const.D2_max - D2, 0.0)) / two_ur,
                   1.0)
-    esign = np.array([1.0, -1.0])
-    sal = -esign * sal_abs  # (2,)
-    q4 = np.remainder(np.arctan2(sal, cal) - const.alpha0 + math.pi, TWO_PI) - math.pi
-    # zero-pose triangle after q4 (shoulder joints at 0): frame b1 along S->W, b2 towards the
-    # elbow, b3 = b1 x b2 = -(e0 x w0) / |e0 x w0|, written without cancellation
-    y, z, w4 = const.y, const.z, const.w4
-    w0 = (r_w * cal - U) * y + h * w4 + r_w * sal[:, None] * z  # (2, 3)
-    nw0 = np.sqrt(np.einsum("ei,ei->e", w0, w0))
-    b1 = w0 / nw0[:, None]
-    k_raw = (U * h) * z - (U * r_w) * sal[:, None] * w4  # e0 x w0
-    nk = np.sqrt(np.einsum("ei,ei->e", k_raw, k_raw))
-    radius = float(nk.max() / nw0.min())
-    stretched = nk <= 1e-12 * U * max(r_w, abs(h))
-    # fully stretched: the elbow circle has radius 0 and the triangle's normal is taken as
-    # the limit of the regular case, the elbow axis (as exo_ctrl.ik.closed_form does), so
-    # the swivel still turns the straight arm about the shoulder-wrist line continuously.
-    b3 = np.where(stretched[:, None], -esign[:, None] * w4,
-                  -k_raw / np.where(stretched, 1.0, nk)[:, None])
-    b2 = np.stack([b3[:, 1] * b1[:, 2] - b3[:, 2] * b1[:, 1],
-                   b3[:, 2] * b1[:, 0] - b3[:, 0] * b1[:, 2],
-                   b3[:, 0] * b1[:, 1] - b3[:, 1] * b1[:, 0]], axis=1)
-    E4 = _rodrigues(w4, q4)  # (2, 3, 3)
-    nn = np.array([n, u, v])  # rows n, u, v
-    # M(phi) = n b1^T + (cos u + sin v) b2^T + (cos v - sin u) b3^T
-    coef = np.array([[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
-                     [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-                     [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]])  # (t, b-row, nuv)
-    Bm = np.stack([b1, b2, b3], axis=1)  # (e, 3 frame vectors, 3)
-    Ms = np.einsum("tkr,ri,ekj->teij", coef, nn, Bm)  # (3, 2, 3, 3)
-    G = R @ const.R_tool0.T
-    Ns = np.einsum("eki,tejk,jl->teil", E4, Ms, G)  # E4^T M^T G
-    X = np.stack([Ms, Ns], axis=2)  # (3, 2, 2, 3, 3)
-    F = np.einsum("gmi,tegij,gmj->tegm", const.form_l, X, const.form_r)
-    return _SelfMotion(q4=q4, X=X, F=F, distance=D, radius=radius)
+    frames = []
+    q4 = []
+    radius = 0.0
+    a1 = r_w * cal - U
+    for esign in (1.0, -1.0):
+        sal = -esign * sal_abs
+        q4.append(math.remainder(math.atan2(sal, cal) - const.alpha0, TWO_PI))
+        a3 = r_w * sal
+        w0 = (a1 * y[0] + h * w4[0] + a3 * z[0], a1 * y[1] + h * w4[1] + a3 * z[1],
+              a1 * y[2] + h * w4[2] + a3 * z[2])
+        nw0 = math.sqrt(_dot(w0, w0))
+        b1 = (w0[0] / nw0, w0[1] / nw0, w0[2] / nw0)
+        ku, kw = U * h, -U * r_w * sal
+        k_raw = (ku * z[0] + kw * w4[0], ku * z[1] + kw * w4[1], ku * z[2] + kw * w4[2])
+        nk = math.sqrt(_dot(k_raw, k_raw))
+        radius = max(radius, nk / nw0)
+        if nk <= 1e-12 * U * max(r_w, abs(h)):
+            b3 = (-esign * w4[0], -esign * w4[1], -esign * w4[2])
+        else:
+            b3 = (-k_raw[0] / nk, -k_raw[1] / nk, -k_raw[2] / nk)
+        frames.append((b1, _cross3(b3, b1), b3))
+    return frames, q4, radius
+
+
+def _rot_t(w: tuple[float, ...], q: float) -> tuple[tuple[float, ...], ...]:
+    """exp([w] q) for a unit axis w, as nested float tuples."""
+    c, s = math.cos(q), math.sin(q)
+    wx, wy, wz = w
+    o = 1.0 - c
+    return ((c + o * wx * wx, o * wx * wy - s * wz, o * wx * wz + s * wy),
+            (o * wx * wy + s * wz, c + o * wy * wy, o * wy * wz - s * wx),
+            (o * wx * wz - s * wy, o * wy * wz + s * wx, c + o * wz * wz))
+
+
+def _wrist_and_distance(const: _ArmConstants, T: list[list[float]]) -> tuple:
+    """Wrist centre W, n, u, v (Eqs 1-2), D and D^2 of a pose; UnreachableError out of reach."""
+    p = const.p_tool_wrist_t
+    W = (T[0][0] * p[0] + T[0][1] * p[1] + T[0][2] * p[2] + T[0][3],
+         T[1][0] * p[0] + T[1][1] * p[1] + T[1][2] * p[2] + T[1][3],
+         T[2][0] * p[0] + T[2][1] * p[1] + T[2][2] * p[2] + T[2][3])
+    n, u, v, D = _swivel_axes(const, W)
+    lo, hi = const.reach
+    if abs(D - 0.5 * (lo + hi)) > 0.5 * (hi - lo) + REACH_TOL:
+        raise UnreachableError(D, const.reach)
+    S = const.S
+    d = (W[0] - S[0], W[1] - S[1], W[2] - S[2])
+    return W, n, u, v, D, d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+
+
+_ZERO3 = (0.0, 0.0, 0.0)
+
+
+def _self_motion(const: _ArmConstants, T: list[list[float]]) -> _SelfMotion:
+    """Elbow angles and the shoulder / wrist rotation coefficients for one pose (Eqs 1-8, 20).
+
+    M(phi) = n b1^T + (cos u + sin v) b2^T + (cos v - sin u) b3^T maps the zero-pose
+    triangle S-E-W onto the one at swivel phi; N(phi) = E4^T M^T R_tool R_tool0^T.
+    """
+    _W, n, u, v, D, D2 = _wrist_and_distance(const, T)
+    frames, q4, radius = _zero_pose_frames(const, D2)
+    B = np.array(frames)  # (e, k, j): rows b1, b2, b3
+    mu = (-u[0], -u[1], -u[2])
+    # columns k of term t: t0 = [n, 0, 0], t1 = [0, u, v], t2 = [0, v, -u]
+    Tm = np.array([[n, _ZERO3, _ZERO3], [_ZERO3, u, v], [_ZERO3, v, mu]]).transpose(0, 2, 1)
+    X = np.empty((3, 2, 2, 3, 3))
+    np.matmul(Tm[:, None], B[None], out=X[:, :, 0])
+    R = (T[0][:3], T[1][:3], T[2][:3])
+    R0 = const.R_tool0_t
+    G = np.array([[_dot(R[i], R0[j]) for j in range(3)] for i in range(3)])
+    E4T = np.array([_rot_t(const.w4_t, -x) for x in q4])
+    np.matmul(E4T[None] @ np.swapaxes(X[:, :, 0], -1, -2), G, out=X[:, :, 1])
+    F = np.einsum("tegmj,gmj->tegm", const.form_l @ X, const.form_r)
+    return _SelfMotion(q4=np.array(q4), X=X, F=F, F13=F[..., :13].reshape(3, 52), distance=D,
+                       radius=radius)
 
 
 def _breakpoints(const: _ArmConstants, sm: _SelfMotion) -> list[FloatArray]:
@@ -383,7 +431,7 @@ def _breakpoints(const: _ArmConstants, sm: _SelfMotion) -> list[FloatArray]:
     coeff = sm.F[..., 13:]  # (3, 2, 2, 8)
     gamma = const.eq_k - coeff[0]
     roots, ok = _trig_roots(coeff[1], coeff[2], gamma)
-    ok &= const.eq_use[None, :, :, None]
+    ok = ok & const.eq_use[None, :, :, None]
     out = []
     for e in range(2):
         r = np.sort(roots[e][ok[e]])
@@ -413,16 +461,21 @@ def _decompose(const: _ArmConstants, F: FloatArray) -> tuple[FloatArray, FloatAr
     h2 = (rho - r) * (rho + r)
     exists = h2 >= 0.0
     delta = np.arctan2(np.sqrt(np.maximum(h2, 0.0)), r)
-    t2 = np.stack([k["base"] + delta, k["base"] - delta], axis=-1)  # (..., g, 2)
-    ct = np.cos(t2)
-    w = np.stack([ct, np.sin(t2), 1.0 - ct], axis=-1)  # (..., g, 2, 3)
+    out = np.empty(F.shape[:-1] + (2, 3))  # (..., g, sign, joint)
+    t2 = out[..., 1]
+    np.multiply(delta[..., None], _PLUS_MINUS, out=t2)
+    t2 += k["base"][:, None]
+    # w = (cos t2, sin t2, 1 - cos t2): cos of (t2, t2 - pi/2), then 1 - cos
+    w = np.empty(t2.shape + (3,))
+    np.cos(t2[..., None] - _COS_SIN_SHIFT, out=w[..., :2])
+    np.subtract(1.0, w[..., 0], out=w[..., 2])
     shape = F.shape[:-1] + (4, 3)
     dots = w @ np.swapaxes(F[..., :12].reshape(shape), -1, -2)  # (..., g, 2, 4)
     cst = w @ k["trig_consts"]  # (..., g, 2, 2): a . y, c . z
-    aXc2 = aXc[..., None]
-    t1 = np.arctan2(dots[..., 1], dots[..., 0] - cst[..., 0] * aXc2)
-    t3 = np.arctan2(dots[..., 3], dots[..., 2] - cst[..., 1] * aXc2)
-    return np.stack([t1, t2, t3], axis=-1), exists
+    cst *= aXc[..., None, None]
+    np.arctan2(dots[..., 1], dots[..., 0] - cst[..., 0], out=out[..., 0])
+    np.arctan2(dots[..., 3], dots[..., 2] - cst[..., 1], out=out[..., 2])
+    return out, exists
 
 
 def _branch_joints(const: _ArmConstants, sm: _SelfMotion,
@@ -433,9 +486,10 @@ def _branch_joints(const: _ArmConstants, sm: _SelfMotion,
     into (mid - pi, mid + pi] with mid the centre of its range.
     """
     K = phi.shape[0]
-    c = np.cos(phi)[:, None, None, None]
-    s = np.sin(phi)[:, None, None, None]
-    F = sm.F[0, ..., :13] + c * sm.F[1, ..., :13] + s * sm.F[2, ..., :13]  # (K, 2e, 2g, 13)
+    trig = np.empty((K, 3))
+    trig[:, 0] = 1.0
+    np.cos(phi[:, None] - _COS_SIN_SHIFT, out=trig[:, 1:])
+    F = (trig @ sm.F13).reshape(K, 2, 2, 13)  # forms at phi: F0 + cos F1 + sin F2
     ang, ok = _decompose(const, F)  # (K, e, g, 2, 3), (K, e, g)
     # assemble in the branch order of exo_ctrl.ik.closed_form.BRANCHES: (shoulder, elbow,
     # wrist) signs of gamma in Eq. 14, which are the middle-root signs here times -sigma
@@ -540,40 +594,12 @@ def _branch_at(const: _ArmConstants, T: list[list[float]], phi: float,
 
     Returns None if the branch does not exist there; raises UnreachableError out of reach.
     """
-    R = (tuple(T[0][:3]), tuple(T[1][:3]), tuple(T[2][:3]))
-    p = const.p_tool_wrist_t
-    W = (_dot(R[0], p) + T[0][3], _dot(R[1], p) + T[1][3], _dot(R[2], p) + T[2][3])
-    n, u, v, D = _swivel_axes(const, W)
-    lo, hi = const.reach
-    if abs(D - 0.5 * (lo + hi)) > 0.5 * (hi - lo) + REACH_TOL:
-        raise UnreachableError(D, const.reach)
-    S = const.S
-    d = (W[0] - S[0], W[1] - S[1], W[2] - S[2])
-    D2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-    U, r_w, h = const.U, const.r_w, const.h
-    two_ur = 2.0 * U * r_w
-    cal = min(max((U * U + r_w * r_w + h * h - D2) / two_ur, -1.0), 1.0)
-    sal_abs = min(math.sqrt(max(D2 - const.D2_min, 0.0) * max(const.D2_max - D2, 0.0)) / two_ur,
-                  1.0)
+    R = (T[0][:3], T[1][:3], T[2][:3])
+    _W, n, u, v, _D, D2 = _wrist_and_distance(const, T)
     s_lab, e_lab, w_lab = branch >> 2 & 1, branch >> 1 & 1, branch & 1
-    esign = 1.0 if e_lab == 0 else -1.0
-    sal = -esign * sal_abs
-    q4 = math.atan2(sal, cal) - const.alpha0
-    y, z, w4 = const.y_t, const.z_t, const.w4_t
-    a1 = r_w * cal - U
-    a3 = r_w * sal
-    w0 = (a1 * y[0] + h * w4[0] + a3 * z[0], a1 * y[1] + h * w4[1] + a3 * z[1],
-          a1 * y[2] + h * w4[2] + a3 * z[2])
-    nw0 = math.sqrt(_dot(w0, w0))
-    b1 = (w0[0] / nw0, w0[1] / nw0, w0[2] / nw0)
-    ku, kw = U * h, -U * r_w * sal
-    k_raw = (ku * z[0] + kw * w4[0], ku * z[1] + kw * w4[1], ku * z[2] + kw * w4[2])
-    nk = math.sqrt(_dot(k_raw, k_raw))
-    if nk <= 1e-12 * U * max(r_w, abs(h)):
-        b3 = (-esign * w4[0], -esign * w4[1], -esign * w4[2])
-    else:
-        b3 = (-k_raw[0] / nk, -k_raw[1] / nk, -k_raw[2] / nk)
-    b2 = _cross3(b3, b1)
+    frames, q4s, _radius = _zero_pose_frames(const, D2)
+    b1, b2, b3 = frames[e_lab]
+    q4 = q4s[e_lab]
     cp, sp = math.cos(phi), math.sin(phi)
     m = (cp * u[0] + sp * v[0], cp * u[1] + sp * v[1], cp * u[2] + sp * v[2])
     nm = _cross3(n, m)
@@ -584,12 +610,7 @@ def _branch_at(const: _ArmConstants, T: list[list[float]], phi: float,
     if sh is None:
         return None
     # N = E4^T M^T G, G = R R_tool0^T
-    c4, s4 = math.cos(q4), math.sin(q4)
-    wx, wy, wz = w4
-    o4 = 1.0 - c4
-    Rot4 = ((c4 + o4 * wx * wx, o4 * wx * wy - s4 * wz, o4 * wx * wz + s4 * wy),
-            (o4 * wx * wy + s4 * wz, c4 + o4 * wy * wy, o4 * wy * wz - s4 * wx),
-            (o4 * wx * wz - s4 * wy, o4 * wy * wz + s4 * wx, c4 + o4 * wz * wz))
+    Rot4 = _rot_t(const.w4_t, q4)
     R0 = const.R_tool0_t
     G = tuple(tuple(_dot(R[i], R0[j]) for j in range(3)) for i in range(3))
     ME4 = tuple(tuple(M[i][0] * Rot4[0][j] + M[i][1] * Rot4[1][j] + M[i][2] * Rot4[2][j]
@@ -756,6 +777,12 @@ def _no_swivel_message(branch: str | None, feasible: tuple[str, ...]) -> str:
             f"feasible swivel angles: {', '.join(feasible) or 'none'})")
 
 
+def _pose_list(T_world_tool: npt.ArrayLike) -> list[list[float]]:
+    """The validated pose as nested floats (a quick math check, else exo_ctrl._validate)."""
+    T = _quick_pose(T_world_tool)
+    return T if T is not None else _pose(T_world_tool).tolist()
+
+
 def _pose(T_world_tool: npt.ArrayLike) -> FloatArray:
     T = _validate.as_float_array(T_world_tool, "T_world_tool")
     if T.shape != (4, 4):
@@ -764,27 +791,28 @@ def _pose(T_world_tool: npt.ArrayLike) -> FloatArray:
     return _validate.poses(T, "T_world_tool")[0][0]
 
 
-def _arcs_from_cells(cuts: FloatArray, feasible: npt.NDArray[np.bool_]) -> tuple[Arc, ...]:
+def _arcs_from_cells(cuts: list[float], feasible: list[bool]) -> tuple[Arc, ...]:
     """Merge the feasible cells of a circle cut at sorted ``cuts`` into arcs.
 
-    Cell i runs from cuts[i] to cuts[i + 1] (the last one to cuts[0] + 2 pi).
+    Cell i runs from cuts[i] to cuts[i + 1] (the last one to cuts[0] + 2 pi); with no cuts
+    the single cell is the whole circle.
     """
     m = len(cuts)
-    if feasible.all():
+    if all(feasible):
         return (FULL_CIRCLE,)
     if m == 0:
         return ()
     arcs: list[Arc] = []
     # start after an infeasible cell so that no arc is split at the seam
-    i0 = int(np.argmin(feasible)) + 1
+    i0 = feasible.index(False) + 1
     i = 0
     while i < m:
         if feasible[(i0 + i) % m]:
             j = i
             while j + 1 < m and feasible[(i0 + j + 1) % m]:
                 j += 1
-            start = float(cuts[(i0 + i) % m])
-            end = float(cuts[(i0 + j + 1) % m])
+            start = cuts[(i0 + i) % m]
+            end = cuts[(i0 + j + 1) % m]
             if end < start:
                 end += TWO_PI
             arcs.append((start, end))
@@ -813,15 +841,16 @@ def _intervals(arm: Arm, const: _ArmConstants, sm: _SelfMotion) -> SwivelInterva
             mids.append(0.5 * (cuts + np.append(cuts[1:], cuts[0] + TWO_PI)))
     n0 = len(mids[0])
     q, ok = _branch_joints(const, sm, np.concatenate(mids))
-    feas = ok & _within(const, q).all(axis=-1)  # (cells of both elbows, 8)
+    feas = (ok & _within(const, q).all(axis=-1)).T.tolist()  # (8, cells of both elbows)
+    cuts = [c.tolist() for c in cuts_per_elbow]
     intervals: dict[str, tuple[Arc, ...]] = {}
     for i, label in enumerate(BRANCHES):
         e = (i >> 1) & 1
         if not q4_ok[e]:
             intervals[label] = ()
             continue
-        cells = feas[:n0, i] if e == 0 else feas[n0:, i]
-        intervals[label] = _arcs_from_cells(cuts_per_elbow[e], cells)
+        cells = feas[i][:n0] if e == 0 else feas[i][n0:]
+        intervals[label] = _arcs_from_cells(cuts[e], cells)
     return SwivelIntervals(intervals=intervals, natural=natural_branch(arm),
                            q4=(float(sm.q4[0]), float(sm.q4[1])), distance=sm.distance,
                            radius=sm.radius)
@@ -849,7 +878,7 @@ def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIn
             and the reach interval), as for :func:`~exo_ctrl.ik.closed_form.solve_ik`.
     """
     const = _constants(arm)
-    sm = _self_motion(const, _pose(T_world_tool))
+    sm = _self_motion(const, _pose_list(T_world_tool))
     return _intervals(arm, const, sm)
 
 
@@ -954,15 +983,13 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
         index = _branch_index(const, qr.tolist())
     else:
         index = -1  # the natural branch when it is feasible here, else default_branch
-    T = _quick_pose(T_world_tool)
-    if T is None:
-        T = _pose(T_world_tool).tolist()  # raises the validation error, or accepts the pose
+    T = _pose_list(T_world_tool)
     # fast path: the requested swivel is feasible on the branch (pure math, ~15 us)
     first = BRANCHES.index(natural_branch(arm)) if index < 0 else index
     now = _branch_at(const, T, phi, first)
     if now is not None and now[1]:
         return phi
-    sm = _self_motion(const, np.array(T))
+    sm = _self_motion(const, T)
     result = _intervals(arm, const, sm)
     label = result.default_branch(phi) if index < 0 else BRANCHES[index]
     out = None if label is None else clamp_to_arcs(result.intervals[label], phi)
@@ -997,7 +1024,7 @@ def branch_configurations(arm: Arm, T_world_tool: npt.ArrayLike,
         InvalidInputError: Bad pose or swivel values.
         UnreachableError: The wrist centre is out of reach.
     """
-    T = _pose(T_world_tool)
+    T = _pose_list(T_world_tool)
     phi = _validate.as_float_array(swivel, "swivel").reshape(-1)
     _validate.check_finite(phi, "swivel")
     const = _constants(arm)
