@@ -23,6 +23,7 @@ from exo_ctrl.ik.closed_form import (
     natural_branch,
     solve_ik_branches_batch,
 )
+from exo_ctrl.ik.subproblems import subproblem1
 
 TWO_PI = 2.0 * math.pi
 ARMS = ("arm", "other_arm")
@@ -168,6 +169,30 @@ def test_no_stretch_wider_than_a_hundredth_degree_is_missed(arm_name, request, r
     _q0, Ts, _phi0 = _poses(arm, 8, rng)
     K = 36000
     phis = np.broadcast_to(np.arange(K) * (TWO_PI / K) - math.pi + 1e-7, (8, K))
+    bad_in, bad_out, total = _check_against_samples(arm, Ts, np.ascontiguousarray(phis))
+    assert total > 1000
+    assert (bad_in, bad_out) == (0, 0)
+
+
+@pytest.mark.parametrize("offset", [1e-3, 1e-5])
+def test_intervals_near_the_shoulder_singularity(arm, rng, offset):
+    """Near the elbow-on-axis-1 set (joints 1, 3 swing fast) arcs still match fine sampling."""
+    w = np.asarray(arm.axes)
+    p_sh = -w[2] if np.dot(w[2], arm.p_world_elbow0 - arm.p_world_shoulder) < 0 else w[2]
+    th2, _ = subproblem1(w[1], p_sh, w[0])  # elbow direction onto axis 1
+    n = 8
+    q = arm.random_configurations(n, rng)
+    q[:, 1] = float(th2[0]) + offset * rng.choice([-1.0, 1.0], n)
+    assert arm.within_limits(q).all()
+    Ts = exo_ctrl.forward_kinematics(arm, q)
+    phi0 = np.atleast_1d(exo_ctrl.swivel_angle(arm, q))
+    local = phi0[:, None] + np.linspace(-20 * offset, 20 * offset, 4001)[None]
+    # the window does hold the fast swing of joint 1 on q's branch
+    b = BRANCHES.index(F.branch_of(arm, q[0]))
+    qs, _ = solve_ik_branches_batch(arm, np.broadcast_to(Ts[0], (4001, 4, 4)), local[0])
+    assert np.ptp(np.unwrap(qs[:, b, 0])) > 1.0
+    coarse = np.broadcast_to(np.linspace(-math.pi, math.pi, 1800, endpoint=False), (n, 1800))
+    phis = _wrapdiff(np.concatenate([local, coarse], axis=1), 0.0)
     bad_in, bad_out, total = _check_against_samples(arm, Ts, np.ascontiguousarray(phis))
     assert total > 1000
     assert (bad_in, bad_out) == (0, 0)
@@ -534,3 +559,21 @@ def test_public_names_are_exported():
     assert exo_ctrl.clamp_swivel is F.clamp_swivel
     assert exo_ctrl.SwivelIntervals is F.SwivelIntervals
     assert exo_ctrl.ik.clamp_to_arcs is F.clamp_to_arcs
+
+
+def test_benchmark_rows_run(capsys, monkeypatch):
+    """scripts/bench.py --only feasible --quick prints the feasible-swivel rows."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "bench.py"
+    spec = importlib.util.spec_from_file_location("bench_for_test", path)
+    bench = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "bench_for_test", bench)
+    monkeypatch.delitem(sys.modules, "bench", raising=False)
+    spec.loader.exec_module(bench)
+    assert bench.main(["--only", "feasible", "--quick"]) == 0
+    out = capsys.readouterr().out
+    assert "feasible_swivel_intervals, one pose" in out
+    assert "SwivelIntervals.clamp" in out
