@@ -17,14 +17,20 @@ alpha cos(phi) + beta sin(phi) = gamma, solved in closed form:
 - last joint (q3, q7):    a^T X (exp(-[c] lambda) b) = a . b;
 
 with (a, b, c) the three axes of the group. The same form gives the swivel angles
-where the two shoulder (wrist) solutions merge and stop existing. Between two
-consecutive roots no branch changes feasibility, so one evaluation at each
-sub-interval's midpoint classifies it: the interval ends are the analytic roots,
-exact to rounding (about 1e-15 rad, 1e-8 rad only where a joint touches a
-limit tangentially and the crossing itself is ill-conditioned).
+where the two shoulder (wrist) solutions merge and stop existing (a^T X c = (a.b)(b.c)
++- rho). Between two consecutive roots no branch changes feasibility: a branch of
+:data:`~exo_ctrl.ik.closed_form.BRANCHES` (signs of gamma in Eq. 14) is continuous in
+phi away from merges, and the singular sets (elbow on axis 1, axis 7 on axis 5) lie
+on merges. So one evaluation at each cell's midpoint classifies it, and the interval
+ends are the analytic roots, exact to rounding (about 1e-15 rad; up to ~1e-8 rad only
+where a joint touches a limit tangentially, where the crossing itself is
+ill-conditioned). No grid is involved, so no narrow stretch can be missed.
 
 Conventions:
-- Swivel angles as in :mod:`exo_ctrl.swivel` (Eq. 6; phi = 0 lowest elbow).
+- Swivel angles as in :mod:`exo_ctrl.swivel` (Eq. 6; phi = 0 lowest elbow). Branch
+  labels, the natural branch and the stretched-arm convention are those of
+  :mod:`exo_ctrl.ik.closed_form` (the straight arm's swivel turns it about the
+  shoulder-wrist line, the frame being completed with the elbow axis).
 - A feasible set of one branch is a tuple of closed arcs ``(start, end)`` with
   ``start`` in [-pi, pi] and ``start <= end <= start + 2 pi``: the arc runs from
   ``start`` up to ``end``. An arc through +-pi is reported once, with ``end > pi``
@@ -32,7 +38,15 @@ Conventions:
   ``(phi - start) mod 2 pi <= end - start``. The whole circle is ``(-pi, pi)``.
   Arcs are sorted by ``start`` and disjoint.
 - Joint angles are points on the circle: a joint is within limits when some
-  2 pi representative lies in [lower, upper]; passing +-pi is not a crossing.
+  2 pi representative lies in [lower, upper] (to LIMIT_TOLERANCE = 1e-12 rad, as
+  the IK); passing +-pi is not a crossing.
+- A pose whose wrist centre is out of reach raises UnreachableError (as solve_ik);
+  a branch that exists for no swivel angle (non-orthogonal axes) just has no arcs.
+
+Cost (scripts/benchmarks/bench_feasible.py): :func:`feasible_swivel_intervals`
+about 0.2-0.3 ms per pose; :func:`clamp_swivel` about 15 us when the requested
+swivel is already feasible (one pure-math branch evaluation), else the intervals;
+:meth:`SwivelIntervals.clamp` on precomputed intervals about 1 us.
 """
 
 from __future__ import annotations
@@ -61,7 +75,6 @@ FloatArray = npt.NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
 #: Distance tolerance [m] beyond the reach interval still treated as the boundary (as the IK).
 REACH_TOL = REACH_TOLERANCE
-
 
 
 # --- small geometry helpers ----------------------------------------------------
