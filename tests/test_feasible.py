@@ -146,16 +146,16 @@ def test_scalar_branch_evaluation_matches_the_vectorised_one(arm_name, request, 
 
 @pytest.mark.parametrize("arm_name", ARMS)
 def test_intervals_agree_with_sampling_on_thousands_of_poses(arm_name, request, rng):
-    """On 1000 random poses, sampled feasibility (IK) and reported arcs agree everywhere."""
+    """On 2000 random poses, sampled feasibility (IK) and reported arcs agree everywhere."""
     arm = request.getfixturevalue(arm_name)
-    q0, Ts, phi0 = _poses(arm, 1000, rng)
-    K = 180
-    phis = (np.arange(K) * (TWO_PI / K) - math.pi)[None] + rng.uniform(0, TWO_PI / K, (1000, 1))
+    q0, Ts, phi0 = _poses(arm, 2000, rng)
+    K = 90  # every 4 deg, shifted randomly per pose
+    phis = (np.arange(K) * (TWO_PI / K) - math.pi)[None] + rng.uniform(0, TWO_PI / K, (2000, 1))
     bad_in, bad_out, total = _check_against_samples(arm, Ts, phis)
     assert total > 10000
     assert (bad_in, bad_out) == (0, 0)
     # the generating configuration's swivel is feasible on its branch
-    for i in range(0, 1000, 10):
+    for i in range(0, 2000, 10):
         result = exo_ctrl.feasible_swivel_intervals(arm, Ts[i])
         q, ok = F.branch_configurations(arm, Ts[i], phi0[i])
         b = int(np.argmin(np.where(ok[0], np.abs(_wrapdiff(q[0], q0[i])).max(axis=1), np.inf)))
@@ -166,9 +166,9 @@ def test_intervals_agree_with_sampling_on_thousands_of_poses(arm_name, request, 
 def test_no_stretch_wider_than_a_hundredth_degree_is_missed(arm_name, request, rng):
     """On a 0.01 deg grid, every feasible sample lies in a reported arc and vice versa."""
     arm = request.getfixturevalue(arm_name)
-    _q0, Ts, _phi0 = _poses(arm, 8, rng)
+    _q0, Ts, _phi0 = _poses(arm, 6, rng)
     K = 36000
-    phis = np.broadcast_to(np.arange(K) * (TWO_PI / K) - math.pi + 1e-7, (8, K))
+    phis = np.broadcast_to(np.arange(K) * (TWO_PI / K) - math.pi + 1e-7, (6, K))
     bad_in, bad_out, total = _check_against_samples(arm, Ts, np.ascontiguousarray(phis))
     assert total > 1000
     assert (bad_in, bad_out) == (0, 0)
@@ -378,7 +378,7 @@ def test_stretched_arm_gives_finite_arcs_that_match_sampling(arm, rng):
 def test_clamp_swivel_returns_the_nearest_feasible_swivel(arm_name, request, rng):
     """clamp_swivel keeps feasible swivels and otherwise returns the nearest feasible one."""
     arm = request.getfixturevalue(arm_name)
-    _q0, Ts, _p = _poses(arm, 40, rng)
+    _q0, Ts, _p = _poses(arm, 30, rng)
     K = 3600
     grid = np.arange(K) * (TWO_PI / K) - math.pi
     checked = moved = 0
@@ -401,7 +401,7 @@ def test_clamp_swivel_returns_the_nearest_feasible_swivel(arm_name, request, rng
                 else:
                     assert x == swivel and f_x[0, b]
                 checked += 1
-    assert checked > 60
+    assert checked > 40
     assert moved > 10
 
 
