@@ -164,6 +164,9 @@ class _ArmConstants:
     span: FloatArray  # upper - lower
     limited: npt.NDArray[np.bool_]  # span < 2 pi
     mid: FloatArray  # centre of each joint's range
+    mid_g: FloatArray  # (2 groups, 1, 3): mid of the shoulder and wrist joints
+    lo_g: FloatArray  # (2, 1, 3): lower - mid - LIMIT_TOLERANCE
+    hi_g: FloatArray  # (2, 1, 3): upper - mid + LIMIT_TOLERANCE
     sign_order: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]  # label order of the roots
     reach: tuple[float, float]
 
@@ -290,6 +293,9 @@ def _constants(arm: Arm) -> _ArmConstants:
         lower_t=tup(lower), upper_t=tup(upper),
         A=A, C=C, dec=dec, eq_l=eq_l, eq_y=eq_y, eq_k=eq_k,
         eq_use=eq_use, lower=lower, upper=upper, span=span, limited=limited, mid=mid,
+        mid_g=np.array([mid[:3], mid[4:]])[:, None, :],
+        lo_g=np.array([lower[:3] - mid[:3], lower[4:] - mid[4:]])[:, None, :] - LIMIT_TOLERANCE,
+        hi_g=np.array([upper[:3] - mid[:3], upper[4:] - mid[4:]])[:, None, :] + LIMIT_TOLERANCE,
         sign_order=sign_order,
         reach=(math.sqrt((U - r_w) ** 2 + h * h), math.sqrt((U + r_w) ** 2 + h * h)))
     _CONSTANTS[arm] = const
@@ -308,7 +314,8 @@ class _SelfMotion:
         X: (3 terms, 2 elbow, 2 groups, 3, 3): shoulder M and wrist N as X0 + c X1 + s X2.
         F: (3 terms, 2 elbow, 2 groups, 21): the bilinear forms ``form_l^T X form_r`` of the
             decomposition and of the crossing equations, likewise affine in (cos, sin).
-        F13: The decomposition forms (the first 13) as a (3, 52) matrix.
+        F13: The decomposition forms (the first 13) as a (3, 52) matrix; F13e per elbow
+            branch, (3, 26) each.
         distance: Shoulder-wrist distance D [m].
         radius: Elbow circle radius [m].
     """
@@ -317,6 +324,7 @@ class _SelfMotion:
     X: FloatArray
     F: FloatArray
     F13: FloatArray
+    F13e: tuple[FloatArray, FloatArray]
     distance: float
     radius: float
 
@@ -434,11 +442,14 @@ def _self_motion(const: _ArmConstants, T: list[list[float]]) -> _SelfMotion:
     E4T = np.array([_rot_t(const.w4_t, -x) for x in q4])
     np.matmul(E4T[None] @ np.swapaxes(X[:, :, 0], -1, -2), G, out=X[:, :, 1])
     F = np.einsum("tegmj,gmj->tegm", const.form_l @ X, const.form_r)
-    return _SelfMotion(q4=np.array(q4), X=X, F=F, F13=F[..., :13].reshape(3, 52), distance=D,
-                       radius=radius)
+    F13 = np.ascontiguousarray(F[..., :13])
+    return _SelfMotion(q4=np.array(q4), X=X, F=F, F13=F13.reshape(3, 52),
+                       F13e=(F13[:, 0].reshape(3, 26), F13[:, 1].reshape(3, 26)),
+                       distance=D, radius=radius)
 
 
-def _breakpoints(const: _ArmConstants, sm: _SelfMotion) -> list[FloatArray]:
+def _breakpoints(const: _ArmConstants, sm: _SelfMotion,
+                 elbows: npt.ArrayLike = (True, True)) -> list[FloatArray]:
     """Per elbow branch, the sorted swivel angles where some joint meets a limit or
     two solutions merge, in [-pi, pi)."""
     coeff = sm.F[..., 13:]  # (3, 2, 2, 8)
@@ -447,6 +458,9 @@ def _breakpoints(const: _ArmConstants, sm: _SelfMotion) -> list[FloatArray]:
     ok = ok & const.eq_use[None, :, :, None]
     out = []
     for e in range(2):
+        if not elbows[e]:
+            out.append(np.zeros(0))
+            continue
         r = np.sort(roots[e][ok[e]])
         if len(r) > 1:
             r = r[np.append(True, np.diff(r) > 0.0)]
@@ -516,6 +530,25 @@ def _branch_joints(const: _ArmConstants, sm: _SelfMotion,
     q = const.mid + x - TWO_PI * np.ceil((x - math.pi) / TWO_PI)
     exists = ok[:, None, :, 0, None] & ok[:, None, :, 1, None]  # (K, 1, e, 1)
     return q.reshape(K, 8, 7), np.broadcast_to(exists, (K, 2, 2, 2)).reshape(K, 8)
+
+
+def _elbow_branch_feasible(const: _ArmConstants, sm: _SelfMotion, phi: FloatArray,
+                           e: int) -> npt.NDArray[np.bool_]:
+    """Whether each shoulder / wrist solution of elbow ``e`` exists and fits the limits.
+
+    Returns (K, 2 groups, 2 roots) in the root order of :func:`_decompose` (not yet the
+    label order): the branch (shoulder root i, wrist root j) is feasible where both are.
+    """
+    K = phi.shape[0]
+    trig = np.empty((K, 3))
+    trig[:, 0] = 1.0
+    np.cos(phi[:, None] - _COS_SIN_SHIFT, out=trig[:, 1:])
+    ang, ok = _decompose(const, (trig @ sm.F13e[e]).reshape(K, 2, 13))  # (K, g, 2, 3)
+    x = ang - const.mid_g
+    x -= TWO_PI * np.ceil((x - math.pi) * (1.0 / TWO_PI))  # into (-pi, pi] about mid
+    inside = ((x >= const.lo_g) & (x <= const.hi_g)).all(axis=-1)
+    inside &= ok[:, :, None]
+    return inside
 
 
 def _within(const: _ArmConstants, q: FloatArray) -> FloatArray:
@@ -843,27 +876,28 @@ def _q4_within(const: _ArmConstants, sm: _SelfMotion) -> npt.NDArray[np.bool_]:
 
 
 def _intervals(arm: Arm, const: _ArmConstants, sm: _SelfMotion) -> SwivelIntervals:
-    cuts_per_elbow = _breakpoints(const, sm)
     q4_ok = _q4_within(const, sm)
-    # one midpoint per cell between consecutive cuts (the circle itself if there are none)
-    mids = []
-    for cuts in cuts_per_elbow:
-        if len(cuts) == 0:
-            mids.append(np.zeros(1))
-        else:
-            mids.append(0.5 * (cuts + np.append(cuts[1:], cuts[0] + TWO_PI)))
-    n0 = len(mids[0])
-    q, ok = _branch_joints(const, sm, np.concatenate(mids))
-    feas = (ok & _within(const, q).all(axis=-1)).T.tolist()  # (8, cells of both elbows)
-    cuts = [c.tolist() for c in cuts_per_elbow]
-    intervals: dict[str, tuple[Arc, ...]] = {}
-    for i, label in enumerate(BRANCHES):
-        e = (i >> 1) & 1
-        if not q4_ok[e]:
-            intervals[label] = ()
-            continue
-        cells = feas[i][:n0] if e == 0 else feas[i][n0:]
-        intervals[label] = _arcs_from_cells(cuts[e], cells)
+    intervals: dict[str, tuple[Arc, ...]] = dict.fromkeys(BRANCHES, ())
+    if q4_ok.any():
+        cuts_per_elbow = _breakpoints(const, sm, q4_ok)
+        for e in (0, 1):
+            if not q4_ok[e]:
+                continue  # the elbow angle is out of its limits for every swivel
+            cuts = cuts_per_elbow[e]
+            # one midpoint per cell between consecutive cuts (the circle if there are none)
+            if len(cuts) == 0:
+                mids = np.zeros(1)
+            else:
+                mids = 0.5 * (cuts + np.append(cuts[1:], cuts[0] + TWO_PI))
+            ok = _elbow_branch_feasible(const, sm, mids, e)
+            feas = (ok[:, 0, :, None] & ok[:, 1, None, :]).reshape(len(mids), 4).T.tolist()
+            cut_list = cuts.tolist()
+            so_s, so_w = const.sign_order
+            for s_lab in (0, 1):
+                for w_lab in (0, 1):
+                    cells = feas[2 * int(so_s[s_lab]) + int(so_w[w_lab])]
+                    intervals[BRANCHES[4 * s_lab + 2 * e + w_lab]] = _arcs_from_cells(cut_list,
+                                                                                      cells)
     return SwivelIntervals(intervals=intervals, natural=natural_branch(arm),
                            q4=(float(sm.q4[0]), float(sm.q4[1])), distance=sm.distance,
                            radius=sm.radius)
