@@ -577,3 +577,28 @@ def test_benchmark_rows_run(capsys, monkeypatch):
     out = capsys.readouterr().out
     assert "feasible_swivel_intervals, one pose" in out
     assert "SwivelIntervals.clamp" in out
+
+
+def test_show_feasible_swivel_script(tmp_path, capsys):
+    """scripts/show_feasible_swivel.py prints the arcs table and writes the JSON and PNG."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "show_feasible_swivel.py"
+    spec = importlib.util.spec_from_file_location("show_feasible_swivel", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    q = [0.3, 0.5, 0.2, 1.2, 0.1, 0.2, 0.1]
+    args = ["--q", *map(str, q), "--samples", "361", "--json", str(tmp_path / "arcs.json"),
+            "--plots", str(tmp_path)]
+    assert script.main(args) == 0
+    out = capsys.readouterr().out
+    assert "shoulder- elbow+ wrist+" in out
+    import json
+
+    data = json.loads((tmp_path / "arcs.json").read_text())
+    arm = exo_ctrl.load_arm()
+    expected = exo_ctrl.feasible_swivel_intervals(arm, exo_ctrl.forward_kinematics(arm, q))
+    assert {k: [tuple(a) for a in v] for k, v in data["intervals"].items()} == {
+        k: list(v) for k, v in expected.intervals.items()}
+    assert (tmp_path / "feasible_swivel.png").stat().st_size > 1000
