@@ -149,7 +149,7 @@ def test_intervals_agree_with_sampling_on_thousands_of_poses(arm_name, request, 
     """On 2000 random poses, sampled feasibility (IK) and reported arcs agree everywhere."""
     arm = request.getfixturevalue(arm_name)
     q0, Ts, phi0 = _poses(arm, 2000, rng)
-    K = 90  # every 4 deg, shifted randomly per pose
+    K = 180  # every 2 deg, shifted randomly per pose
     phis = (np.arange(K) * (TWO_PI / K) - math.pi)[None] + rng.uniform(0, TWO_PI / K, (2000, 1))
     bad_in, bad_out, total = _check_against_samples(arm, Ts, phis)
     assert total > 10000
@@ -166,11 +166,11 @@ def test_intervals_agree_with_sampling_on_thousands_of_poses(arm_name, request, 
 def test_no_stretch_wider_than_a_hundredth_degree_is_missed(arm_name, request, rng):
     """On a 0.01 deg grid, every feasible sample lies in a reported arc and vice versa."""
     arm = request.getfixturevalue(arm_name)
-    _q0, Ts, _phi0 = _poses(arm, 6, rng)
+    _q0, Ts, _phi0 = _poses(arm, 30, rng)
     K = 36000
-    phis = np.broadcast_to(np.arange(K) * (TWO_PI / K) - math.pi + 1e-7, (6, K))
+    phis = np.broadcast_to(np.arange(K) * (TWO_PI / K) - math.pi + 1e-7, (30, K))
     bad_in, bad_out, total = _check_against_samples(arm, Ts, np.ascontiguousarray(phis))
-    assert total > 1000
+    assert total > 100000
     assert (bad_in, bad_out) == (0, 0)
 
 
