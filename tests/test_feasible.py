@@ -503,6 +503,11 @@ def test_no_branch_feasible_raises(arm, rng):
     with pytest.raises(NoFeasibleSolution) as err:
         exo_ctrl.clamp_swivel(tight, T, 0.0)
     assert set(err.value.violations) == set(BRANCHES)
+    assert all(any(j == arm.joint_names[3] for j, *_ in items)
+               for items in err.value.violations.values() if items)
+    with pytest.raises(NoFeasibleSolution) as err:
+        exo_ctrl.feasible_swivel_intervals(tight, T).clamp(0.0)
+    assert set(err.value.violations) == set(BRANCHES)
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
@@ -543,6 +548,20 @@ def test_pose_given_as_nested_lists_is_accepted(arm):
     assert exo_ctrl.clamp_swivel(arm, T.tolist(), 2.0) == exo_ctrl.clamp_swivel(arm, T, 2.0)
 
 
+@pytest.mark.parametrize("q", [np.zeros(6), np.zeros((2, 7)), np.full(7, np.nan)])
+def test_branch_of_rejects_bad_configurations(arm, q):
+    """branch_of needs one finite configuration of shape (7,)."""
+    with pytest.raises(InvalidInputError):
+        F.branch_of(arm, q)
+
+
+def test_branch_configurations_rejects_bad_swivels(arm):
+    """branch_configurations rejects non-finite swivel angles."""
+    T = exo_ctrl.forward_kinematics(arm, arm.neutral())
+    with pytest.raises(InvalidInputError, match="finite"):
+        F.branch_configurations(arm, T, [0.0, np.inf])
+
+
 def test_unknown_branch_on_result_raises(arm):
     """SwivelIntervals methods reject unknown branch labels."""
     result = exo_ctrl.feasible_swivel_intervals(arm, exo_ctrl.forward_kinematics(
@@ -551,6 +570,8 @@ def test_unknown_branch_on_result_raises(arm):
         result.contains(0.0, "nope")
     with pytest.raises(InvalidInputError, match="unknown IK branch"):
         result.clamp(0.0, "nope")
+    with pytest.raises(InvalidInputError, match="unknown IK branch"):
+        result.measure("nope")
 
 
 def test_public_names_are_exported():

@@ -769,7 +769,11 @@ class SwivelIntervals:
         return arcs_contain(self.intervals[_check_branch(branch)], float(swivel))
 
     def measure(self, branch: str) -> float:
-        """Total length [rad] of the feasible arcs of ``branch``."""
+        """Total length [rad] of the feasible arcs of ``branch``.
+
+        Raises:
+            InvalidInputError: Unknown branch label.
+        """
         return float(sum(e - s for s, e in self.intervals[_check_branch(branch)]))
 
     def default_branch(self, swivel: float) -> str | None:
