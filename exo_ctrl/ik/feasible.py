@@ -43,10 +43,11 @@ Conventions:
 - A pose whose wrist centre is out of reach raises UnreachableError (as solve_ik);
   a branch that exists for no swivel angle (non-orthogonal axes) just has no arcs.
 
-Cost (scripts/benchmarks/bench_feasible.py): :func:`feasible_swivel_intervals`
-about 0.2-0.3 ms per pose; :func:`clamp_swivel` about 15 us when the requested
-swivel is already feasible (one pure-math branch evaluation), else the intervals;
-:meth:`SwivelIntervals.clamp` on precomputed intervals about 1 us.
+Cost (scripts/benchmarks/bench_feasible.py, as multiples of one Pinocchio
+forwardKinematics call): :func:`feasible_swivel_intervals` ~450 (about 0.25 ms) per
+pose; :func:`clamp_swivel` ~100 (35-50 us) when the requested swivel is already
+feasible (one pure-math branch evaluation), else the intervals;
+:meth:`SwivelIntervals.clamp` on precomputed intervals ~2 (about 1 us).
 """
 
 from __future__ import annotations
@@ -797,7 +798,7 @@ class SwivelIntervals:
         """The feasible swivel angle of ``branch`` nearest to ``swivel`` (angle-wrapped) [rad].
 
         The per-cycle fast path once the intervals of a pose are known: pure Python,
-        a few microseconds.
+        about 1 us.
 
         Args:
             swivel: Desired swivel angle [rad].
@@ -913,7 +914,8 @@ def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIn
     Analytic (Shimizu et al. 2008 style, on the decomposition of Eqs 7-23): the ends are
     closed-form roots of alpha cos(phi) + beta sin(phi) = gamma for each joint limit and
     each merge of two solutions (see the module docstring), so they are exact to
-    rounding. About 0.3 ms per pose (see scripts/benchmarks/bench_feasible.py).
+    rounding. About 0.25 ms per pose, ~450 Pinocchio FK calls (see
+    scripts/benchmarks/bench_feasible.py).
 
     Args:
         arm: The arm.
@@ -999,9 +1001,10 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
     branch); else :meth:`SwivelIntervals.default_branch` (the natural branch, or the
     feasible branch that needs the smallest swivel change).
 
-    Cost: one pure-math branch evaluation (about 15 us) when ``swivel`` is feasible, else
-    the full :func:`feasible_swivel_intervals` (about 0.3 ms). For several swivels of one
-    pose, compute the intervals once and call :meth:`SwivelIntervals.clamp` (a few us).
+    Cost: one pure-math branch evaluation (about 35-50 us, ~100 Pinocchio FK calls) when
+    ``swivel`` is feasible, else the full :func:`feasible_swivel_intervals` (about 0.25 ms,
+    ~450 FK calls). For several swivels of one pose, compute the intervals once and call
+    :meth:`SwivelIntervals.clamp` (about 1 us).
 
     Args:
         arm: The arm.
