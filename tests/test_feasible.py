@@ -144,7 +144,7 @@ def test_scalar_branch_evaluation_matches_the_vectorised_one(arm_name, request, 
 # --- the intervals against dense sampling ------------------------------------------
 
 
-@pytest.mark.parametrize("arm_name", ARMS)
+@pytest.mark.parametrize("arm_name", [*ARMS, "left_arm"])
 def test_intervals_agree_with_sampling_on_thousands_of_poses(arm_name, request, rng):
     """On 2000 random poses, sampled feasibility (IK) and reported arcs agree everywhere."""
     arm = request.getfixturevalue(arm_name)
