@@ -92,7 +92,8 @@ __all__ = [
 from exo_ctrl.ik.feasible import (  # noqa: E402
     SwivelIntervals,
     clamp_swivel,
+    clamp_swivel_batch,
     feasible_swivel_intervals,
 )
 
-__all__ += ["SwivelIntervals", "clamp_swivel", "feasible_swivel_intervals"]
+__all__ += ["SwivelIntervals", "clamp_swivel", "clamp_swivel_batch", "feasible_swivel_intervals"]

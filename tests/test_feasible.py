@@ -20,6 +20,7 @@ from exo_ctrl.ik import feasible as F
 from exo_ctrl.ik.closed_form import (
     BRANCHES,
     LIMIT_TOLERANCE,
+    IKStatus,
     natural_branch,
     solve_ik_branches_batch,
 )
@@ -450,6 +451,44 @@ def test_clamp_swivel_defaults_to_the_natural_branch(arm, rng):
     assert used > 10
 
 
+@pytest.mark.parametrize("arm_name", ARMS)
+@pytest.mark.parametrize("mode", ["natural", "q_ref", "branch"])
+def test_clamp_swivel_batch_matches_the_scalar_clamp(arm_name, mode, request, rng):
+    """clamp_swivel_batch equals clamp_swivel row by row, with statuses for failures."""
+    arm = request.getfixturevalue(arm_name)
+    q0, Ts, phi0 = _poses(arm, 300, rng)
+    far = np.eye(4)
+    far[:3, 3] = [5.0, 0.0, 0.0]
+    Ts = np.concatenate([Ts, far[None]])
+    swivel = np.append(phi0 + rng.normal(0.0, 1.0, 300), 0.0)
+    kwargs = {"natural": {}, "q_ref": {"q_ref": np.vstack([q0, q0[:1]])},
+              "branch": {"branch": natural_branch(arm)}}[mode]
+    out, status = F.clamp_swivel_batch(arm, Ts, swivel, **kwargs)
+    assert status[-1] == IKStatus.UNREACHABLE and out[-1] == swivel[-1]
+    seen = {int(s) for s in status[:-1]}
+    for i in range(300):
+        row = {k: (v[i] if k == "q_ref" else v) for k, v in kwargs.items()}
+        try:
+            x = exo_ctrl.clamp_swivel(arm, Ts[i], float(swivel[i]), **row)
+        except NoFeasibleSolution:
+            assert status[i] == IKStatus.LIMITS and out[i] == swivel[i]
+        else:
+            assert status[i] == IKStatus.OK
+            assert out[i] == pytest.approx(x, abs=1e-12)
+    assert IKStatus.OK in seen
+
+
+def test_clamp_swivel_batch_rejects_bad_input(arm):
+    """clamp_swivel_batch rejects wrong swivel and q_ref shapes and unknown branches."""
+    T = np.stack([exo_ctrl.forward_kinematics(arm, arm.neutral())] * 3)
+    with pytest.raises(InvalidInputError, match="swivel"):
+        F.clamp_swivel_batch(arm, T, np.zeros(2))
+    with pytest.raises(InvalidInputError, match="q_ref"):
+        F.clamp_swivel_batch(arm, T, 0.0, q_ref=np.zeros((2, 7)))
+    with pytest.raises(InvalidInputError, match="unknown IK branch"):
+        F.clamp_swivel_batch(arm, T, 0.0, branch="nope")
+
+
 def test_clamp_to_arcs_handles_wrap_and_empty():
     """clamp_to_arcs measures distance across +-pi and returns None without arcs."""
     arcs = ((3.0, 3.5),)  # through pi: holds 3.1 and -3.0 (3.5 - 2 pi = -2.78)
@@ -579,6 +618,7 @@ def test_public_names_are_exported():
     assert exo_ctrl.feasible_swivel_intervals is F.feasible_swivel_intervals
     assert exo_ctrl.clamp_swivel is F.clamp_swivel
     assert exo_ctrl.SwivelIntervals is F.SwivelIntervals
+    assert exo_ctrl.clamp_swivel_batch is F.clamp_swivel_batch
     assert exo_ctrl.ik.clamp_to_arcs is F.clamp_to_arcs
 
 

@@ -38,6 +38,7 @@ from exo_ctrl.ik.feasible import (  # noqa: E402
     branch_configurations,
     branch_of,
     clamp_swivel,
+    clamp_swivel_batch,
     clamp_to_arcs,
     feasible_swivel_intervals,
 )
@@ -49,6 +50,7 @@ __all__ += [
     "branch_configurations",
     "branch_of",
     "clamp_swivel",
+    "clamp_swivel_batch",
     "clamp_to_arcs",
     "feasible_swivel_intervals",
 ]

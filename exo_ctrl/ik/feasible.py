@@ -1056,6 +1056,92 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
     return out
 
 
+def _branch_index_batch(const: _ArmConstants, q: FloatArray) -> npt.NDArray[np.int64]:
+    """:func:`branch_of` as label indices for configurations q (N, 7)."""
+    (p_s, s_s, o_s), (p_w, s_w, o_w) = const.label_consts
+    c2, c6 = np.cos(q[:, 1]), np.cos(q[:, 5])
+    g_s = c2 * p_s + np.sin(q[:, 1]) * s_s + (1.0 - c2) * o_s
+    g_w = c6 * p_w + np.sin(q[:, 5]) * s_w + (1.0 - c6) * o_w
+    elbow_minus = np.sin(q[:, 3] + const.alpha0) > 0.0
+    return (4 * (g_s < 0.0) + 2 * elbow_minus + (g_w < 0.0)).astype(np.int64)
+
+
+def clamp_swivel_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike, *,
+                       branch: str | None = None, q_ref: npt.ArrayLike | None = None
+                       ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """:func:`clamp_swivel` for many poses, e.g. along a recorded trajectory.
+
+    Rows whose requested swivel is already feasible are settled by one vectorised IK
+    call (:func:`~exo_ctrl.ik.closed_form.solve_ik_branches_batch`, about 1-2 us a row);
+    only the others compute their intervals (about 0.25 ms a row).
+
+    Args:
+        arm: The arm.
+        T_world_tool: Tool poses in the world frame, shape (N, 4, 4).
+        swivel: Desired swivel angles [rad], scalar or shape (N,).
+        branch: One branch label for every row, or None.
+        q_ref: Configurations [rad], shape (7,) or (N, 7), whose branches are used when
+            branch is None (:func:`branch_of`); None: the natural branch, else as
+            :meth:`SwivelIntervals.default_branch`.
+
+    Returns:
+        (swivel_out, status): the clamped swivel angles [rad], shape (N,), and an
+        :class:`~exo_ctrl.ik.closed_form.IKStatus` per row, shape (N,): OK; UNREACHABLE
+        (wrist centre out of reach); LIMITS (no feasible swivel on the row's branch).
+        Failed rows keep the requested swivel.
+
+    Raises:
+        InvalidInputError: Bad shapes, non-finite values, non-rigid poses, unknown branch.
+    """
+    from exo_ctrl.ik.closed_form import IKStatus, solve_ik_branches_batch
+
+    T, _batched = _validate.poses(T_world_tool, "T_world_tool")
+    n = T.shape[0]
+    phi = _validate.as_float_array(swivel, "swivel")
+    if phi.ndim == 0:
+        phi = np.full(n, float(phi))
+    if phi.shape != (n,):
+        raise InvalidInputError(f"swivel must be a scalar or have shape ({n},), got "
+                                f"{phi.shape}", name="swivel", value=swivel)
+    _validate.check_finite(phi, "swivel")
+    const = _constants(arm)
+    natural = BRANCHES.index(natural_branch(arm))
+    if branch is not None:
+        idx = np.full(n, BRANCHES.index(_check_branch(branch)), dtype=np.int64)
+    elif q_ref is not None:
+        qr, _b = _validate.joint_vectors(q_ref, 7, "q_ref")
+        if qr.shape[0] not in (1, n):
+            raise InvalidInputError(f"q_ref must have shape (7,) or ({n}, 7), got {qr.shape}",
+                                    name="q_ref", value=q_ref)
+        idx = _branch_index_batch(const, np.broadcast_to(qr, (n, 7)))
+    else:
+        idx = np.full(n, natural, dtype=np.int64)
+    W = np.einsum("nij,j->ni", T[:, :3, :3], const.p_tool_wrist) + T[:, :3, 3]
+    D = np.linalg.norm(W - np.asarray(const.S), axis=1)
+    lo, hi = const.reach
+    reach_ok = np.abs(D - 0.5 * (lo + hi)) <= 0.5 * (hi - lo) + REACH_TOL
+    q, valid = solve_ik_branches_batch(arm, T, phi)
+    rows = np.arange(n)
+    qb = q[rows, idx]
+    inside = valid[rows, idx] & np.all((qb >= const.lower - LIMIT_TOLERANCE)
+                                       & (qb <= const.upper + LIMIT_TOLERANCE), axis=1)
+    out = phi.copy()
+    status = np.where(reach_ok, int(IKStatus.OK), int(IKStatus.UNREACHABLE)).astype(np.int64)
+    for i in np.flatnonzero(reach_ok & ~inside):
+        sm = _self_motion(const, T[i].tolist())
+        result = _intervals(arm, const, sm)
+        if branch is None and q_ref is None:
+            label = result.default_branch(float(phi[i]))
+        else:
+            label = BRANCHES[int(idx[i])]
+        x = None if label is None else clamp_to_arcs(result.intervals[label], float(phi[i]))
+        if x is None:
+            status[i] = IKStatus.LIMITS
+        else:
+            out[i] = x
+    return out, status
+
+
 def branch_configurations(arm: Arm, T_world_tool: npt.ArrayLike,
                           swivel: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Every IK branch at many swivel angles of one tool pose, ignoring the joint limits.

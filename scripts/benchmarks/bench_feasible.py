@@ -50,6 +50,22 @@ def run(ctx) -> list:
     t = per_pose(lambda i: feasible.clamp_to_arcs(results[i].intervals[branches[i]],
                                                   far[i] % (2 * math.pi) - math.pi))
     rows.append(Row("feasible", "clamp_to_arcs (one branch's arcs)", t, "us", ctx.ratio(t)))
+    nb = 500 if ctx.quick else 5000
+    qb = arm.random_configurations(nb, ctx.rng)
+    Tb = exo_ctrl.forward_kinematics(arm, qb)
+    pb = exo_ctrl.swivel_angle(arm, qb)
+    t = median_time_us(lambda: feasible.clamp_swivel_batch(arm, Tb, pb, q_ref=qb),
+                       repeat=3) / nb
+    rows.append(Row("feasible", f"clamp_swivel_batch N={nb}, feasible, per row", t,
+                    "us", ctx.ratio(t), "", "one vectorised IK call"))
+    pf = pb + ctx.rng.normal(0.0, 0.5, nb)
+    _x, st = feasible.clamp_swivel_batch(arm, Tb, pf, q_ref=qb)
+    inside = [r for r in range(nb) if _x[r] == pf[r]]
+    t = median_time_us(lambda: feasible.clamp_swivel_batch(arm, Tb, pf, q_ref=qb),
+                       repeat=3) / nb
+    rows.append(Row("feasible", f"clamp_swivel_batch N={nb}, swivel+N(0,0.5), per row",
+                    t, "us", ctx.ratio(t), "",
+                    f"{nb - len(inside)}/{nb} rows clamped"))
     rows += _ssik_rows(ctx, Row, Ts[: min(n, 20)], results[: min(n, 20)])
     return rows
 
