@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
 import exo_ctrl
@@ -663,3 +665,45 @@ def test_show_feasible_swivel_script(tmp_path, capsys):
     assert {k: [tuple(a) for a in v] for k, v in data["intervals"].items()} == {
         k: list(v) for k, v in expected.intervals.items()}
     assert (tmp_path / "feasible_swivel.png").stat().st_size > 1000
+
+
+# --- the arc bookkeeping, as properties ------------------------------------------------
+
+_angles = st.floats(-math.pi, math.pi, allow_nan=False, exclude_max=True)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_angles, min_size=0, max_size=12, unique=True), st.data())
+def test_cells_merge_into_arcs_that_hold_exactly_the_feasible_cells(cuts, data):
+    """Merging feasible cells gives sorted disjoint arcs holding each feasible cell's midpoint."""
+    cuts = sorted(cuts)
+    m = max(len(cuts), 1)
+    feasible = data.draw(st.lists(st.booleans(), min_size=m, max_size=m))
+    arcs = F._arcs_from_cells(cuts, feasible)
+    if not cuts:
+        assert arcs == ((F.FULL_CIRCLE,) if feasible[0] else ())
+        return
+    nxt = [*cuts[1:], cuts[0] + TWO_PI]
+    for a, b, f in zip(cuts, nxt, feasible, strict=True):
+        if b - a > 1e-9:
+            assert F.arcs_contain(arcs, _wrapdiff(0.5 * (a + b), 0.0)) == f
+    starts = [a for a, _ in arcs]
+    assert starts == sorted(starts)
+    assert all(-math.pi <= a <= math.pi and a <= b <= a + TWO_PI for a, b in arcs)
+    assert sum(b - a for a, b in arcs) <= TWO_PI + 1e-12
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(_angles, st.floats(0.0, 3.0)), min_size=1, max_size=4), _angles)
+def test_clamp_to_arcs_returns_the_nearest_point_of_the_arcs(raw, swivel):
+    """clamp_to_arcs returns a point of the arcs no farther than any sampled arc point."""
+    arcs = tuple((a, a + w) for a, w in raw)
+    x = F.clamp_to_arcs(arcs, swivel)
+    assert x is not None
+    assert F.arcs_contain(arcs, x) or min(
+        min(abs(_wrapdiff(x, a)), abs(_wrapdiff(x, b))) for a, b in arcs) < 1e-12
+    d = abs(_wrapdiff(x, swivel))
+    samples = np.concatenate([a + np.linspace(0.0, b - a, 200) for a, b in arcs])
+    assert d <= np.abs(_wrapdiff(samples, swivel)).min() + 1e-12
+    if F.arcs_contain(arcs, swivel):
+        assert x == swivel
