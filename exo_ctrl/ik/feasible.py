@@ -130,27 +130,21 @@ class _ArmConstants:
 
     S: tuple[float, float, float]  # shoulder centre
     down: tuple[float, float, float]
-    w4: FloatArray  # elbow axis (3,)
-    y: FloatArray  # unit E0 -> S (3,), normal to w4
-    z: FloatArray  # w4 x y
     U: float  # |E - S| [m]
     h: float  # offset of W from E along w4 [m]
     r_w: float  # distance of W from the elbow axis [m]
     alpha0: float  # angle of W0 - E0 about w4 from y [rad]
     D2_min: float  # squared reach interval [m^2]
     D2_max: float
-    R_tool0: FloatArray  # (3, 3)
     p_tool_wrist: FloatArray  # wrist centre in the tool frame (3,)
     p_tool_wrist_t: tuple[float, ...]  # float tuples of the same, for the scalar path
-    y_t: tuple[float, ...]
-    z_t: tuple[float, ...]
-    w4_t: tuple[float, ...]
-    R_tool0_t: tuple[tuple[float, ...], ...]
+    y_t: tuple[float, ...]  # unit E0 -> S, normal to the elbow axis
+    z_t: tuple[float, ...]  # w4 x y
+    w4_t: tuple[float, ...]  # elbow axis
+    R_tool0_t: tuple[tuple[float, ...], ...]  # tool rotation at q = 0
     mid_t: tuple[float, ...]
     lower_t: tuple[float, ...]
     upper_t: tuple[float, ...]
-    A: FloatArray  # (2, 3) first axis of each group
-    C: FloatArray  # (2, 3) last axis
     dec: dict[str, FloatArray]  # constants of the vectorised decomposition, see _decompose
     scalar_groups: tuple[tuple, tuple]  # the decomposition constants as floats, per group
     label_consts: tuple[tuple[float, float, float], tuple[float, float, float]]  # branch_of
@@ -162,8 +156,6 @@ class _ArmConstants:
     eq_use: npt.NDArray[np.bool_]  # (2, 8): limited joint (span < 2 pi) or merge equation
     lower: FloatArray
     upper: FloatArray
-    span: FloatArray  # upper - lower
-    limited: npt.NDArray[np.bool_]  # span < 2 pi
     mid: FloatArray  # centre of each joint's range
     mid_g: FloatArray  # (2 groups, 1, 3): mid of the shoulder and wrist joints
     lo_g: FloatArray  # (2, 1, 3): lower - mid - LIMIT_TOLERANCE
@@ -286,14 +278,14 @@ def _constants(arm: Arm) -> _ArmConstants:
         form_l=np.ascontiguousarray(form_l), form_r=np.ascontiguousarray(form_r),
         S=(float(S[0]), float(S[1]), float(S[2])),
         down=tuple(float(x) for x in arm.down),  # type: ignore[arg-type]
-        w4=w4, y=y, z=z, U=U, h=h, r_w=r_w, alpha0=alpha0,
+        U=U, h=h, r_w=r_w, alpha0=alpha0,
         D2_min=(U - r_w) ** 2 + h * h, D2_max=(U + r_w) ** 2 + h * h,
-        R_tool0=R_tool0, p_tool_wrist=p_tool_wrist,
+        p_tool_wrist=p_tool_wrist,
         p_tool_wrist_t=tup(p_tool_wrist), y_t=tup(y), z_t=tup(z), w4_t=tup(w4),
         R_tool0_t=tuple(tup(r) for r in R_tool0), mid_t=tup(0.5 * (lower + upper)),
         lower_t=tup(lower), upper_t=tup(upper),
-        A=A, C=C, dec=dec, eq_l=eq_l, eq_y=eq_y, eq_k=eq_k,
-        eq_use=eq_use, lower=lower, upper=upper, span=span, limited=limited, mid=mid,
+        dec=dec, eq_l=eq_l, eq_y=eq_y, eq_k=eq_k,
+        eq_use=eq_use, lower=lower, upper=upper, mid=mid,
         mid_g=np.array([mid[:3], mid[4:]])[:, None, :],
         lo_g=np.array([lower[:3] - mid[:3], lower[4:] - mid[4:]])[:, None, :] - LIMIT_TOLERANCE,
         hi_g=np.array([upper[:3] - mid[:3], upper[4:] - mid[4:]])[:, None, :] + LIMIT_TOLERANCE,
@@ -312,9 +304,8 @@ class _SelfMotion:
 
     Attributes:
         q4: The two elbow angles (elbow branches +, -), (2,).
-        X: (3 terms, 2 elbow, 2 groups, 3, 3): shoulder M and wrist N as X0 + c X1 + s X2.
         F: (3 terms, 2 elbow, 2 groups, 21): the bilinear forms ``form_l^T X form_r`` of the
-            decomposition and of the crossing equations, likewise affine in (cos, sin).
+            shoulder (X = M) and wrist (X = N) rotations, X = X0 + cos X1 + sin X2 (t = 0, 1, 2).
         F13: The decomposition forms (the first 13) as a (3, 52) matrix; F13e per elbow
             branch, (3, 26) each.
         distance: Shoulder-wrist distance D [m].
@@ -322,7 +313,6 @@ class _SelfMotion:
     """
 
     q4: FloatArray
-    X: FloatArray
     F: FloatArray
     F13: FloatArray
     F13e: tuple[FloatArray, FloatArray]
@@ -444,7 +434,7 @@ def _self_motion(const: _ArmConstants, T: list[list[float]]) -> _SelfMotion:
     np.matmul(E4T[None] @ np.swapaxes(X[:, :, 0], -1, -2), G, out=X[:, :, 1])
     F = np.einsum("tegmj,gmj->tegm", const.form_l @ X, const.form_r)
     F13 = np.ascontiguousarray(F[..., :13])
-    return _SelfMotion(q4=np.array(q4), X=X, F=F, F13=F13.reshape(3, 52),
+    return _SelfMotion(q4=np.array(q4), F=F, F13=F13.reshape(3, 52),
                        F13e=(F13[:, 0].reshape(3, 26), F13[:, 1].reshape(3, 26)),
                        distance=D, radius=radius)
 
