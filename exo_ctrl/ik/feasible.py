@@ -168,6 +168,7 @@ _CONSTANTS: weakref.WeakKeyDictionary[Arm, _ArmConstants] = weakref.WeakKeyDicti
 
 
 def _constants(arm: Arm) -> _ArmConstants:
+    """The interval constants of ``arm`` (computed on first use, cached per arm object)."""
     const = _CONSTANTS.get(arm)
     if const is not None:
         return const
