@@ -191,3 +191,13 @@ __all__ += [
     "to_arm_frame",
 ]
 # --- end mocap pipeline ---
+
+# --- feasible swivel intervals and clamping (exo_ctrl.ik.feasible) ---
+from exo_ctrl.ik.feasible import (  # noqa: E402
+    SwivelIntervals,
+    clamp_swivel,
+    clamp_swivel_batch,
+    feasible_swivel_intervals,
+)
+
+__all__ += ["SwivelIntervals", "clamp_swivel", "clamp_swivel_batch", "feasible_swivel_intervals"]

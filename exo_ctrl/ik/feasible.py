@@ -17,14 +17,20 @@ alpha cos(phi) + beta sin(phi) = gamma, solved in closed form:
 - last joint (q3, q7):    a^T X (exp(-[c] lambda) b) = a . b;
 
 with (a, b, c) the three axes of the group. The same form gives the swivel angles
-where the two shoulder (wrist) solutions merge and stop existing. Between two
-consecutive roots no branch changes feasibility, so one evaluation at each
-sub-interval's midpoint classifies it: the interval ends are the analytic roots,
-exact to rounding (about 1e-15 rad, 1e-8 rad only where a joint touches a
-limit tangentially and the crossing itself is ill-conditioned).
+where the two shoulder (wrist) solutions merge and stop existing (a^T X c = (a.b)(b.c)
++- rho). Between two consecutive roots no branch changes feasibility: a branch of
+:data:`~exo_ctrl.ik.closed_form.BRANCHES` (signs of gamma in Eq. 14) is continuous in
+phi away from merges, and the singular sets (elbow on axis 1, axis 7 on axis 5) lie
+on merges. So one evaluation at each cell's midpoint classifies it, and the interval
+ends are the analytic roots, exact to rounding (about 1e-15 rad; up to ~1e-8 rad only
+where a joint touches a limit tangentially, where the crossing itself is
+ill-conditioned). No grid is involved, so no narrow stretch can be missed.
 
 Conventions:
-- Swivel angles as in :mod:`exo_ctrl.swivel` (Eq. 6; phi = 0 lowest elbow).
+- Swivel angles as in :mod:`exo_ctrl.swivel` (Eq. 6; phi = 0 lowest elbow). Branch
+  labels, the natural branch and the stretched-arm convention are those of
+  :mod:`exo_ctrl.ik.closed_form` (the straight arm's swivel turns it about the
+  shoulder-wrist line, the frame being completed with the elbow axis).
 - A feasible set of one branch is a tuple of closed arcs ``(start, end)`` with
   ``start`` in [-pi, pi] and ``start <= end <= start + 2 pi``: the arc runs from
   ``start`` up to ``end``. An arc through +-pi is reported once, with ``end > pi``
@@ -32,7 +38,16 @@ Conventions:
   ``(phi - start) mod 2 pi <= end - start``. The whole circle is ``(-pi, pi)``.
   Arcs are sorted by ``start`` and disjoint.
 - Joint angles are points on the circle: a joint is within limits when some
-  2 pi representative lies in [lower, upper]; passing +-pi is not a crossing.
+  2 pi representative lies in [lower, upper] (to LIMIT_TOLERANCE = 1e-12 rad, as
+  the IK); passing +-pi is not a crossing.
+- A pose whose wrist centre is out of reach raises UnreachableError (as solve_ik);
+  a branch that exists for no swivel angle (non-orthogonal axes) just has no arcs.
+
+Cost (scripts/benchmarks/bench_feasible.py, as multiples of one Pinocchio
+forwardKinematics call): :func:`feasible_swivel_intervals` ~450 (about 0.25 ms) per
+pose; :func:`clamp_swivel` ~100 (35-50 us) when the requested swivel is already
+feasible (one pure-math branch evaluation), else the intervals;
+:meth:`SwivelIntervals.clamp` on precomputed intervals ~2 (about 1 us).
 """
 
 from __future__ import annotations
@@ -49,17 +64,24 @@ import numpy.typing as npt
 from exo_ctrl import _validate
 from exo_ctrl.arm import Arm
 from exo_ctrl.exceptions import InvalidInputError, NoFeasibleSolution, UnreachableError
-from exo_ctrl.ik.closed_form import BRANCHES, natural_branch
+from exo_ctrl.ik.closed_form import (
+    BRANCHES,
+    LIMIT_TOLERANCE,
+    REACH_TOLERANCE,
+    natural_branch,
+)
 
 FloatArray = npt.NDArray[np.float64]
 
 TWO_PI = 2.0 * math.pi
 #: Distance tolerance [m] beyond the reach interval still treated as the boundary (as the IK).
-REACH_TOL = 1e-12
-
+REACH_TOL = REACH_TOLERANCE
 
 
 # --- small geometry helpers ----------------------------------------------------
+
+_PLUS_MINUS = np.array([1.0, -1.0])
+_COS_SIN_SHIFT = np.array([0.0, 0.5 * math.pi])
 
 
 def _rodrigues(w: FloatArray, theta: FloatArray) -> FloatArray:
@@ -88,9 +110,11 @@ def _trig_roots(alpha: FloatArray, beta: FloatArray,
     h2 = (rho - gamma) * (rho + gamma)
     ok = (rho > 1e-13) & (h2 >= -1e-12 * rho * rho)
     delta = np.arctan2(np.sqrt(np.maximum(h2, 0.0)), gamma)
-    roots = np.stack([base + delta, base - delta], axis=-1)
-    roots = np.remainder(roots + math.pi, TWO_PI) - math.pi
-    return roots, np.stack([ok, ok], axis=-1)
+    roots = delta[..., None] * _PLUS_MINUS
+    roots += (base + math.pi)[..., None]
+    np.remainder(roots, TWO_PI, out=roots)
+    roots -= math.pi
+    return roots, np.broadcast_to(ok[..., None], roots.shape)
 
 
 # --- per-arm constants --------------------------------------------------------
@@ -106,20 +130,24 @@ class _ArmConstants:
 
     S: tuple[float, float, float]  # shoulder centre
     down: tuple[float, float, float]
-    w4: FloatArray  # elbow axis (3,)
-    y: FloatArray  # unit E0 -> S (3,), normal to w4
-    z: FloatArray  # w4 x y
     U: float  # |E - S| [m]
     h: float  # offset of W from E along w4 [m]
     r_w: float  # distance of W from the elbow axis [m]
     alpha0: float  # angle of W0 - E0 about w4 from y [rad]
     D2_min: float  # squared reach interval [m^2]
     D2_max: float
-    R_tool0: FloatArray  # (3, 3)
     p_tool_wrist: FloatArray  # wrist centre in the tool frame (3,)
-    A: FloatArray  # (2, 3) first axis of each group
-    C: FloatArray  # (2, 3) last axis
+    p_tool_wrist_t: tuple[float, ...]  # float tuples of the same, for the scalar path
+    y_t: tuple[float, ...]  # unit E0 -> S, normal to the elbow axis
+    z_t: tuple[float, ...]  # w4 x y
+    w4_t: tuple[float, ...]  # elbow axis
+    R_tool0_t: tuple[tuple[float, ...], ...]  # tool rotation at q = 0
+    mid_t: tuple[float, ...]
+    lower_t: tuple[float, ...]
+    upper_t: tuple[float, ...]
     dec: dict[str, FloatArray]  # constants of the vectorised decomposition, see _decompose
+    scalar_groups: tuple[tuple, tuple]  # the decomposition constants as floats, per group
+    label_consts: tuple[tuple[float, float, float], tuple[float, float, float]]  # branch_of
     form_l: FloatArray  # (2 groups, 21, 3) left vectors of the per-pose bilinear forms
     form_r: FloatArray  # (2, 21, 3) right vectors
     eq_l: FloatArray  # (2 groups, 8, 3) left vectors of the crossing equations
@@ -128,9 +156,10 @@ class _ArmConstants:
     eq_use: npt.NDArray[np.bool_]  # (2, 8): limited joint (span < 2 pi) or merge equation
     lower: FloatArray
     upper: FloatArray
-    span: FloatArray  # upper - lower
-    limited: npt.NDArray[np.bool_]  # span < 2 pi
-    mid: FloatArray  # centre of each joint's range (0 where unlimited)
+    mid: FloatArray  # centre of each joint's range
+    mid_g: FloatArray  # (2 groups, 1, 3): mid of the shoulder and wrist joints
+    lo_g: FloatArray  # (2, 1, 3): lower - mid - LIMIT_TOLERANCE
+    hi_g: FloatArray  # (2, 1, 3): upper - mid + LIMIT_TOLERANCE
     sign_order: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]  # label order of the roots
     reach: tuple[float, float]
 
@@ -139,6 +168,7 @@ _CONSTANTS: weakref.WeakKeyDictionary[Arm, _ArmConstants] = weakref.WeakKeyDicti
 
 
 def _constants(arm: Arm) -> _ArmConstants:
+    """The interval constants of ``arm`` (computed on first use, cached per arm object)."""
     const = _CONSTANTS.get(arm)
     if const is not None:
         return const
@@ -163,7 +193,7 @@ def _constants(arm: Arm) -> _ArmConstants:
     upper = np.array(arm.upper, dtype=np.float64)
     span = upper - lower
     limited = span < TWO_PI - 1e-12
-    mid = np.where(limited, 0.5 * (lower + upper), 0.0)
+    mid = 0.5 * (lower + upper)  # joints wrap into (mid - pi, mid + pi], as in the IK
     # Branch labels: sign of gamma in Eq. 14 (subproblem 2 on the point sigma c of the group's
     # last axis c) = -sigma * (sign of the middle root t2 = base +- delta used here).
     s3 = float(np.dot(w[2], e0))
@@ -226,15 +256,40 @@ def _constants(arm: Arm) -> _ArmConstants:
     form_l = np.concatenate([xc_side, np.broadcast_to(A[:, None], (2, 7, 3)), eq_l], axis=1)
     form_r = np.concatenate([np.broadcast_to(C[:, None], (2, 6, 3)), xa_side, C[:, None], eq_y],
                             axis=1)
+    def tup(v: FloatArray) -> tuple[float, ...]:
+        return tuple(float(x) for x in np.ravel(v))
+
+    scalar_groups = tuple(
+        (tup(A[g]), tup(C[g]), float(ab[g] * bc[g]), float(rho[g]), float(dec["base"][g]),
+         *(tup(dec[k][g]) for k in ("y_c", "y_s", "y_1", "Axy_c", "Axy_s", "Axy_1",
+                                    "z_c", "z_s", "z_1", "zxC_c", "zxC_s", "zxC_1")),
+         *(float(dec[k][g]) for k in ("Ay_c", "Ay_s", "Ay_1", "Cz_c", "Cz_s", "Cz_1")))
+        for g in range(2))
+    # branch_of: gamma of Eq. 14 ~ (exp([b] t) p) . (a x b) = cos t (p.k) + sin t ((b x p).k)
+    #   + (1 - cos t)(b.p)(b.k), k = a x b, p = sigma c (towards the elbow) for the shoulder
+    p_sh = w[2] * (1.0 if float(np.dot(w[2], e0)) >= 0.0 else -1.0)
+    label_consts = []
+    for a_, b_, p_ in ((w[0], w[1], p_sh), (w[4], w[5], w[6])):
+        k_ = np.cross(a_, b_)
+        label_consts.append((float(p_ @ k_), float(np.cross(b_, p_) @ k_),
+                             float((b_ @ p_) * (b_ @ k_))))
     const = _ArmConstants(
+        label_consts=(label_consts[0], label_consts[1]),
+        scalar_groups=scalar_groups,
         form_l=np.ascontiguousarray(form_l), form_r=np.ascontiguousarray(form_r),
         S=(float(S[0]), float(S[1]), float(S[2])),
         down=tuple(float(x) for x in arm.down),  # type: ignore[arg-type]
-        w4=w4, y=y, z=z, U=U, h=h, r_w=r_w, alpha0=alpha0,
+        U=U, h=h, r_w=r_w, alpha0=alpha0,
         D2_min=(U - r_w) ** 2 + h * h, D2_max=(U + r_w) ** 2 + h * h,
-        R_tool0=R_tool0, p_tool_wrist=p_tool_wrist,
-        A=A, C=C, dec=dec, eq_l=eq_l, eq_y=eq_y, eq_k=eq_k,
-        eq_use=eq_use, lower=lower, upper=upper, span=span, limited=limited, mid=mid,
+        p_tool_wrist=p_tool_wrist,
+        p_tool_wrist_t=tup(p_tool_wrist), y_t=tup(y), z_t=tup(z), w4_t=tup(w4),
+        R_tool0_t=tuple(tup(r) for r in R_tool0), mid_t=tup(0.5 * (lower + upper)),
+        lower_t=tup(lower), upper_t=tup(upper),
+        dec=dec, eq_l=eq_l, eq_y=eq_y, eq_k=eq_k,
+        eq_use=eq_use, lower=lower, upper=upper, mid=mid,
+        mid_g=np.array([mid[:3], mid[4:]])[:, None, :],
+        lo_g=np.array([lower[:3] - mid[:3], lower[4:] - mid[4:]])[:, None, :] - LIMIT_TOLERANCE,
+        hi_g=np.array([upper[:3] - mid[:3], upper[4:] - mid[4:]])[:, None, :] + LIMIT_TOLERANCE,
         sign_order=sign_order,
         reach=(math.sqrt((U - r_w) ** 2 + h * h), math.sqrt((U + r_w) ** 2 + h * h)))
     _CONSTANTS[arm] = const
@@ -250,16 +305,18 @@ class _SelfMotion:
 
     Attributes:
         q4: The two elbow angles (elbow branches +, -), (2,).
-        X: (3 terms, 2 elbow, 2 groups, 3, 3): shoulder M and wrist N as X0 + c X1 + s X2.
         F: (3 terms, 2 elbow, 2 groups, 21): the bilinear forms ``form_l^T X form_r`` of the
-            decomposition and of the crossing equations, likewise affine in (cos, sin).
+            shoulder (X = M) and wrist (X = N) rotations, X = X0 + cos X1 + sin X2 (t = 0, 1, 2).
+        F13: The decomposition forms (the first 13) as a (3, 52) matrix; F13e per elbow
+            branch, (3, 26) each.
         distance: Shoulder-wrist distance D [m].
         radius: Elbow circle radius [m].
     """
 
     q4: FloatArray
-    X: FloatArray
     F: FloatArray
+    F13: FloatArray
+    F13e: tuple[FloatArray, FloatArray]
     distance: float
     radius: float
 
@@ -286,68 +343,116 @@ def _swivel_axes(const: _ArmConstants, W: tuple[float, float, float]) -> tuple[
     return n, u, v, D
 
 
-def _self_motion(const: _ArmConstants, T_world_tool: FloatArray) -> _SelfMotion:
-    """Elbow angles and the shoulder / wrist rotation coefficients for one pose (Eqs 1-8, 20)."""
-    R = T_world_tool[:3, :3]
-    Wa = R @ const.p_tool_wrist + T_world_tool[:3, 3]
-    n, u, v, D = _swivel_axes(const, (float(Wa[0]), float(Wa[1]), float(Wa[2])))
-    lo, hi = const.reach
-    if abs(D - 0.5 * (lo + hi)) > 0.5 * (hi - lo) + REACH_TOL:
-        raise UnreachableError(D, const.reach)
-    # elbow (Eq. 20 for any elbow axis): in the frame (y, z, w4) at E0, with y towards S,
-    # W - E = h w4 + r_w (cos(al) y + sin(al) z) and D^2 = U^2 + r_w^2 + h^2 - 2 U r_w cos(al);
-    # elbow+ has sin(al) <= 0 (the labels of exo_ctrl.ik.closed_form), q4 = al - al0.
+def _zero_pose_frames(const: _ArmConstants, D2: float) -> tuple[list, list[float], float]:
+    """Elbow angles and zero-pose frames (b1, b2, b3) of both elbow branches (Eq. 20).
+
+    In the frame (y, z, w4) at E0, with y towards S, W - E = h w4 + r_w (cos(al) y +
+    sin(al) z) and D^2 = U^2 + r_w^2 + h^2 - 2 U r_w cos(al); elbow+ has sin(al) <= 0 (the
+    labels of exo_ctrl.ik.closed_form) and q4 = al - al0. With the shoulder joints at 0,
+    b1 runs along S -> W, b2 towards the elbow, b3 = b1 x b2 = -(e0 x w0) / |e0 x w0|,
+    written without cancellation. Fully stretched arm (radius 0): b3 is the limit of the
+    regular case, -+ the elbow axis (as exo_ctrl.ik.closed_form does), so the swivel still
+    turns the straight arm about the shoulder-wrist line continuously.
+
+    Returns (frames [(b1, b2, b3)] * 2, q4 [2], elbow circle radius [m]).
+    """
     U, r_w, h = const.U, const.r_w, const.h
-    D2 = D * D
+    y, z, w4 = const.y_t, const.z_t, const.w4_t
     two_ur = 2.0 * U * r_w
     cal = min(max((U * U + r_w * r_w + h * h - D2) / two_ur, -1.0), 1.0)
     sal_abs = min(math.sqrt(max(D2 - const.D2_min, 0.0) * max(const.D2_max - D2, 0.0)) / two_ur,
                   1.0)
-    esign = np.array([1.0, -1.0])
-    sal = -esign * sal_abs  # (2,)
-    q4 = np.remainder(np.arctan2(sal, cal) - const.alpha0 + math.pi, TWO_PI) - math.pi
-    # zero-pose triangle after q4 (shoulder joints at 0): frame b1 along S->W, b2 towards the
-    # elbow, b3 = b1 x b2 = -(e0 x w0) / |e0 x w0|, written without cancellation
-    y, z, w4 = const.y, const.z, const.w4
-    w0 = (r_w * cal - U) * y + h * w4 + r_w * sal[:, None] * z  # (2, 3)
-    nw0 = np.sqrt(np.einsum("ei,ei->e", w0, w0))
-    b1 = w0 / nw0[:, None]
-    k_raw = (U * h) * z - (U * r_w) * sal[:, None] * w4  # e0 x w0
-    nk = np.sqrt(np.einsum("ei,ei->e", k_raw, k_raw))
-    radius = float(nk.max() / nw0.min())
-    stretched = nk <= 1e-12 * U * max(r_w, abs(h))
-    # fully stretched: the elbow circle has radius 0 and the triangle's normal is taken as
-    # the limit of the regular case, the elbow axis (as exo_ctrl.ik.closed_form does), so
-    # the swivel still turns the straight arm about the shoulder-wrist line continuously.
-    b3 = np.where(stretched[:, None], -esign[:, None] * w4,
-                  -k_raw / np.where(stretched, 1.0, nk)[:, None])
-    b2 = np.stack([b3[:, 1] * b1[:, 2] - b3[:, 2] * b1[:, 1],
-                   b3[:, 2] * b1[:, 0] - b3[:, 0] * b1[:, 2],
-                   b3[:, 0] * b1[:, 1] - b3[:, 1] * b1[:, 0]], axis=1)
-    E4 = _rodrigues(w4, q4)  # (2, 3, 3)
-    nn = np.array([n, u, v])  # rows n, u, v
-    # M(phi) = n b1^T + (cos u + sin v) b2^T + (cos v - sin u) b3^T
-    coef = np.array([[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
-                     [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-                     [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]])  # (t, b-row, nuv)
-    Bm = np.stack([b1, b2, b3], axis=1)  # (e, 3 frame vectors, 3)
-    Ms = np.einsum("tkr,ri,ekj->teij", coef, nn, Bm)  # (3, 2, 3, 3)
-    G = R @ const.R_tool0.T
-    Ns = np.einsum("eki,tejk,jl->teil", E4, Ms, G)  # E4^T M^T G
-    X = np.stack([Ms, Ns], axis=2)  # (3, 2, 2, 3, 3)
-    F = np.einsum("gmi,tegij,gmj->tegm", const.form_l, X, const.form_r)
-    return _SelfMotion(q4=q4, X=X, F=F, distance=D, radius=radius)
+    frames = []
+    q4 = []
+    radius = 0.0
+    a1 = r_w * cal - U
+    for esign in (1.0, -1.0):
+        sal = -esign * sal_abs
+        q4.append(math.remainder(math.atan2(sal, cal) - const.alpha0, TWO_PI))
+        a3 = r_w * sal
+        w0 = (a1 * y[0] + h * w4[0] + a3 * z[0], a1 * y[1] + h * w4[1] + a3 * z[1],
+              a1 * y[2] + h * w4[2] + a3 * z[2])
+        nw0 = math.sqrt(_dot(w0, w0))
+        b1 = (w0[0] / nw0, w0[1] / nw0, w0[2] / nw0)
+        ku, kw = U * h, -U * r_w * sal
+        k_raw = (ku * z[0] + kw * w4[0], ku * z[1] + kw * w4[1], ku * z[2] + kw * w4[2])
+        nk = math.sqrt(_dot(k_raw, k_raw))
+        radius = max(radius, nk / nw0)
+        if nk <= 1e-12 * U * max(r_w, abs(h)):
+            b3 = (-esign * w4[0], -esign * w4[1], -esign * w4[2])
+        else:
+            b3 = (-k_raw[0] / nk, -k_raw[1] / nk, -k_raw[2] / nk)
+        frames.append((b1, _cross3(b3, b1), b3))
+    return frames, q4, radius
 
 
-def _breakpoints(const: _ArmConstants, sm: _SelfMotion) -> list[FloatArray]:
+def _rot_t(w: tuple[float, ...], q: float) -> tuple[tuple[float, ...], ...]:
+    """exp([w] q) for a unit axis w, as nested float tuples."""
+    c, s = math.cos(q), math.sin(q)
+    wx, wy, wz = w
+    o = 1.0 - c
+    return ((c + o * wx * wx, o * wx * wy - s * wz, o * wx * wz + s * wy),
+            (o * wx * wy + s * wz, c + o * wy * wy, o * wy * wz - s * wx),
+            (o * wx * wz - s * wy, o * wy * wz + s * wx, c + o * wz * wz))
+
+
+def _wrist_and_distance(const: _ArmConstants, T: list[list[float]]) -> tuple:
+    """Wrist centre W, n, u, v (Eqs 1-2), D and D^2 of a pose; UnreachableError out of reach."""
+    p = const.p_tool_wrist_t
+    W = (T[0][0] * p[0] + T[0][1] * p[1] + T[0][2] * p[2] + T[0][3],
+         T[1][0] * p[0] + T[1][1] * p[1] + T[1][2] * p[2] + T[1][3],
+         T[2][0] * p[0] + T[2][1] * p[1] + T[2][2] * p[2] + T[2][3])
+    n, u, v, D = _swivel_axes(const, W)
+    lo, hi = const.reach
+    if abs(D - 0.5 * (lo + hi)) > 0.5 * (hi - lo) + REACH_TOL:
+        raise UnreachableError(D, const.reach)
+    S = const.S
+    d = (W[0] - S[0], W[1] - S[1], W[2] - S[2])
+    return W, n, u, v, D, d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+
+
+_ZERO3 = (0.0, 0.0, 0.0)
+
+
+def _self_motion(const: _ArmConstants, T: list[list[float]]) -> _SelfMotion:
+    """Elbow angles and the shoulder / wrist rotation coefficients for one pose (Eqs 1-8, 20).
+
+    M(phi) = n b1^T + (cos u + sin v) b2^T + (cos v - sin u) b3^T maps the zero-pose
+    triangle S-E-W onto the one at swivel phi; N(phi) = E4^T M^T R_tool R_tool0^T.
+    """
+    _W, n, u, v, D, D2 = _wrist_and_distance(const, T)
+    frames, q4, radius = _zero_pose_frames(const, D2)
+    B = np.array(frames)  # (e, k, j): rows b1, b2, b3
+    mu = (-u[0], -u[1], -u[2])
+    # columns k of term t: t0 = [n, 0, 0], t1 = [0, u, v], t2 = [0, v, -u]
+    Tm = np.array([[n, _ZERO3, _ZERO3], [_ZERO3, u, v], [_ZERO3, v, mu]]).transpose(0, 2, 1)
+    X = np.empty((3, 2, 2, 3, 3))
+    np.matmul(Tm[:, None], B[None], out=X[:, :, 0])
+    R = (T[0][:3], T[1][:3], T[2][:3])
+    R0 = const.R_tool0_t
+    G = np.array([[_dot(R[i], R0[j]) for j in range(3)] for i in range(3)])
+    E4T = np.array([_rot_t(const.w4_t, -x) for x in q4])
+    np.matmul(E4T[None] @ np.swapaxes(X[:, :, 0], -1, -2), G, out=X[:, :, 1])
+    F = np.einsum("tegmj,gmj->tegm", const.form_l @ X, const.form_r)
+    F13 = np.ascontiguousarray(F[..., :13])
+    return _SelfMotion(q4=np.array(q4), F=F, F13=F13.reshape(3, 52),
+                       F13e=(F13[:, 0].reshape(3, 26), F13[:, 1].reshape(3, 26)),
+                       distance=D, radius=radius)
+
+
+def _breakpoints(const: _ArmConstants, sm: _SelfMotion,
+                 elbows: npt.ArrayLike = (True, True)) -> list[FloatArray]:
     """Per elbow branch, the sorted swivel angles where some joint meets a limit or
     two solutions merge, in [-pi, pi)."""
     coeff = sm.F[..., 13:]  # (3, 2, 2, 8)
     gamma = const.eq_k - coeff[0]
     roots, ok = _trig_roots(coeff[1], coeff[2], gamma)
-    ok &= const.eq_use[None, :, :, None]
+    ok = ok & const.eq_use[None, :, :, None]
     out = []
     for e in range(2):
+        if not elbows[e]:
+            out.append(np.zeros(0))
+            continue
         r = np.sort(roots[e][ok[e]])
         if len(r) > 1:
             r = r[np.append(True, np.diff(r) > 0.0)]
@@ -375,16 +480,21 @@ def _decompose(const: _ArmConstants, F: FloatArray) -> tuple[FloatArray, FloatAr
     h2 = (rho - r) * (rho + r)
     exists = h2 >= 0.0
     delta = np.arctan2(np.sqrt(np.maximum(h2, 0.0)), r)
-    t2 = np.stack([k["base"] + delta, k["base"] - delta], axis=-1)  # (..., g, 2)
-    ct = np.cos(t2)
-    w = np.stack([ct, np.sin(t2), 1.0 - ct], axis=-1)  # (..., g, 2, 3)
+    out = np.empty(F.shape[:-1] + (2, 3))  # (..., g, sign, joint)
+    t2 = out[..., 1]
+    np.multiply(delta[..., None], _PLUS_MINUS, out=t2)
+    t2 += k["base"][:, None]
+    # w = (cos t2, sin t2, 1 - cos t2): cos of (t2, t2 - pi/2), then 1 - cos
+    w = np.empty(t2.shape + (3,))
+    np.cos(t2[..., None] - _COS_SIN_SHIFT, out=w[..., :2])
+    np.subtract(1.0, w[..., 0], out=w[..., 2])
     shape = F.shape[:-1] + (4, 3)
     dots = w @ np.swapaxes(F[..., :12].reshape(shape), -1, -2)  # (..., g, 2, 4)
     cst = w @ k["trig_consts"]  # (..., g, 2, 2): a . y, c . z
-    aXc2 = aXc[..., None]
-    t1 = np.arctan2(dots[..., 1], dots[..., 0] - cst[..., 0] * aXc2)
-    t3 = np.arctan2(dots[..., 3], dots[..., 2] - cst[..., 1] * aXc2)
-    return np.stack([t1, t2, t3], axis=-1), exists
+    cst *= aXc[..., None, None]
+    np.arctan2(dots[..., 1], dots[..., 0] - cst[..., 0], out=out[..., 0])
+    np.arctan2(dots[..., 3], dots[..., 2] - cst[..., 1], out=out[..., 2])
+    return out, exists
 
 
 def _branch_joints(const: _ArmConstants, sm: _SelfMotion,
@@ -395,9 +505,10 @@ def _branch_joints(const: _ArmConstants, sm: _SelfMotion,
     into (mid - pi, mid + pi] with mid the centre of its range.
     """
     K = phi.shape[0]
-    c = np.cos(phi)[:, None, None, None]
-    s = np.sin(phi)[:, None, None, None]
-    F = sm.F[0, ..., :13] + c * sm.F[1, ..., :13] + s * sm.F[2, ..., :13]  # (K, 2e, 2g, 13)
+    trig = np.empty((K, 3))
+    trig[:, 0] = 1.0
+    np.cos(phi[:, None] - _COS_SIN_SHIFT, out=trig[:, 1:])
+    F = (trig @ sm.F13).reshape(K, 2, 2, 13)  # forms at phi: F0 + cos F1 + sin F2
     ang, ok = _decompose(const, F)  # (K, e, g, 2, 3), (K, e, g)
     # assemble in the branch order of exo_ctrl.ik.closed_form.BRANCHES: (shoulder, elbow,
     # wrist) signs of gamma in Eq. 14, which are the middle-root signs here times -sigma
@@ -413,9 +524,151 @@ def _branch_joints(const: _ArmConstants, sm: _SelfMotion,
     return q.reshape(K, 8, 7), np.broadcast_to(exists, (K, 2, 2, 2)).reshape(K, 8)
 
 
+def _elbow_branch_feasible(const: _ArmConstants, sm: _SelfMotion, phi: FloatArray,
+                           e: int) -> npt.NDArray[np.bool_]:
+    """Whether each shoulder / wrist solution of elbow ``e`` exists and fits the limits.
+
+    Returns (K, 2 groups, 2 roots) in the root order of :func:`_decompose` (not yet the
+    label order): the branch (shoulder root i, wrist root j) is feasible where both are.
+    """
+    K = phi.shape[0]
+    trig = np.empty((K, 3))
+    trig[:, 0] = 1.0
+    np.cos(phi[:, None] - _COS_SIN_SHIFT, out=trig[:, 1:])
+    ang, ok = _decompose(const, (trig @ sm.F13e[e]).reshape(K, 2, 13))  # (K, g, 2, 3)
+    x = ang - const.mid_g
+    x -= TWO_PI * np.ceil((x - math.pi) * (1.0 / TWO_PI))  # into (-pi, pi] about mid
+    inside = ((x >= const.lo_g) & (x <= const.hi_g)).all(axis=-1)
+    inside &= ok[:, :, None]
+    return inside
+
+
 def _within(const: _ArmConstants, q: FloatArray) -> FloatArray:
-    """Whether each joint angle, wrapped into (mid - pi, mid + pi], is within its limits."""
-    return (q >= const.lower) & (q <= const.upper)
+    """Whether each joint angle, wrapped into (mid - pi, mid + pi], is within its limits.
+
+    Values within LIMIT_TOLERANCE (1e-12 rad) outside a limit count as on it, as in
+    :func:`~exo_ctrl.ik.closed_form.solve_ik` (which clips them onto the limit).
+    """
+    return (q >= const.lower - LIMIT_TOLERANCE) & (q <= const.upper + LIMIT_TOLERANCE)
+
+
+# --- scalar fast path: one branch at one swivel angle, pure math ----------------------
+
+
+def _dot(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross3(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _mv(M: tuple[tuple[float, ...], ...], v: tuple[float, ...]) -> tuple[float, float, float]:
+    return (_dot(M[0], v), _dot(M[1], v), _dot(M[2], v))
+
+
+def _mtv(M: tuple[tuple[float, ...], ...], v: tuple[float, ...]) -> tuple[float, float, float]:
+    return (M[0][0] * v[0] + M[1][0] * v[1] + M[2][0] * v[2],
+            M[0][1] * v[0] + M[1][1] * v[1] + M[2][1] * v[2],
+            M[0][2] * v[0] + M[1][2] * v[1] + M[2][2] * v[2])
+
+
+def _decompose_scalar(k: tuple, X: tuple[tuple[float, ...], ...],
+                      root: int) -> tuple[float, float, float] | None:
+    """One solution (root 0: t2 = base + delta) of X = e^[a]t1 e^[b]t2 e^[c]t3, or None.
+
+    ``k`` is a group's ``scalar_groups`` entry (the constants of :func:`_decompose`).
+    """
+    (a, c, abbc, rho, base, y_c, y_s, y_1, axy_c, axy_s, axy_1, z_c, z_s, z_1,
+     zxc_c, zxc_s, zxc_1, ay_c, ay_s, ay_1, cz_c, cz_s, cz_1) = k
+    Xc = _mv(X, c)
+    aXc = _dot(a, Xc)
+    r = aXc - abbc
+    h2 = (rho - r) * (rho + r)
+    if h2 < 0.0:
+        return None
+    delta = math.atan2(math.sqrt(h2), r)
+    t2 = base + delta if root == 0 else base - delta
+    ct, st = math.cos(t2), math.sin(t2)
+    om = 1.0 - ct
+    XTa = _mtv(X, a)
+    ay = ct * ay_c + st * ay_s + om * ay_1
+    cz = ct * cz_c + st * cz_s + om * cz_1
+    t1 = math.atan2(ct * _dot(axy_c, Xc) + st * _dot(axy_s, Xc) + om * _dot(axy_1, Xc),
+                    ct * _dot(y_c, Xc) + st * _dot(y_s, Xc) + om * _dot(y_1, Xc) - ay * aXc)
+    t3 = math.atan2(ct * _dot(zxc_c, XTa) + st * _dot(zxc_s, XTa) + om * _dot(zxc_1, XTa),
+                    ct * _dot(z_c, XTa) + st * _dot(z_s, XTa) + om * _dot(z_1, XTa) - cz * aXc)
+    return t1, t2, t3
+
+
+def _quick_pose(T_world_tool: object) -> list[list[float]] | None:
+    """The pose as nested floats when it is plainly a finite rigid (4, 4) transform, else None."""
+    try:
+        T = T_world_tool.tolist() if isinstance(T_world_tool, np.ndarray) else None
+    except (TypeError, ValueError):
+        return None
+    if T is None or len(T) != 4 or any(len(row) != 4 for row in T):
+        return None
+    try:
+        flat = [float(x) for row in T for x in row]
+    except (TypeError, ValueError):
+        return None
+    if not all(math.isfinite(x) for x in flat) or T[3] != [0.0, 0.0, 0.0, 1.0]:
+        return None
+    R = (T[0][:3], T[1][:3], T[2][:3])
+    for i in range(3):
+        for j in range(i, 3):
+            g = R[0][i] * R[0][j] + R[1][i] * R[1][j] + R[2][i] * R[2][j]
+            if abs(g - (1.0 if i == j else 0.0)) > 1e-6:
+                return None
+    if _dot(_cross3(R[0], R[1]), R[2]) < 0.0:
+        return None
+    return T
+
+
+def _branch_at(const: _ArmConstants, T: list[list[float]], phi: float,
+               branch: int) -> tuple[list[float], bool] | None:
+    """Joint angles of one branch at one swivel angle (pure math), and whether within limits.
+
+    Returns None if the branch does not exist there; raises UnreachableError out of reach.
+    """
+    R = (T[0][:3], T[1][:3], T[2][:3])
+    _W, n, u, v, _D, D2 = _wrist_and_distance(const, T)
+    s_lab, e_lab, w_lab = branch >> 2 & 1, branch >> 1 & 1, branch & 1
+    frames, q4s, _radius = _zero_pose_frames(const, D2)
+    b1, b2, b3 = frames[e_lab]
+    q4 = q4s[e_lab]
+    cp, sp = math.cos(phi), math.sin(phi)
+    m = (cp * u[0] + sp * v[0], cp * u[1] + sp * v[1], cp * u[2] + sp * v[2])
+    nm = _cross3(n, m)
+    # M = n b1^T + m b2^T + (n x m) b3^T  (Eq. 8: the zero-pose triangle onto the target one)
+    M = tuple(tuple(n[i] * b1[j] + m[i] * b2[j] + nm[i] * b3[j] for j in range(3))
+              for i in range(3))
+    sh = _decompose_scalar(const.scalar_groups[0], M, int(const.sign_order[0][s_lab]))
+    if sh is None:
+        return None
+    # N = E4^T M^T G, G = R R_tool0^T
+    Rot4 = _rot_t(const.w4_t, q4)
+    R0 = const.R_tool0_t
+    G = tuple(tuple(_dot(R[i], R0[j]) for j in range(3)) for i in range(3))
+    ME4 = tuple(tuple(M[i][0] * Rot4[0][j] + M[i][1] * Rot4[1][j] + M[i][2] * Rot4[2][j]
+                      for j in range(3)) for i in range(3))
+    N = tuple(tuple(ME4[0][i] * G[0][j] + ME4[1][i] * G[1][j] + ME4[2][i] * G[2][j]
+                    for j in range(3)) for i in range(3))
+    wr = _decompose_scalar(const.scalar_groups[1], N, int(const.sign_order[1][w_lab]))
+    if wr is None:
+        return None
+    q = [sh[0], sh[1], sh[2], q4, wr[0], wr[1], wr[2]]
+    inside = True
+    tol = LIMIT_TOLERANCE
+    for j in range(7):
+        mid = const.mid_t[j]
+        x = q[j] - mid
+        x = mid + x - TWO_PI * math.ceil((x - math.pi) / TWO_PI)
+        q[j] = x
+        if x < const.lower_t[j] - tol or x > const.upper_t[j] + tol:
+            inside = False
+    return q, inside
 
 
 # --- the result -----------------------------------------------------------------
@@ -508,7 +761,11 @@ class SwivelIntervals:
         return arcs_contain(self.intervals[_check_branch(branch)], float(swivel))
 
     def measure(self, branch: str) -> float:
-        """Total length [rad] of the feasible arcs of ``branch``."""
+        """Total length [rad] of the feasible arcs of ``branch``.
+
+        Raises:
+            InvalidInputError: Unknown branch label.
+        """
         return float(sum(e - s for s, e in self.intervals[_check_branch(branch)]))
 
     def default_branch(self, swivel: float) -> str | None:
@@ -532,7 +789,7 @@ class SwivelIntervals:
         """The feasible swivel angle of ``branch`` nearest to ``swivel`` (angle-wrapped) [rad].
 
         The per-cycle fast path once the intervals of a pose are known: pure Python,
-        a few microseconds.
+        about 1 us.
 
         Args:
             swivel: Desired swivel angle [rad].
@@ -562,6 +819,12 @@ def _no_swivel_message(branch: str | None, feasible: tuple[str, ...]) -> str:
             f"feasible swivel angles: {', '.join(feasible) or 'none'})")
 
 
+def _pose_list(T_world_tool: npt.ArrayLike) -> list[list[float]]:
+    """The validated pose as nested floats (a quick math check, else exo_ctrl._validate)."""
+    T = _quick_pose(T_world_tool)
+    return T if T is not None else _pose(T_world_tool).tolist()
+
+
 def _pose(T_world_tool: npt.ArrayLike) -> FloatArray:
     T = _validate.as_float_array(T_world_tool, "T_world_tool")
     if T.shape != (4, 4):
@@ -570,27 +833,28 @@ def _pose(T_world_tool: npt.ArrayLike) -> FloatArray:
     return _validate.poses(T, "T_world_tool")[0][0]
 
 
-def _arcs_from_cells(cuts: FloatArray, feasible: npt.NDArray[np.bool_]) -> tuple[Arc, ...]:
+def _arcs_from_cells(cuts: list[float], feasible: list[bool]) -> tuple[Arc, ...]:
     """Merge the feasible cells of a circle cut at sorted ``cuts`` into arcs.
 
-    Cell i runs from cuts[i] to cuts[i + 1] (the last one to cuts[0] + 2 pi).
+    Cell i runs from cuts[i] to cuts[i + 1] (the last one to cuts[0] + 2 pi); with no cuts
+    the single cell is the whole circle.
     """
     m = len(cuts)
-    if feasible.all():
+    if all(feasible):
         return (FULL_CIRCLE,)
     if m == 0:
         return ()
     arcs: list[Arc] = []
     # start after an infeasible cell so that no arc is split at the seam
-    i0 = int(np.argmin(feasible)) + 1
+    i0 = feasible.index(False) + 1
     i = 0
     while i < m:
         if feasible[(i0 + i) % m]:
             j = i
             while j + 1 < m and feasible[(i0 + j + 1) % m]:
                 j += 1
-            start = float(cuts[(i0 + i) % m])
-            end = float(cuts[(i0 + j + 1) % m])
+            start = cuts[(i0 + i) % m]
+            end = cuts[(i0 + j + 1) % m]
             if end < start:
                 end += TWO_PI
             arcs.append((start, end))
@@ -604,30 +868,32 @@ def _arcs_from_cells(cuts: FloatArray, feasible: npt.NDArray[np.bool_]) -> tuple
 def _q4_within(const: _ArmConstants, sm: _SelfMotion) -> npt.NDArray[np.bool_]:
     x = sm.q4 - const.mid[3]
     q4 = const.mid[3] + x - TWO_PI * np.ceil((x - math.pi) / TWO_PI)
-    return (q4 >= const.lower[3]) & (q4 <= const.upper[3])
+    return (q4 >= const.lower[3] - LIMIT_TOLERANCE) & (q4 <= const.upper[3] + LIMIT_TOLERANCE)
 
 
 def _intervals(arm: Arm, const: _ArmConstants, sm: _SelfMotion) -> SwivelIntervals:
-    cuts_per_elbow = _breakpoints(const, sm)
     q4_ok = _q4_within(const, sm)
-    # one midpoint per cell between consecutive cuts (the circle itself if there are none)
-    mids = []
-    for cuts in cuts_per_elbow:
-        if len(cuts) == 0:
-            mids.append(np.zeros(1))
-        else:
-            mids.append(0.5 * (cuts + np.append(cuts[1:], cuts[0] + TWO_PI)))
-    n0 = len(mids[0])
-    q, ok = _branch_joints(const, sm, np.concatenate(mids))
-    feas = ok & _within(const, q).all(axis=-1)  # (cells of both elbows, 8)
-    intervals: dict[str, tuple[Arc, ...]] = {}
-    for i, label in enumerate(BRANCHES):
-        e = (i >> 1) & 1
-        if not q4_ok[e]:
-            intervals[label] = ()
-            continue
-        cells = feas[:n0, i] if e == 0 else feas[n0:, i]
-        intervals[label] = _arcs_from_cells(cuts_per_elbow[e], cells)
+    intervals: dict[str, tuple[Arc, ...]] = dict.fromkeys(BRANCHES, ())
+    if q4_ok.any():
+        cuts_per_elbow = _breakpoints(const, sm, q4_ok)
+        for e in (0, 1):
+            if not q4_ok[e]:
+                continue  # the elbow angle is out of its limits for every swivel
+            cuts = cuts_per_elbow[e]
+            # one midpoint per cell between consecutive cuts (the circle if there are none)
+            if len(cuts) == 0:
+                mids = np.zeros(1)
+            else:
+                mids = 0.5 * (cuts + np.append(cuts[1:], cuts[0] + TWO_PI))
+            ok = _elbow_branch_feasible(const, sm, mids, e)
+            feas = (ok[:, 0, :, None] & ok[:, 1, None, :]).reshape(len(mids), 4).T.tolist()
+            cut_list = cuts.tolist()
+            so_s, so_w = const.sign_order
+            for s_lab in (0, 1):
+                for w_lab in (0, 1):
+                    cells = feas[2 * int(so_s[s_lab]) + int(so_w[w_lab])]
+                    intervals[BRANCHES[4 * s_lab + 2 * e + w_lab]] = _arcs_from_cells(cut_list,
+                                                                                      cells)
     return SwivelIntervals(intervals=intervals, natural=natural_branch(arm),
                            q4=(float(sm.q4[0]), float(sm.q4[1])), distance=sm.distance,
                            radius=sm.radius)
@@ -639,7 +905,8 @@ def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIn
     Analytic (Shimizu et al. 2008 style, on the decomposition of Eqs 7-23): the ends are
     closed-form roots of alpha cos(phi) + beta sin(phi) = gamma for each joint limit and
     each merge of two solutions (see the module docstring), so they are exact to
-    rounding. About 0.3 ms per pose (see scripts/benchmarks/bench_feasible.py).
+    rounding. About 0.25 ms per pose, ~450 Pinocchio FK calls (see
+    scripts/benchmarks/bench_feasible.py).
 
     Args:
         arm: The arm.
@@ -655,11 +922,13 @@ def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIn
             and the reach interval), as for :func:`~exo_ctrl.ik.closed_form.solve_ik`.
     """
     const = _constants(arm)
-    sm = _self_motion(const, _pose(T_world_tool))
+    sm = _self_motion(const, _pose_list(T_world_tool))
     return _intervals(arm, const, sm)
 
 
 def _scalar(x: object, name: str) -> float:
+    if isinstance(x, float | int) and math.isfinite(x):
+        return float(x)
     arr = _validate.as_float_array(x, name)
     if arr.shape != ():
         raise InvalidInputError(f"{name} must be a scalar angle [rad], got shape {arr.shape}",
@@ -681,25 +950,59 @@ def _violations(arm: Arm, const: _ArmConstants, q: FloatArray,
     return out
 
 
+def branch_of(arm: Arm, q: npt.ArrayLike) -> str:
+    """The IK branch label (:data:`~exo_ctrl.ik.closed_form.BRANCHES`) of a configuration.
+
+    Computed from q alone, by the IK's definitions: shoulder sign = sign of gamma in Eq. 14
+    for subproblem 2 of joints 1-2 on Pe0, i.e. of (exp([w2] q2) p_sh) . (w1 x w2) with p_sh
+    the unit vector along w3 towards the elbow; elbow+ when sin(alpha) <= 0 for the wrist
+    angle alpha = q4 + alpha0 about the elbow axis; wrist sign = sign of
+    (exp([w6] q6) w7) . (w5 x w6). A zero gamma (two solutions merged) counts as +.
+
+    Args:
+        arm: The arm.
+        q: Joint positions [rad], shape (7,).
+
+    Raises:
+        InvalidInputError: ``q`` is not a finite vector of shape (7,).
+    """
+    qa = _validate.as_float_array(q, "q")
+    if qa.shape != (7,):
+        raise InvalidInputError(f"q must have shape (7,), got {qa.shape}", name="q", value=q)
+    _validate.check_finite(qa, "q")
+    return BRANCHES[_branch_index(_constants(arm), qa.tolist())]
+
+
+def _branch_index(const: _ArmConstants, q: list[float]) -> int:
+    (p_s, s_s, o_s), (p_w, s_w, o_w) = const.label_consts
+    c2, s2 = math.cos(q[1]), math.sin(q[1])
+    c6, s6 = math.cos(q[5]), math.sin(q[5])
+    g_s = c2 * p_s + s2 * s_s + (1.0 - c2) * o_s
+    g_w = c6 * p_w + s6 * s_w + (1.0 - c6) * o_w
+    elbow_minus = math.sin(q[3] + const.alpha0) > 0.0
+    return 4 * (g_s < 0.0) + 2 * elbow_minus + (g_w < 0.0)
+
+
 def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
                  branch: str | None = None, q_ref: npt.ArrayLike | None = None) -> float:
     """The feasible swivel angle nearest to ``swivel`` (angle-wrapped) on one IK branch.
 
-    Which branch: ``branch`` if given; else with ``q_ref`` the branch whose solution at
-    ``swivel`` is nearest to ``q_ref`` (angle-wrapped joint distance, limits ignored: the
-    branch a tracking controller is on); else :meth:`SwivelIntervals.default_branch` (the
-    natural branch, or the feasible branch that needs the smallest swivel change).
+    Which branch: ``branch`` if given; else with ``q_ref`` the branch ``q_ref`` is on
+    (:func:`branch_of`: a tracking controller passes its last command and stays on its
+    branch); else :meth:`SwivelIntervals.default_branch` (the natural branch, or the
+    feasible branch that needs the smallest swivel change).
 
-    Cost: one branch evaluation (about 0.1 ms) when ``swivel`` is feasible, else the
-    full :func:`feasible_swivel_intervals` (about 0.3 ms). For several swivel angles of one
-    pose, compute the intervals once and call :meth:`SwivelIntervals.clamp` (a few us).
+    Cost: one pure-math branch evaluation (about 35-50 us, ~100 Pinocchio FK calls) when
+    ``swivel`` is feasible, else the full :func:`feasible_swivel_intervals` (about 0.25 ms,
+    ~450 FK calls). For several swivels of one pose, compute the intervals once and call
+    :meth:`SwivelIntervals.clamp` (about 1 us).
 
     Args:
         arm: The arm.
         T_world_tool: Tool pose in the world frame, shape (4, 4).
         swivel: Desired swivel angle [rad] (Eq. 6).
         branch: Branch label (:data:`~exo_ctrl.ik.closed_form.BRANCHES`), or None.
-        q_ref: Reference configuration [rad], shape (7,); used only when branch is None.
+        q_ref: Configuration [rad], shape (7,), whose branch is used when branch is None.
 
     Returns:
         ``swivel`` itself when it is feasible, else the nearest end of a feasible arc,
@@ -713,35 +1016,121 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
             and by how much ([] where the branch does not exist at ``swivel``).
     """
     phi = _scalar(swivel, "swivel")
+    const = _constants(arm)
     if branch is not None:
-        _check_branch(branch)
-    qr = None
-    if q_ref is not None:
+        index = BRANCHES.index(_check_branch(branch))
+    elif q_ref is not None:
         qr = _validate.as_float_array(q_ref, "q_ref")
         if qr.shape != (7,):
             raise InvalidInputError(f"q_ref must have shape (7,), got {qr.shape}",
                                     name="q_ref", value=q_ref)
         _validate.check_finite(qr, "q_ref")
-    const = _constants(arm)
-    sm = _self_motion(const, _pose(T_world_tool))
-    q, ok = _branch_joints(const, sm, np.array([phi]))
-    q, ok = q[0], ok[0]
-    if branch is None and qr is not None and ok.any():
-        x = q - qr
-        x = x - TWO_PI * np.ceil((x - math.pi) / TWO_PI)
-        branch = BRANCHES[int(np.argmin(np.where(ok, np.einsum("bi,bi->b", x, x), np.inf)))]
-    feasible_now = ok & _within(const, q).all(axis=-1)
-    if branch is not None and feasible_now[BRANCHES.index(branch)]:
+        index = _branch_index(const, qr.tolist())
+    else:
+        index = -1  # the natural branch when it is feasible here, else default_branch
+    T = _pose_list(T_world_tool)
+    # fast path: the requested swivel is feasible on the branch (pure math, ~15 us)
+    first = BRANCHES.index(natural_branch(arm)) if index < 0 else index
+    now = _branch_at(const, T, phi, first)
+    if now is not None and now[1]:
         return phi
+    sm = _self_motion(const, T)
     result = _intervals(arm, const, sm)
-    label = result.default_branch(phi) if branch is None else branch
+    label = result.default_branch(phi) if index < 0 else BRANCHES[index]
     out = None if label is None else clamp_to_arcs(result.intervals[label], phi)
     if out is None:
         labels = (label,) if label is not None else BRANCHES
+        q, ok = _branch_joints(const, sm, np.array([phi]))
         raise NoFeasibleSolution(
-            {b: _violations(arm, const, q[BRANCHES.index(b)], bool(ok[BRANCHES.index(b)]))
+            {b: _violations(arm, const, q[0, BRANCHES.index(b)], bool(ok[0, BRANCHES.index(b)]))
              for b in labels}, _no_swivel_message(label, result.feasible_branches))
     return out
+
+
+def _branch_index_batch(const: _ArmConstants, q: FloatArray) -> npt.NDArray[np.int64]:
+    """:func:`branch_of` as label indices for configurations q (N, 7)."""
+    (p_s, s_s, o_s), (p_w, s_w, o_w) = const.label_consts
+    c2, c6 = np.cos(q[:, 1]), np.cos(q[:, 5])
+    g_s = c2 * p_s + np.sin(q[:, 1]) * s_s + (1.0 - c2) * o_s
+    g_w = c6 * p_w + np.sin(q[:, 5]) * s_w + (1.0 - c6) * o_w
+    elbow_minus = np.sin(q[:, 3] + const.alpha0) > 0.0
+    return (4 * (g_s < 0.0) + 2 * elbow_minus + (g_w < 0.0)).astype(np.int64)
+
+
+def clamp_swivel_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike, *,
+                       branch: str | None = None, q_ref: npt.ArrayLike | None = None
+                       ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """:func:`clamp_swivel` for many poses, e.g. along a recorded trajectory.
+
+    Rows whose requested swivel is already feasible are settled by one vectorised IK
+    call (:func:`~exo_ctrl.ik.closed_form.solve_ik_branches_batch`, about 1-2 us a row);
+    only the others compute their intervals (about 0.25 ms a row).
+
+    Args:
+        arm: The arm.
+        T_world_tool: Tool poses in the world frame, shape (N, 4, 4).
+        swivel: Desired swivel angles [rad], scalar or shape (N,).
+        branch: One branch label for every row, or None.
+        q_ref: Configurations [rad], shape (7,) or (N, 7), whose branches are used when
+            branch is None (:func:`branch_of`); None: the natural branch, else as
+            :meth:`SwivelIntervals.default_branch`.
+
+    Returns:
+        (swivel_out, status): the clamped swivel angles [rad], shape (N,), and an
+        :class:`~exo_ctrl.ik.closed_form.IKStatus` per row, shape (N,): OK; UNREACHABLE
+        (wrist centre out of reach); LIMITS (no feasible swivel on the row's branch).
+        Failed rows keep the requested swivel.
+
+    Raises:
+        InvalidInputError: Bad shapes, non-finite values, non-rigid poses, unknown branch.
+    """
+    from exo_ctrl.ik.closed_form import IKStatus, solve_ik_branches_batch
+
+    T, _batched = _validate.poses(T_world_tool, "T_world_tool")
+    n = T.shape[0]
+    phi = _validate.as_float_array(swivel, "swivel")
+    if phi.ndim == 0:
+        phi = np.full(n, float(phi))
+    if phi.shape != (n,):
+        raise InvalidInputError(f"swivel must be a scalar or have shape ({n},), got "
+                                f"{phi.shape}", name="swivel", value=swivel)
+    _validate.check_finite(phi, "swivel")
+    const = _constants(arm)
+    natural = BRANCHES.index(natural_branch(arm))
+    if branch is not None:
+        idx = np.full(n, BRANCHES.index(_check_branch(branch)), dtype=np.int64)
+    elif q_ref is not None:
+        qr, _b = _validate.joint_vectors(q_ref, 7, "q_ref")
+        if qr.shape[0] not in (1, n):
+            raise InvalidInputError(f"q_ref must have shape (7,) or ({n}, 7), got {qr.shape}",
+                                    name="q_ref", value=q_ref)
+        idx = _branch_index_batch(const, np.broadcast_to(qr, (n, 7)))
+    else:
+        idx = np.full(n, natural, dtype=np.int64)
+    W = np.einsum("nij,j->ni", T[:, :3, :3], const.p_tool_wrist) + T[:, :3, 3]
+    D = np.linalg.norm(W - np.asarray(const.S), axis=1)
+    lo, hi = const.reach
+    reach_ok = np.abs(D - 0.5 * (lo + hi)) <= 0.5 * (hi - lo) + REACH_TOL
+    q, valid = solve_ik_branches_batch(arm, T, phi)
+    rows = np.arange(n)
+    qb = q[rows, idx]
+    inside = valid[rows, idx] & np.all((qb >= const.lower - LIMIT_TOLERANCE)
+                                       & (qb <= const.upper + LIMIT_TOLERANCE), axis=1)
+    out = phi.copy()
+    status = np.where(reach_ok, int(IKStatus.OK), int(IKStatus.UNREACHABLE)).astype(np.int64)
+    for i in np.flatnonzero(reach_ok & ~inside):
+        sm = _self_motion(const, T[i].tolist())
+        result = _intervals(arm, const, sm)
+        if branch is None and q_ref is None:
+            label = result.default_branch(float(phi[i]))
+        else:
+            label = BRANCHES[int(idx[i])]
+        x = None if label is None else clamp_to_arcs(result.intervals[label], float(phi[i]))
+        if x is None:
+            status[i] = IKStatus.LIMITS
+        else:
+            out[i] = x
+    return out, status
 
 
 def branch_configurations(arm: Arm, T_world_tool: npt.ArrayLike,
@@ -766,7 +1155,7 @@ def branch_configurations(arm: Arm, T_world_tool: npt.ArrayLike,
         InvalidInputError: Bad pose or swivel values.
         UnreachableError: The wrist centre is out of reach.
     """
-    T = _pose(T_world_tool)
+    T = _pose_list(T_world_tool)
     phi = _validate.as_float_array(swivel, "swivel").reshape(-1)
     _validate.check_finite(phi, "swivel")
     const = _constants(arm)
