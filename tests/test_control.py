@@ -1,0 +1,339 @@
+"""Tests of exo_ctrl.control: swivel gradient, null-space torque law, regulation, faults."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from exo_ctrl import dynamics as dy
+from exo_ctrl.control import (
+    ControlFlag,
+    ControllerGains,
+    FixedSwivel,
+    SwivelController,
+    SwivelTrajectory,
+    wrap_angle,
+)
+from exo_ctrl.exceptions import InvalidInputError, NoFeasibleSolution, UnreachableError
+from exo_ctrl.kinematics import forward_kinematics, joint_centers
+from exo_ctrl.simulation import FixedPose, Simulator, WearerModel
+from exo_ctrl.swivel import swivel_angle, swivel_from_points
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _bent_configurations(arm, rng, n):
+    """Random configurations with the elbow bent (swivel well defined), well inside limits."""
+    qs = arm.random_configurations(4 * n, rng)
+    mid = arm.neutral()
+    qs = mid + 0.8 * (qs - mid)
+    c = joint_centers(arm, qs)
+    bent = np.linalg.norm(np.cross(c.elbow - c.shoulder, c.wrist - c.shoulder), axis=1) > 0.02
+    return qs[bent][:n]
+
+
+def _controller(arm, phi=0.0, **kw):
+    kw.setdefault("ik", None)
+    kw.setdefault("clamp", None)
+    return SwivelController(arm, FixedSwivel(phi), **kw)
+
+
+# --- swivel angle and its gradient -----------------------------------------------
+
+
+def test_swivel_gradient_matches_finite_differences(arm, rng):
+    """phi equals swivel_angle, and g_E, g_W equal central differences of swivel_from_points."""
+    ctl = _controller(arm)
+    for q in _bent_configurations(arm, rng, 10):
+        c = joint_centers(arm, q)
+        phi, gE, gW, ok = ctl.swivel_gradient(tuple(c.elbow), tuple(c.wrist))
+        assert ok
+        assert phi == pytest.approx(float(swivel_angle(arm, q)), abs=1e-12)
+        h = 1e-7
+        for i in range(3):
+            e = np.zeros(3)
+            e[i] = h
+            fdE = (swivel_from_points(c.shoulder, c.elbow + e, c.wrist, arm.down)
+                   - swivel_from_points(c.shoulder, c.elbow - e, c.wrist, arm.down)) / (2 * h)
+            fdW = (swivel_from_points(c.shoulder, c.elbow, c.wrist + e, arm.down)
+                   - swivel_from_points(c.shoulder, c.elbow, c.wrist - e, arm.down)) / (2 * h)
+            assert gE[i] == pytest.approx(fdE, abs=1e-6)
+            assert gW[i] == pytest.approx(fdW, abs=1e-6)
+
+
+def test_swivel_gradient_fallback_reference(arm):
+    """With the wrist straight along 'down' the fallback reference is used, as in swivel.py."""
+    ctl = _controller(arm)
+    S = arm.p_world_shoulder
+    W = S + 0.4 * arm.down
+    E = S + 0.2 * arm.down + np.array([0.05, 0.08, 0.0])
+    phi, _gE, _gW, ok = ctl.swivel_gradient(tuple(E), tuple(W))
+    assert ok
+    assert phi == pytest.approx(float(swivel_from_points(S, E, W, arm.down)), abs=1e-12)
+    _phi, _gE, _gW, ok = ctl.swivel_gradient(tuple(S + 0.3 * arm.down), tuple(W))
+    assert not ok  # elbow on the shoulder-wrist axis: undefined
+
+
+def test_swivel_rate_matches_finite_differences(arm, rng):
+    """The reported swivel rate J_phi v equals d/dt swivel_angle(q + t v) by central differences."""
+    for q in _bent_configurations(arm, rng, 5):
+        v = 0.3 * rng.normal(size=7)
+        _tau, st = _controller(arm).step(q, v, 0.0)
+        h = 1e-6
+        fd = (swivel_angle(arm, q + h * v) - swivel_angle(arm, q - h * v)) / (2 * h)
+        assert st.swivel_rate == pytest.approx(fd, abs=1e-6)
+
+
+# --- the null-space law ------------------------------------------------------------
+
+
+def test_swivel_torque_does_not_accelerate_the_hand(arm, rng):
+    """Plant ABA under the torque: hand acceleration 0, swivel acceleration = the commanded s."""
+    gains = ControllerGains(max_swivel_acceleration=1e3, friction_gain=0.0)
+    for q in _bent_configurations(arm, rng, 5):
+        phi = float(swivel_angle(arm, q))
+        ctl = _controller(arm, phi + 0.2, gains=gains)
+        ctl._phi_cmd, ctl._phi_cmd_dot = phi + 0.2, 0.0  # a standing 0.2 rad error
+        ctl._shape = lambda target: (target, 0.0, 0.0, False)
+        tau, st = ctl.step(q, np.zeros(7), 0.0)
+        assert not st.flags & (ControlFlag.SATURATED | ControlFlag.SOFT_STOP)
+        a = pin.aba(arm.model, arm.create_data(), q, np.zeros(7), tau)
+        data = arm.create_data()
+        pin.computeJointJacobians(arm.model, data, q)
+        J = pin.getFrameJacobian(arm.model, data, arm.tool_frame_id, LWA)
+        assert np.abs(J @ a).max() < 1e-9
+        h = 1e-4  # swivel acceleration at rest: second difference along a
+        dd = (swivel_angle(arm, q + 0.5 * h * h * a) - phi) / (0.5 * h * h)
+        assert dd == pytest.approx(gains.swivel_stiffness * 0.2, rel=1e-3)
+
+
+def test_drift_compensation_cancels_hand_acceleration_when_moving(arm, rng):
+    """With the same friction in plant and model, the moving hand's classical acceleration is 0."""
+    for q in _bent_configurations(arm, rng, 4):
+        v = 0.5 * rng.normal(size=7)
+        ctl = _controller(arm, float(swivel_angle(arm, q)) - 0.1)
+        tau, st = ctl.step(q, v, 0.0)
+        assert not st.flags & (ControlFlag.SATURATED | ControlFlag.SOFT_STOP)
+        fr = dy.FrictionModel.from_model(arm)
+        data = arm.create_data()
+        a = pin.aba(arm.model, data, q, v, tau - fr.torque(v))
+        pin.forwardKinematics(arm.model, data, q, v, a)
+        acc = pin.getFrameClassicalAcceleration(arm.model, data, arm.tool_frame_id, LWA)
+        assert np.abs(acc.vector).max() < 1e-8
+
+
+def test_regulation_from_30_deg_with_hand_held(arm):
+    """From a 30 deg swivel error: within 1 deg by 0.5 s, hand drift < 5 mm, no saturation."""
+    q0 = arm.neutral()
+    phi0 = float(swivel_angle(arm, q0))
+    goal = phi0 - math.radians(30.0)
+    T0 = forward_kinematics(arm, q0)
+    sim = Simulator(arm, wearer=WearerModel(FixedPose(T0)))
+    sim.reset(q0)
+    ctl = _controller(arm, goal)
+    res = sim.run(ctl.step, 0.7)
+    err = np.degrees(np.abs([wrap_angle(p - goal) for p in swivel_angle(arm, res.q)]))
+    outside = np.nonzero(err > 1.0)[0]
+    settle = res.t[outside[-1] + 1] if outside.size else 0.0
+    assert settle <= 0.5
+    assert np.linalg.norm(res.p_world_hand - T0[:3, 3], axis=1).max() < 5e-3
+    assert not any(st.flags & ControlFlag.SATURATED for st in res.statuses)
+    assert not any(st.fault for st in res.statuses)
+
+
+def test_gravity_compensation_only_when_target_is_unusable(arm, rng):
+    """At rest with a NaN target the torque is exactly g(q): no pull toward any swivel."""
+    q = _bent_configurations(arm, rng, 1)[0]
+    ctl = SwivelController(arm, SwivelTrajectory(lambda t: math.nan), ik=None, clamp=None)
+    tau, st = ctl.step(q, np.zeros(7), 0.0)
+    assert st.flags & ControlFlag.TARGET_INVALID and st.fault
+    np.testing.assert_allclose(tau, dy.gravity_torque(arm, q), atol=1e-10)
+    assert st.phi_command == pytest.approx(st.phi)
+
+
+# --- limits ------------------------------------------------------------------------
+
+
+def test_saturation_clips_to_effort_limits(arm, rng):
+    """A huge swivel gain saturates: |tau| <= effort limits and SATURATED is reported."""
+    q = _bent_configurations(arm, rng, 1)[0]
+    gains = ControllerGains(swivel_stiffness=1e7, max_swivel_acceleration=1e6)
+    ctl = _controller(arm, float(swivel_angle(arm, q)) + 0.5, gains=gains)
+    ctl._shape = lambda target: (target, 0.0, 0.0, False)
+    tau, st = ctl.step(q, np.zeros(7), 0.0)
+    assert st.flags & ControlFlag.SATURATED
+    assert np.all(np.abs(tau) <= arm.effort_limit)
+    assert np.any(np.abs(tau) == arm.effort_limit)
+
+
+def test_soft_stop_pushes_away_from_a_limit(arm):
+    """Inside the soft-stop margin of the elbow's upper limit: elbow torque - effort * depth."""
+    q = arm.neutral().copy()
+    q[3] = arm.upper[3] - 0.05
+    margin = 0.1
+    phi = float(swivel_angle(arm, q))
+    with_stop = _controller(arm, phi, gains=ControllerGains(soft_stop_margin=margin))
+    without = _controller(arm, phi, gains=ControllerGains(soft_stop_margin=0.0))
+    tau1, st1 = with_stop.step(q, np.zeros(7), 0.0)
+    tau0, st0 = without.step(q, np.zeros(7), 0.0)
+    assert st1.flags & ControlFlag.SOFT_STOP and not st0.flags & ControlFlag.SOFT_STOP
+    expected = np.zeros(7)
+    expected[3] = -arm.effort_limit[3] * (margin - 0.05) / margin
+    np.testing.assert_allclose(tau1 - tau0, expected, atol=1e-9)
+
+
+def test_singular_pose_gives_compensation_only(arm):
+    """Stretched arm (elbow on the shoulder-wrist axis): SINGULAR, torque = g(q) at rest."""
+    q = np.zeros(7)  # the zero pose: arm hanging straight down, elbow extended
+    assert arm.lower[3] <= 0.0
+    ctl = _controller(arm, 0.0, gains=ControllerGains(soft_stop_margin=0.0))
+    tau, st = ctl.step(q, np.zeros(7), 0.0)
+    assert st.flags & ControlFlag.SINGULAR
+    np.testing.assert_allclose(tau, dy.gravity_torque(arm, q), atol=1e-10)
+
+
+# --- faults ------------------------------------------------------------------------
+
+
+def _warm(arm, rng):
+    q = _bent_configurations(arm, rng, 1)[0]
+    ctl = _controller(arm, float(swivel_angle(arm, q)) - 0.3)
+    tau, _ = ctl.step(q, np.zeros(7), 0.0)
+    return ctl, q, tau
+
+
+@pytest.mark.parametrize("kind", ["nan_q", "inf_v", "jump", "range", "velocity", "time"])
+def test_input_faults_hold_then_recover(arm, rng, kind):
+    """Each input fault: finite held torque, the fault bit and HOLDING, recovery on valid input."""
+    ctl, q, tau_safe = _warm(arm, rng)
+    qb, vb, tb = q.copy(), np.zeros(7), 0.001
+    expected = {
+        "nan_q": ControlFlag.INPUT_NONFINITE, "inf_v": ControlFlag.INPUT_NONFINITE,
+        "jump": ControlFlag.INPUT_JUMP, "range": ControlFlag.INPUT_OUT_OF_RANGE,
+        "velocity": ControlFlag.INPUT_OUT_OF_RANGE, "time": ControlFlag.TIME_INVALID}[kind]
+    if kind == "nan_q":
+        qb[2] = np.nan
+    elif kind == "inf_v":
+        vb[5] = -np.inf
+    elif kind == "jump":
+        qb[1] += 0.05  # 50 rad/s over 1 ms
+    elif kind == "range":
+        qb[3] = arm.upper[3] + 0.5
+    elif kind == "velocity":
+        vb[0] = 3.0 * arm.velocity_limit[0]
+    else:
+        tb = 0.0  # not increasing
+    tau, st = ctl.step(qb, vb, tb)
+    assert st.flags & expected and st.flags & ControlFlag.HOLDING and st.fault
+    g = dy.gravity_torque(arm, q)
+    alpha = math.exp(-1e-3 / ctl.fade_time)
+    np.testing.assert_allclose(tau, g + alpha * (tau_safe - g), atol=1e-12)
+    if kind == "jump":  # a persistent offset is accepted once the velocity limits allow it
+        k_accept = math.ceil(0.05 / (ctl.jump_margin * ctl.dt * arm.velocity_limit[1]))
+        for k in range(2, k_accept + 1):
+            tau, st = ctl.step(qb, vb, 0.001 * k)
+            assert st.fault == (k < k_accept) and np.all(np.isfinite(tau))
+        assert st.flags & ControlFlag.RECOVERED
+        return
+    else:
+        for k in range(2, 400):  # a long fault fades to gravity compensation at the last q
+            tau, st = ctl.step(qb, vb, tb if kind == "time" else 0.001 * k)
+            assert np.all(np.isfinite(tau)) and st.fault
+        np.testing.assert_allclose(tau, g, atol=1e-2)
+    tau, st = ctl.step(q, np.zeros(7), 1.0)
+    assert not st.fault and st.flags & ControlFlag.RECOVERED
+    assert np.all(np.isfinite(tau))
+
+
+def test_slow_drift_during_outage_is_accepted(arm, rng):
+    """After a 20-cycle NaN outage, a q that moved at half the velocity limit is not a jump."""
+    ctl, q, _ = _warm(arm, rng)
+    bad = q.copy()
+    bad[0] = np.nan
+    for k in range(20):
+        ctl.step(bad, np.zeros(7), 0.001 * (k + 1))
+    moved = q + 0.5 * arm.velocity_limit * 0.021
+    _tau, st = ctl.step(moved, np.zeros(7), 0.021)
+    assert not st.fault
+
+
+def test_fault_before_any_valid_input_gives_zero_torque(arm):
+    """With no valid sample yet there is nothing to hold: the torque is zero, not NaN."""
+    tau, st = _controller(arm).step(np.full(7, np.nan), np.zeros(7), 0.0)
+    assert np.all(tau == 0.0) and st.flags & ControlFlag.HOLDING
+
+
+def test_target_faults_from_source_ik_and_clamp(arm, rng):
+    """Source raising, IK raising NoFeasibleSolution, clamp raising UnreachableError: flagged."""
+    q = _bent_configurations(arm, rng, 1)[0]
+
+    def source(ctx):
+        raise UnreachableError(1.0, (0.1, 0.5))
+
+    def ik(arm_, T, phi, q_ref):
+        raise NoFeasibleSolution({"e+s+w+": []})
+
+    def clamp(arm_, T, phi):
+        raise UnreachableError(1.0, (0.1, 0.5))
+
+    cases = [
+        (SwivelController(arm, source, ik=None, clamp=None), ControlFlag.TARGET_INVALID),
+        (SwivelController(arm, FixedSwivel(0.0), ik=ik, clamp=None),
+         ControlFlag.TARGET_INFEASIBLE),
+        (SwivelController(arm, FixedSwivel(0.0), ik=None, clamp=clamp),
+         ControlFlag.TARGET_INFEASIBLE),
+    ]
+    g = dy.gravity_torque(arm, q)
+    for ctl, flag in cases:
+        tau, st = ctl.step(q, np.zeros(7), 0.0)
+        assert st.flags & flag and not st.flags & ControlFlag.HOLDING
+        np.testing.assert_allclose(tau, g, atol=1e-10)
+
+
+def test_clamp_is_applied_and_reported(arm, rng):
+    """A clamp that moves the target sets CLAMPED and the status carries the clamped target."""
+    q = _bent_configurations(arm, rng, 1)[0]
+    ctl = SwivelController(arm, FixedSwivel(1.0), ik=None,
+                           clamp=lambda arm_, T, phi: min(phi, 0.25))
+    _tau, st = ctl.step(q, np.zeros(7), 0.0)
+    assert st.flags & ControlFlag.CLAMPED and st.phi_target == 0.25
+
+
+# --- arguments -----------------------------------------------------------------------
+
+
+def test_bad_arguments_raise(arm):
+    """Bad gains, law, periods, sources and input shapes raise InvalidInputError."""
+    with pytest.raises(InvalidInputError, match="swivel_stiffness"):
+        ControllerGains(swivel_stiffness=-1.0)
+    with pytest.raises(InvalidInputError, match="friction_gain"):
+        ControllerGains(friction_gain=2.0)
+    with pytest.raises(InvalidInputError, match="> 0"):
+        ControllerGains(swivel_rate_limit=0.0)
+    with pytest.raises(InvalidInputError, match="law"):
+        _controller(arm, law="impedance")
+    with pytest.raises(InvalidInputError, match="dt"):
+        _controller(arm, dt=0.0)
+    with pytest.raises(InvalidInputError, match="range_tolerance"):
+        _controller(arm, range_tolerance=-1.0)
+    with pytest.raises(InvalidInputError, match="IK"):
+        _controller(arm, law="joint_pd", ik=None)
+    with pytest.raises(InvalidInputError, match="callable"):
+        SwivelController(arm, 0.3, ik=None, clamp=None)
+    ctl = _controller(arm)
+    with pytest.raises(InvalidInputError, match="shape"):
+        ctl.step(np.zeros(6), np.zeros(7), 0.0)
+    with pytest.raises(InvalidInputError, match="numeric"):
+        ctl.step(["a"] * 7, np.zeros(7), 0.0)
+
+
+def test_sources_return_their_targets(arm):
+    """FixedSwivel returns its angle, SwivelTrajectory its function of time."""
+    ctl = SwivelController(arm, SwivelTrajectory(lambda t: -0.1 * t), ik=None, clamp=None)
+    q = arm.neutral()
+    _tau, st = ctl.step(q, np.zeros(7), 2.0)
+    assert st.phi_target == pytest.approx(-0.2)
+    assert FixedSwivel(0.4)(None) == 0.4
