@@ -14,8 +14,12 @@ background (Section 4.3). One :meth:`SwivelController.step` at 1 kHz does:
    of time, phi_ref of Eqs 26-28 from a head target, or a fitted phi_fin
    estimator), clamped into the feasible swivel interval of the current hand
    pose and rate-limited;
-4. closed-form IK at the commanded swivel with q_ref = q (the desired
-   configuration; its failure marks the target infeasible);
+4. optionally the closed-form IK at the commanded swivel with q_ref = q (the
+   desired configuration; its failure marks the target infeasible). The
+   null-space law below needs no IK: its desired self-motion comes in closed
+   form from the Jacobians, and the feasible arcs (computed from the IK
+   equations by :mod:`exo_ctrl.ik.feasible`) keep the command inside the
+   joint limits;
 5. compensation g(q) + C(q, v) v + tau_f(v) from :mod:`exo_ctrl.dynamics`;
 6. the torque law, a soft stop near the joint limits, saturation to the URDF
    effort limits.
@@ -74,6 +78,7 @@ from exo_ctrl.dynamics import FrictionModel
 from exo_ctrl.exceptions import (
     ExoCtrlError,
     InvalidInputError,
+    ModelError,
     NoFeasibleSolution,
     UnreachableError,
 )
@@ -118,6 +123,20 @@ FAULTS = (ControlFlag.INPUT_NONFINITE | ControlFlag.INPUT_JUMP | ControlFlag.INP
           | ControlFlag.TARGET_INFEASIBLE)
 INPUT_FAULTS = (ControlFlag.INPUT_NONFINITE | ControlFlag.INPUT_JUMP
                 | ControlFlag.INPUT_OUT_OF_RANGE | ControlFlag.TIME_INVALID)
+# plain ints for the 1 kHz path (IntFlag arithmetic costs about 1 us per operation)
+_SATURATED = int(ControlFlag.SATURATED)
+_HOLDING = int(ControlFlag.HOLDING)
+_TIME_INVALID = int(ControlFlag.TIME_INVALID)
+_INPUT_NONFINITE = int(ControlFlag.INPUT_NONFINITE)
+_INPUT_OUT_OF_RANGE = int(ControlFlag.INPUT_OUT_OF_RANGE)
+_INPUT_JUMP = int(ControlFlag.INPUT_JUMP)
+_RECOVERED = int(ControlFlag.RECOVERED)
+_TARGET_INVALID = int(ControlFlag.TARGET_INVALID)
+_TARGET_INFEASIBLE = int(ControlFlag.TARGET_INFEASIBLE)
+_CLAMPED = int(ControlFlag.CLAMPED)
+_RATE_LIMITED = int(ControlFlag.RATE_LIMITED)
+_SINGULAR = int(ControlFlag.SINGULAR)
+_SOFT_STOP = int(ControlFlag.SOFT_STOP)
 
 
 @dataclass(frozen=True, slots=True)
@@ -270,8 +289,9 @@ class ControllerGains:
 
 #: ``ik(arm, T_world_tool, phi, q_ref) -> q`` (7,); raises UnreachableError/NoFeasibleSolution.
 IKFunction = Callable[[Arm, FloatArray, float, FloatArray], FloatArray]
-#: ``clamp(arm, T_world_tool, phi) -> phi'``: the nearest feasible swivel.
-ClampFunction = Callable[[Arm, FloatArray, float], float]
+#: ``clamp(arm, T_world_tool, phi, q) -> phi'``: the nearest feasible swivel for the hand pose
+#: and the branch of the measured q; raises UnreachableError/NoFeasibleSolution.
+ClampFunction = Callable[[Arm, FloatArray, float, FloatArray], float]
 
 
 def _find(*names: str) -> Any:
@@ -302,16 +322,101 @@ def default_ik() -> IKFunction | None:
     return ik
 
 
+def _crba_is_symmetric(arm: Arm) -> bool:
+    """Whether this Pinocchio's ``crba`` returns the full symmetric M (checked at 5 poses)."""
+    data = arm.create_data()
+    rng = np.random.default_rng(0)
+    for q in arm.random_configurations(5, rng):
+        M = np.array(pin.crba(arm.model, data, q))
+        if not np.array_equal(M, M.T) or np.count_nonzero(np.tril(M, -1)) == 0:
+            return False
+    return True
+
+
+class FeasibleSwivelClamp:
+    """Clamp into the feasible swivel arcs of the IK branch the arm is on (a :data:`ClampFunction`).
+
+    The arcs (:func:`exo_ctrl.ik.feasible.feasible_swivel_intervals`, about 0.3 ms) and
+    the branch of the measured q (the branch whose solution at the measured swivel is
+    nearest to q) are recomputed every ``period`` calls; in between, the call only
+    clamps to the cached arcs (a few us). At 1 kHz and ``period`` = 20 the arcs are at
+    most 20 ms old: the hand moves little in that time, and the soft stops take what
+    the stale arcs miss.
+
+    Args:
+        period: Calls between refreshes, >= 1.
+
+    Raises:
+        ModelError: exo_ctrl.ik.feasible is not installed.
+        InvalidInputError: ``period`` < 1.
+    """
+
+    def __init__(self, period: int = 20) -> None:
+        intervals = _find("exo_ctrl.ik.feasible:feasible_swivel_intervals")
+        branches = _find("exo_ctrl.ik.feasible:branch_configurations")
+        to_arcs = _find("exo_ctrl.ik.feasible:clamp_to_arcs")
+        if intervals is None or branches is None or to_arcs is None:
+            raise ModelError("FeasibleSwivelClamp needs exo_ctrl.ik.feasible "
+                             "(feasible_swivel_intervals, branch_configurations, clamp_to_arcs)")
+        if not (isinstance(period, int) and period >= 1):
+            raise InvalidInputError(f"period must be an int >= 1, got {period!r}",
+                                    name="period", value=period)
+        self.period = period
+        self._intervals = intervals
+        self._branches = branches
+        self._to_arcs = to_arcs
+        self.reset()
+
+    def reset(self) -> None:
+        """Drop the cached arcs: the next call recomputes them."""
+        self._arcs: tuple[tuple[float, float], ...] | None = None
+        self._count = 0
+        self.branch: str | None = None
+
+    def refresh(self, arm: Arm, T_world_tool: FloatArray, q: FloatArray) -> None:
+        """Recompute the arcs of the pose and the branch of ``q``.
+
+        Raises:
+            UnreachableError: The wrist is out of reach.
+        """
+        from exo_ctrl.ik.closed_form import BRANCHES
+        from exo_ctrl.swivel import swivel_angle
+
+        self._arcs = None
+        result = self._intervals(arm, T_world_tool)
+        qs, exists = self._branches(arm, T_world_tool, float(swivel_angle(arm, q)))
+        x = qs[0] - q
+        x = x - _TWO_PI * np.ceil((x - math.pi) / _TWO_PI)
+        d = np.where(exists[0], np.einsum("bi,bi->b", x, x), np.inf)
+        label = BRANCHES[int(np.argmin(d))]
+        self.branch = label
+        self._arcs = tuple(result.intervals[label])
+
+    def __call__(self, arm: Arm, T_world_tool: FloatArray, phi: float, q: FloatArray) -> float:
+        """The feasible swivel nearest to ``phi`` on the cached arcs [rad].
+
+        Raises:
+            UnreachableError: The wrist is out of reach (at a refresh).
+            NoFeasibleSolution: The branch has no feasible swivel at this pose.
+        """
+        if self._arcs is None or self._count % self.period == 0:
+            self._count = 0
+            self.refresh(arm, T_world_tool, q)
+        self._count += 1
+        out = self._to_arcs(self._arcs, phi)
+        if out is None:
+            raise NoFeasibleSolution({self.branch or "?": []},
+                                     f"IK branch {self.branch!r} has no feasible swivel angle "
+                                     "at this hand pose")
+        return float(out)
+
+
 def default_clamp() -> ClampFunction | None:
-    """``exo_ctrl.ik`` clamp_swivel as a :data:`ClampFunction`, None if absent."""
-    clamp = _find("exo_ctrl.ik:clamp_swivel", "exo_ctrl.ik.feasible:clamp_swivel")
-    if clamp is None:
+    """A :class:`FeasibleSwivelClamp` when exo_ctrl.ik.feasible is installed, else None."""
+    try:
+        return FeasibleSwivelClamp()
+    except ModelError:
         return None
-
-    def fn(arm: Arm, T: FloatArray, phi: float) -> float:
-        return float(clamp(arm, T, phi))
-
-    return fn
 
 
 _AUTO = "auto"
@@ -333,9 +438,12 @@ class SwivelController:
         law: "null_space" (default) or "joint_pd" (needs an IK); see the module docstring.
         dt: Control period [s] (the jump check and the rate limit use it).
         friction: The friction model to compensate; default: the URDF's.
-        ik: An :data:`IKFunction`, None for none (the null-space law does not need one),
-            or "auto": :mod:`exo_ctrl.ik`'s closed form when installed.
-        clamp: A :data:`ClampFunction`, None, or "auto" (:mod:`exo_ctrl.ik`'s clamp_swivel).
+        ik: An :data:`IKFunction` called every step at the commanded swivel with q_ref = q
+            (its result is ``status.q_desired``, the target of ``law="joint_pd"``, and its
+            failure a TARGET_INFEASIBLE fault); "auto": :func:`default_ik`; None (the
+            default): no IK in the loop, as the null-space law needs none.
+        clamp: A :data:`ClampFunction`, None for no clamping, or "auto" (the default):
+            :class:`FeasibleSwivelClamp` when exo_ctrl.ik.feasible is installed.
         jump_margin: Factor on velocity_limit * dt of the largest accepted change of q.
         velocity_margin: Factor on the velocity limit of the largest accepted |v|.
         range_tolerance: How far outside the joint limits q is still accepted [rad].
@@ -347,7 +455,7 @@ class SwivelController:
 
     def __init__(self, arm: Arm, source: SwivelSource, *, gains: ControllerGains | None = None,
                  law: str = "null_space", dt: float = 1e-3,
-                 friction: FrictionModel | None = None, ik: IKFunction | None | str = _AUTO,
+                 friction: FrictionModel | None = None, ik: IKFunction | None | str = None,
                  clamp: ClampFunction | None | str = _AUTO, jump_margin: float = 1.5,
                  velocity_margin: float = 2.0, range_tolerance: float = 0.2,
                  fade_time: float = 0.05) -> None:
@@ -375,7 +483,8 @@ class SwivelController:
         self.clamp: ClampFunction | None = (default_clamp() if clamp == _AUTO
                                             else clamp)  # type: ignore[assignment]
         if law == "joint_pd" and self.ik is None:
-            raise InvalidInputError("law='joint_pd' needs an IK function (none is installed)",
+            raise InvalidInputError("law='joint_pd' needs an IK function: pass ik='auto' or "
+                                    "an IKFunction (exo_ctrl.ik must be installed for 'auto')",
                                     name="ik", value=ik)
         self.jump_margin = float(jump_margin)
         self.velocity_margin = float(velocity_margin)
@@ -404,19 +513,37 @@ class SwivelController:
         self._vcap = self.velocity_margin * self._vlim
         self._lo_tol = self._lower - self.range_tolerance
         self._hi_tol = self._upper + self.range_tolerance
+        self._effort_list = [float(x) for x in arm.effort_limit]
+        self._lower_list = self._lower.tolist()
+        self._upper_list = self._upper.tolist()
+        self._lo_tol_list = self._lo_tol.tolist()
+        self._hi_tol_list = self._hi_tol.tolist()
+        self._vcap_list = self._vcap.tolist()
+        self._vlim_list = self._vlim.tolist()
+        fr = self.friction
+        self._fr_on = self.gains.friction_gain > 0.0
+        self._fr_b = self.gains.friction_gain * fr.damping
+        self._fr_c = self.gains.friction_gain * fr.coulomb
+        self._fr_inv = 1.0 / fr.smoothing_velocity
+        self._g6 = np.zeros(6)
+        self._JEW = np.zeros((6, 7))
+        self._crba_symmetric = _crba_is_symmetric(arm)
         self._upper_mask = np.triu(np.ones((7, 7)))
         self._strict_mask = np.triu(np.ones((7, 7)), 1)
         self._zeros = np.zeros(7)
         self._jaug = np.zeros((7, 7))
-        self._rhs = np.zeros((7, 2))
+        self._rhs = np.zeros((7, 2), order="F")
         self._rhs[6, 1] = 1.0
         self.reset()
 
     # state ---------------------------------------------------------------------
 
     def reset(self) -> None:
-        """Forget the last valid sample, the held command and the swivel command."""
+        """Forget the last valid sample, the held command, the swivel command, cached arcs."""
+        if isinstance(self.clamp, FeasibleSwivelClamp):
+            self.clamp.reset()
         self._q_valid: FloatArray | None = None
+        self._q_valid_list: list[float] = []
         self._t_valid = -math.inf
         self._tau_safe: FloatArray | None = None
         self._g_hold: FloatArray | None = None
@@ -512,17 +639,18 @@ class SwivelController:
         limited = abs(wrap_angle(phi_target - (p0 + step))) > 1e-9
         return wrap_angle(p0 + step), v1, dv / dt, limited
 
-    def _saturate(self, tau: FloatArray, flags: ControlFlag) -> tuple[FloatArray, ControlFlag]:
-        eff = self._effort
-        if (np.abs(tau) - eff).max() > 0.0:
-            flags |= ControlFlag.SATURATED
-            tau = np.minimum(np.maximum(tau, -eff), eff)
+    def _saturate(self, tau: FloatArray, flags: int) -> tuple[FloatArray, int]:
+        eff = self._effort_list
+        for x, e in zip(tau.tolist(), eff, strict=True):
+            if x > e or x < -e:
+                flags |= _SATURATED
+                return np.minimum(np.maximum(tau, -self._effort), self._effort), flags
         return tau, flags
 
-    def _hold(self, flags: ControlFlag) -> tuple[FloatArray, ControlStatus]:
+    def _hold(self, flags: int) -> tuple[FloatArray, ControlStatus]:
         """The held last safe command fading to gravity compensation at the last valid q."""
         self._since_valid += 1
-        flags |= ControlFlag.HOLDING
+        flags |= _HOLDING
         if self._q_valid is None:  # nothing valid yet: no torque at all
             tau = np.zeros(7)
         else:
@@ -534,7 +662,7 @@ class SwivelController:
             alpha = math.exp(-self._since_valid * self.dt / self.fade_time)
             tau, flags = self._saturate(g + alpha * (safe - g), flags)
         cmd = self._phi_cmd if self._phi_cmd is not None else self._phi_valid
-        return tau, ControlStatus(flags, self._phi_valid, math.nan, cmd, 0.0, None,
+        return tau, ControlStatus(ControlFlag(flags), self._phi_valid, math.nan, cmd, 0.0, None,
                                   self._since_valid)
 
     # the step ---------------------------------------------------------------------
@@ -565,30 +693,43 @@ class SwivelController:
         if qa.shape != (7,) or va.shape != (7,):
             raise InvalidInputError(f"q and v must have shape (7,), got {qa.shape} and "
                                     f"{va.shape}", name="q", value=q)
-        flags = ControlFlag.OK
+        flags = 0
         try:
             tf = float(t)
         except (TypeError, ValueError):
             tf = math.nan
         if not math.isfinite(tf) or tf <= self._t_valid:
-            flags |= ControlFlag.TIME_INVALID
+            flags |= _TIME_INVALID
         if not math.isfinite(float(qa.dot(qa) + va.dot(va))):
-            return self._hold(flags | ControlFlag.INPUT_NONFINITE)
-        if ((qa - self._lo_tol).min() < 0.0 or (self._hi_tol - qa).min() < 0.0
-                or (np.abs(va) - self._vcap).max() > 0.0):
-            flags |= ControlFlag.INPUT_OUT_OF_RANGE
+            return self._hold(flags | _INPUT_NONFINITE)
+        # range, velocity and jump checks in plain floats (7 joints: cheaper than numpy)
+        ql, vl = qa.tolist(), va.tolist()
+        lo_tol, hi_tol, vcap = self._lo_tol_list, self._hi_tol_list, self._vcap_list
+        lo, hi = self._lower_list, self._upper_list
+        margin = self.gains.soft_stop_margin
+        near = False
+        for i in range(7):
+            x = ql[i]
+            if x < lo_tol[i] or x > hi_tol[i] or abs(vl[i]) > vcap[i]:
+                flags |= _INPUT_OUT_OF_RANGE
+            if x - lo[i] < margin or hi[i] - x < margin:
+                near = True
         if self._q_valid is not None:
-            allowed = (self.jump_margin * self.dt * (self._since_valid + 1)) * self._vlim
-            if (np.abs(qa - self._q_valid) - allowed).max() > 1e-12:
-                flags |= ControlFlag.INPUT_JUMP
+            f = self.jump_margin * self.dt * (self._since_valid + 1)
+            qv, vlim = self._q_valid_list, self._vlim_list
+            for i in range(7):
+                if abs(ql[i] - qv[i]) > f * vlim[i] + 1e-12:
+                    flags |= _INPUT_JUMP
+                    break
         if flags:
             return self._hold(flags)
         if self._since_valid > 0:
-            flags |= ControlFlag.RECOVERED
+            flags |= _RECOVERED
             if self._since_valid * self.dt > self.fade_time:
                 self._phi_cmd = None  # long outage: restart the command from the measurement
-        tau, status = self._control(qa, va, tf, flags)
+        tau, status = self._control(qa, va, tf, flags, near)
         self._q_valid = qa
+        self._q_valid_list = ql
         self._t_valid = tf
         self._since_valid = 0
         self._g_hold = None
@@ -596,7 +737,7 @@ class SwivelController:
         self._phi_valid = status.phi
         return tau.copy(), status
 
-    def _control(self, q: FloatArray, v: FloatArray, t: float, flags: ControlFlag
+    def _control(self, q: FloatArray, v: FloatArray, t: float, flags: int, near_limit: bool
                  ) -> tuple[FloatArray, ControlStatus]:
         model, data, gains = self._model, self._data, self.gains
         # kinematics and Jacobians (one pass)
@@ -606,9 +747,13 @@ class SwivelController:
         JW = pin.getFrameJacobian(model, data, self._f_wrist, _LWA)[:3]
         pE = data.oMf[self._f_elbow].translation
         pW = data.oMf[self._f_wrist].translation
-        phi, gE, gW, well_defined = self.swivel_gradient(
-            (float(pE[0]), float(pE[1]), float(pE[2])), (float(pW[0]), float(pW[1]), float(pW[2])))
-        J_phi = np.array(gE) @ JE + np.array(gW) @ JW
+        phi, gE, gW, well_defined = self.swivel_gradient(pE.tolist(), pW.tolist())
+        g6, JEW = self._g6, self._JEW
+        g6[:3] = gE
+        g6[3:] = gW
+        JEW[:3] = JE
+        JEW[3:] = JW
+        J_phi = g6 @ JEW
         phi_dot = float(J_phi @ v)
         T_world_tool = data.oMf[self._tool].homogeneous
 
@@ -622,29 +767,29 @@ class SwivelController:
         except (ExoCtrlError, ArithmeticError, ValueError, TypeError):
             phi_target = math.nan
         if not math.isfinite(phi_target):
-            flags |= ControlFlag.TARGET_INVALID
+            flags |= _TARGET_INVALID
             target_ok = False
         if target_ok and self.clamp is not None:
             try:
-                clamped = self.clamp(self.arm, T_world_tool, phi_target)
+                clamped = self.clamp(self.arm, T_world_tool, phi_target, q)
             except (UnreachableError, NoFeasibleSolution):
-                flags |= ControlFlag.TARGET_INFEASIBLE
+                flags |= _TARGET_INFEASIBLE
                 target_ok = False
             else:
                 if abs(wrap_angle(clamped - phi_target)) > 1e-9:
-                    flags |= ControlFlag.CLAMPED
+                    flags |= _CLAMPED
                 phi_target = clamped
         phi_cmd_dot = phi_cmd_ddot = 0.0
         q_des: FloatArray | None = None
         if target_ok:
             phi_cmd, phi_cmd_dot, phi_cmd_ddot, limited = self._shape(phi_target)
             if limited:
-                flags |= ControlFlag.RATE_LIMITED
+                flags |= _RATE_LIMITED
             if self.ik is not None:
                 try:
                     q_des = np.asarray(self.ik(self.arm, T_world_tool, phi_cmd, q))
                 except (UnreachableError, NoFeasibleSolution):
-                    flags |= ControlFlag.TARGET_INFEASIBLE
+                    flags |= _TARGET_INFEASIBLE
                     target_ok = False
                     q_des = None
             if target_ok:
@@ -658,8 +803,8 @@ class SwivelController:
             comp = pin.rnea(model, data, q, v, self._zeros)
         else:
             comp = pin.computeGeneralizedGravity(model, data, q)
-        if gains.friction_gain > 0.0:
-            comp = comp + gains.friction_gain * self.friction.torque_unchecked(v)
+        if self._fr_on:
+            comp = comp + self._fr_b * v + self._fr_c * np.tanh(v * self._fr_inv)
 
         # torque law: tau = M a_des + compensation
         if self.law == "joint_pd":
@@ -676,29 +821,31 @@ class SwivelController:
                     s = -gains.swivel_damping * phi_dot
                 a_des = self._null_space_acceleration(q, v, J, J_phi, s)
             if a_des is None:
-                flags |= ControlFlag.SINGULAR
+                flags |= _SINGULAR
                 a_des = self._zeros
         M = pin.crba(model, data, q)
-        Ma = (M * self._upper_mask) @ a_des + a_des @ (M * self._strict_mask)
-        tau = Ma + comp
+        if self._crba_symmetric:
+            tau = M @ a_des + comp
+        else:
+            tau = (M * self._upper_mask) @ a_des + a_des @ (M * self._strict_mask) + comp
 
         # soft stop near the joint limits
         m = gains.soft_stop_margin
-        if m > 0.0:
+        if near_limit and m > 0.0:
+            flags |= _SOFT_STOP
             lo = q - self._lower
             hi = self._upper - q
-            if lo.min() < m or hi.min() < m:
-                flags |= ControlFlag.SOFT_STOP
-                push = (np.maximum(m - lo, 0.0) - np.maximum(m - hi, 0.0)) * (1.0 / m)
-                toward = ((lo < m) & (v < 0.0)) | ((hi < m) & (v > 0.0))
-                tau = tau + self._effort * (push - toward * (gains.soft_stop_damping * v))
+            push = (np.maximum(m - lo, 0.0) - np.maximum(m - hi, 0.0)) * (1.0 / m)
+            toward = ((lo < m) & (v < 0.0)) | ((hi < m) & (v > 0.0))
+            tau = tau + self._effort * (push - toward * (gains.soft_stop_damping * v))
 
         tau, flags = self._saturate(tau, flags)
-        if not math.isfinite(float(tau.sum())):  # cannot happen for finite inputs; never NaN
+        if not math.isfinite(float(tau.dot(tau))):  # cannot happen for finite inputs; never NaN
             g = pin.computeGeneralizedGravity(model, data, q)
             tau, flags = self._saturate(np.nan_to_num(g, posinf=0.0, neginf=0.0), flags)
-            flags |= ControlFlag.SINGULAR
-        return tau, ControlStatus(flags, phi, phi_target, self._phi_cmd, phi_dot, q_des, 0)
+            flags |= _SINGULAR
+        return tau, ControlStatus(ControlFlag(flags), phi, phi_target, self._phi_cmd, phi_dot,
+                                  q_des, 0)
 
     def _null_space_acceleration(self, q: FloatArray, v: FloatArray, J: FloatArray,
                                  J_phi: FloatArray, s: float) -> FloatArray | None:
@@ -717,9 +864,7 @@ class SwivelController:
         if gains.drift_compensation:
             pin.forwardKinematics(self._model, self._data, q, v, self._zeros)
             acc = pin.getFrameClassicalAcceleration(self._model, self._data, self._tool, _LWA)
-            rhs[:3, 0] = acc.linear
-            rhs[3:6, 0] = acc.angular
-            rhs[:6, 0] *= -1.0
+            np.negative(acc.vector, out=rhs[:6, 0])
         _lu, _piv, sol, info = _dgesv(Jaug, rhs)
         if info != 0:
             return None

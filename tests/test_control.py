@@ -276,7 +276,7 @@ def test_target_faults_from_source_ik_and_clamp(arm, rng):
     def ik(arm_, T, phi, q_ref):
         raise NoFeasibleSolution({"e+s+w+": []})
 
-    def clamp(arm_, T, phi):
+    def clamp(arm_, T, phi, q):
         raise UnreachableError(1.0, (0.1, 0.5))
 
     cases = [
@@ -297,7 +297,7 @@ def test_clamp_is_applied_and_reported(arm, rng):
     """A clamp that moves the target sets CLAMPED and the status carries the clamped target."""
     q = _bent_configurations(arm, rng, 1)[0]
     ctl = SwivelController(arm, FixedSwivel(1.0), ik=None,
-                           clamp=lambda arm_, T, phi: min(phi, 0.25))
+                           clamp=lambda arm_, T, phi, q: min(phi, 0.25))
     _tau, st = ctl.step(q, np.zeros(7), 0.0)
     assert st.flags & ControlFlag.CLAMPED and st.phi_target == 0.25
 
