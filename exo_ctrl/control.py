@@ -53,9 +53,10 @@ or a jump |q - q_last_valid| larger than ``jump_margin`` times the velocity
 limit times the elapsed periods), it holds the last safe command, fading it
 with time constant ``fade_time`` toward gravity compensation at the last valid
 q, and sets the fault bits and HOLDING in the status. When the target is
-unusable (the source raises or returns a non-finite value, the IK finds the
-pose unreachable or no solution within the limits), the torque is the
-compensation plus a damping of the swivel rate, with no pull toward any target,
+unusable (the source raises or returns a non-finite value, the clamp or the IK
+finds the pose unreachable or no swivel within the limits), the controller keeps
+pulling toward the last valid target with a gain fading over ``fade_time``, then
+releases it: the torque is the compensation plus a damping of the swivel rate,
 and the command follows the measured swivel so that recovery is smooth. The
 controller recovers on the first valid input.
 """
@@ -146,7 +147,8 @@ class ControlStatus:
     Attributes:
         flags: :class:`ControlFlag` bits.
         phi: Measured swivel angle [rad] (the last valid one during an input fault).
-        phi_target: Swivel the source asked for, after clamping [rad] (nan if none).
+        phi_target: Target swivel in use [rad]: the source's, after clamping; during a target
+            fault the held last valid one; nan when there is none (released, input fault).
         phi_command: Rate-limited swivel command the torque law used [rad].
         swivel_rate: Measured swivel rate [rad/s].
         q_desired: IK configuration at ``phi_command`` [rad], (7,), or None (no IK, fault).
@@ -231,6 +233,95 @@ class SwivelTrajectory:
         return float(self.function(ctx.t))
 
 
+@dataclass(frozen=True)
+class ReferenceSwivel:
+    """phi_ref toward a head target Pm (Eqs 26-28; Pm = Pch + R_chest Po, Eq. 38).
+
+    The reference swivel of the paper's wrist-position part: the elbow plane turned so
+    that the arm's longest manipulability axis points from the wrist toward Pm. Uses
+    :func:`exo_ctrl.estimation.reference.reference_swivel_scalar` with the measured
+    shoulder and wrist centres.
+
+    Attributes:
+        p_world_target: Pm [m], world, (3,): fixed, or updated by the caller through
+            :meth:`with_target` (a moving head).
+        upper_arm_length: U [m].  forearm_length: L [m].
+        down: Swivel reference a of Eq. 2, (3,).
+    """
+
+    p_world_target: tuple[float, float, float]
+    upper_arm_length: float
+    forearm_length: float
+    down: tuple[float, float, float] = (0.0, 0.0, -1.0)
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.p_world_target, dtype=np.float64)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise InvalidInputError(f"p_world_target must be a finite (3,) point [m], got "
+                                    f"{self.p_world_target!r}", name="p_world_target",
+                                    value=self.p_world_target)
+        object.__setattr__(self, "p_world_target", tuple(p.tolist()))
+        object.__setattr__(self, "down", tuple(float(x) for x in self.down))
+        from exo_ctrl.estimation.reference import reference_swivel_scalar
+
+        object.__setattr__(self, "_phi_ref", reference_swivel_scalar)
+
+    @classmethod
+    def for_arm(cls, arm: Arm, p_world_target: npt.ArrayLike) -> ReferenceSwivel:
+        """The reference swivel with the arm's U, L and down."""
+        return cls(tuple(np.asarray(p_world_target, dtype=np.float64).tolist()),
+                   arm.upper_arm_length, arm.forearm_length, tuple(arm.down.tolist()))
+
+    def with_target(self, p_world_target: npt.ArrayLike) -> ReferenceSwivel:
+        """The same law toward another head target Pm [m]."""
+        return ReferenceSwivel(tuple(np.asarray(p_world_target, dtype=np.float64).tolist()),
+                               self.upper_arm_length, self.forearm_length, self.down)
+
+    def __call__(self, ctx: SwivelContext) -> float:
+        """phi_ref [rad] for the measured shoulder and wrist centres."""
+        phi, _flags = self._phi_ref(ctx.p_world_shoulder.tolist(), ctx.p_world_wrist.tolist(),
+                                    self.p_world_target, self.upper_arm_length,
+                                    self.forearm_length, self.down)
+        return phi
+
+
+@dataclass(frozen=True)
+class EstimatorSwivel:
+    """phi_fin = phi_ref + delta_phi (Eq. 24) from a fitted swivel estimator.
+
+    Works with any estimator offering ``predict_one(p_shoulder, p_wrist, p_chest,
+    theta5, theta6, theta7) -> phi`` (exo_ctrl.estimation's SwivelEstimator). The wrist
+    angles passed are the exoskeleton's measured joints 5-7 (the wearer's wrist is
+    strapped to them).
+
+    Attributes:
+        estimator: The fitted estimator.
+        p_world_chest: Chest marker Pch [m], world, (3,) (torso restrained, as in the paper).
+    """
+
+    estimator: Any
+    p_world_chest: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        if not callable(getattr(self.estimator, "predict_one", None)):
+            raise InvalidInputError("estimator must have predict_one(p_shoulder, p_wrist, "
+                                    "p_chest, theta5, theta6, theta7)", name="estimator",
+                                    value=self.estimator)
+        p = np.asarray(self.p_world_chest, dtype=np.float64)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise InvalidInputError(f"p_world_chest must be a finite (3,) point [m], got "
+                                    f"{self.p_world_chest!r}", name="p_world_chest",
+                                    value=self.p_world_chest)
+        object.__setattr__(self, "p_world_chest", tuple(p.tolist()))
+
+    def __call__(self, ctx: SwivelContext) -> float:
+        """phi_fin [rad] for the measured centres and wrist joints."""
+        q = ctx.q
+        return float(self.estimator.predict_one(
+            tuple(ctx.p_world_shoulder.tolist()), tuple(ctx.p_world_wrist.tolist()),
+            self.p_world_chest, float(q[4]), float(q[5]), float(q[6])))
+
+
 # --- gains ----------------------------------------------------------------------
 
 
@@ -244,11 +335,15 @@ class ControllerGains:
         max_swivel_acceleration: |s| limit [rad/s^2]: bounds the swivel torque.
         swivel_rate_limit: Largest rate of the swivel command [rad/s].
         swivel_command_acceleration: Largest acceleration of the swivel command [rad/s^2].
+        swivel_command_bandwidth: Natural frequency of the command's reference model [rad/s].
         joint_stiffness: K_p of ``law="joint_pd"`` [1/s^2].
         joint_damping: K_d of ``law="joint_pd"`` [1/s].
         soft_stop_margin: Distance from a joint limit where the soft stop begins [rad].
-        soft_stop_damping: Damping inside the soft-stop zone, per unit effort limit [s/rad]:
-            the joint sees -soft_stop_damping * effort_limit * v toward the limit.
+        soft_stop_stiffness: Soft-stop spring [1/s^2]: joint i inside the margin by depth d
+            gets M_ii * soft_stop_stiffness * d away from the limit.
+        soft_stop_damping: Soft-stop damping [1/s] at the limit: -M_ii * soft_stop_damping
+            * (d / margin) * v_i while the joint moves toward the limit (zero at the edge of
+            the margin, so the torque stays continuous).
         friction_gain: Fraction of the modelled friction to compensate, in [0, 1].
         coriolis: Compensate C(q, v) v.
         drift_compensation: Cancel the hand acceleration dJ/dt v (null-space law).
@@ -258,19 +353,23 @@ class ControllerGains:
     swivel_damping: float = 40.0
     max_swivel_acceleration: float = 80.0
     swivel_rate_limit: float = 2.0
-    swivel_command_acceleration: float = 25.0
+    swivel_command_acceleration: float = 40.0
+    swivel_command_bandwidth: float = 20.0
     joint_stiffness: float = 400.0
     joint_damping: float = 40.0
     soft_stop_margin: float = 0.1
-    soft_stop_damping: float = 0.1
+    soft_stop_stiffness: float = 900.0
+    soft_stop_damping: float = 60.0
     friction_gain: float = 1.0
     coriolis: bool = True
     drift_compensation: bool = True
 
     def __post_init__(self) -> None:
         for name in ("swivel_stiffness", "swivel_damping", "max_swivel_acceleration",
-                     "swivel_rate_limit", "swivel_command_acceleration", "joint_stiffness",
-                     "joint_damping", "soft_stop_margin", "soft_stop_damping", "friction_gain"):
+                     "swivel_rate_limit", "swivel_command_acceleration",
+                     "swivel_command_bandwidth", "joint_stiffness",
+                     "joint_damping", "soft_stop_margin", "soft_stop_stiffness",
+                     "soft_stop_damping", "friction_gain"):
             x = getattr(self, name)
             if not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0.0):
                 raise InvalidInputError(f"{name} must be a finite number >= 0, got {x!r}",
@@ -279,9 +378,10 @@ class ControllerGains:
             raise InvalidInputError(f"friction_gain must be in [0, 1], got {self.friction_gain}",
                                     name="friction_gain", value=self.friction_gain)
         if 0.0 in (self.swivel_rate_limit, self.max_swivel_acceleration,
-                   self.swivel_command_acceleration):
-            raise InvalidInputError("swivel_rate_limit, swivel_command_acceleration and "
-                                    "max_swivel_acceleration must be > 0",
+                   self.swivel_command_acceleration, self.swivel_command_bandwidth):
+            raise InvalidInputError("swivel_rate_limit, swivel_command_acceleration, "
+                                    "swivel_command_bandwidth and max_swivel_acceleration "
+                                    "must be > 0",
                                     name="swivel_rate_limit", value=self.swivel_rate_limit)
 
 
@@ -490,6 +590,8 @@ class SwivelController:
         self.velocity_margin = float(velocity_margin)
         self.range_tolerance = float(range_tolerance)
         self.fade_time = float(fade_time)
+        #: Time constant of the low-pass on the target swivel's rate [s].
+        self.target_rate_filter = 0.02
         #: Largest |dq/dphi| of the self-motion [rad/rad] before the pose counts as singular.
         self.max_self_motion_gain = 25.0
 
@@ -551,6 +653,10 @@ class SwivelController:
         self._phi_cmd: float | None = None
         self._phi_cmd_dot = 0.0
         self._phi_valid = 0.0
+        self._target_prev: float | None = None
+        self._target_rate = 0.0
+        self._last_target: float | None = None
+        self._target_faults = 0
 
     # helpers ---------------------------------------------------------------------
 
@@ -620,24 +726,37 @@ class SwivelController:
         return (math.pi if phi == -math.pi else phi), gE, gW, True
 
     def _shape(self, phi_target: float) -> tuple[float, float, float, bool]:
-        """Next swivel command: toward the target, rate- and acceleration-limited.
+        """Next swivel command: a critically damped second-order reference model.
 
-        Returns (phi_cmd [rad], its rate [rad/s], its acceleration [rad/s^2], whether a
-        limit held it back). The rate aimed at is the largest that can still stop at the
-        target with the acceleration limit, sqrt(2 a |e|), capped by the rate limit.
+        phi_cmd'' = clip(w^2 wrap(phi_target - phi_cmd) - 2 w phi_cmd', +-a_max) with the
+        rate clipped to +-v_max (w = ``swivel_command_bandwidth``): a smooth command whose
+        acceleration, fed forward, has no jumps unless the target jumps.
+
+        Returns (phi_cmd [rad], its rate [rad/s], its acceleration [rad/s^2], whether the
+        rate or acceleration limit was active).
         """
         gains, dt = self.gains, self.dt
+        w = gains.swivel_command_bandwidth
         vmax, amax = gains.swivel_rate_limit, gains.swivel_command_acceleration
         p0, v0 = self._phi_cmd, self._phi_cmd_dot
-        e = wrap_angle(phi_target - p0)
-        v_aim = math.copysign(min(vmax, math.sqrt(2.0 * amax * abs(e)), abs(e) / dt), e)
-        dv = min(max(v_aim - v0, -amax * dt), amax * dt)
-        v1 = v0 + dv
-        step = 0.5 * (v0 + v1) * dt
-        if abs(step) >= abs(e) and step * e >= 0.0 and abs(v1) <= amax * dt:
-            return wrap_angle(phi_target), 0.0, 0.0, False  # arrived
-        limited = abs(wrap_angle(phi_target - (p0 + step))) > 1e-9
-        return wrap_angle(p0 + step), v1, dv / dt, limited
+        # the target's rate, differenced, clipped to the rate limit and low-passed (20 ms):
+        # fed forward so that a moving target is followed without the model's ramp lag
+        r = self._target_rate
+        if self._target_prev is not None:
+            raw = wrap_angle(phi_target - self._target_prev) / dt
+            raw = min(max(raw, -vmax), vmax)
+            r += (dt / (dt + self.target_rate_filter)) * (raw - r)
+        self._target_prev, self._target_rate = phi_target, r
+        a = w * w * wrap_angle(phi_target - p0) + 2.0 * w * (r - v0)
+        limited = False
+        if a > amax or a < -amax:
+            a = math.copysign(amax, a)
+            limited = True
+        v1 = v0 + a * dt
+        if v1 > vmax or v1 < -vmax:
+            v1 = math.copysign(vmax, v1)
+            limited = True
+        return wrap_angle(p0 + 0.5 * (v0 + v1) * dt), v1, (v1 - v0) / dt, limited
 
     def _saturate(self, tau: FloatArray, flags: int) -> tuple[FloatArray, int]:
         eff = self._effort_list
@@ -727,6 +846,7 @@ class SwivelController:
             flags |= _RECOVERED
             if self._since_valid * self.dt > self.fade_time:
                 self._phi_cmd = None  # long outage: restart the command from the measurement
+                self._target_prev, self._target_rate = None, 0.0
         tau, status = self._control(qa, va, tf, flags, near)
         self._q_valid = qa
         self._q_valid_list = ql
@@ -779,9 +899,22 @@ class SwivelController:
                 if abs(wrap_angle(clamped - phi_target)) > 1e-9:
                     flags |= _CLAMPED
                 phi_target = clamped
+        # a target fault holds the last valid target with a pull fading over fade_time,
+        # then releases it (compensation and swivel damping only)
+        pull = 1.0
+        if target_ok:
+            self._target_faults = 0
+            self._last_target = phi_target
+        else:
+            self._target_faults += 1
+            pull = math.exp(-self._target_faults * self.dt / self.fade_time)
+            if self._last_target is None or pull < 0.01:
+                pull = 0.0
+            else:
+                phi_target = self._last_target
         phi_cmd_dot = phi_cmd_ddot = 0.0
         q_des: FloatArray | None = None
-        if target_ok:
+        if pull > 0.0:
             phi_cmd, phi_cmd_dot, phi_cmd_ddot, limited = self._shape(phi_target)
             if limited:
                 flags |= _RATE_LIMITED
@@ -790,12 +923,15 @@ class SwivelController:
                     q_des = np.asarray(self.ik(self.arm, T_world_tool, phi_cmd, q))
                 except (UnreachableError, NoFeasibleSolution):
                     flags |= _TARGET_INFEASIBLE
-                    target_ok = False
+                    pull = 0.0
                     q_des = None
-            if target_ok:
+            if pull > 0.0:
                 self._phi_cmd, self._phi_cmd_dot = phi_cmd, phi_cmd_dot
-        if not target_ok:  # no pull: follow the measured swivel
+        if pull == 0.0:  # no pull: follow the measured swivel
             self._phi_cmd, self._phi_cmd_dot = phi, phi_dot
+            self._target_prev, self._target_rate = None, 0.0
+            self._last_target = None
+            phi_target = math.nan
             phi_cmd_dot = phi_cmd_ddot = 0.0
 
         # compensation
@@ -814,11 +950,9 @@ class SwivelController:
         else:
             a_des = None
             if well_defined:
-                if target_ok:
-                    s = (phi_cmd_ddot + gains.swivel_stiffness * wrap_angle(self._phi_cmd - phi)
-                         + gains.swivel_damping * (phi_cmd_dot - phi_dot))
-                else:
-                    s = -gains.swivel_damping * phi_dot
+                s = (pull * (phi_cmd_ddot + gains.swivel_stiffness
+                             * wrap_angle(self._phi_cmd - phi) + gains.swivel_damping
+                             * phi_cmd_dot) - gains.swivel_damping * phi_dot)
                 a_des = self._null_space_acceleration(q, v, J, J_phi, s)
             if a_des is None:
                 flags |= _SINGULAR
@@ -829,15 +963,19 @@ class SwivelController:
         else:
             tau = (M * self._upper_mask) @ a_des + a_des @ (M * self._strict_mask) + comp
 
-        # soft stop near the joint limits
+        # soft stop near the joint limits: a spring-damper in joint acceleration, scaled
+        # by each joint's own inertia M_ii so that light wrist joints are not kicked
         m = gains.soft_stop_margin
         if near_limit and m > 0.0:
             flags |= _SOFT_STOP
             lo = q - self._lower
             hi = self._upper - q
-            push = (np.maximum(m - lo, 0.0) - np.maximum(m - hi, 0.0)) * (1.0 / m)
-            toward = ((lo < m) & (v < 0.0)) | ((hi < m) & (v > 0.0))
-            tau = tau + self._effort * (push - toward * (gains.soft_stop_damping * v))
+            d_lo = np.maximum(m - lo, 0.0)
+            d_hi = np.maximum(m - hi, 0.0)
+            # damping only toward the limit, growing with the depth (continuous at the edge)
+            toward = d_lo * (v < 0.0) + d_hi * (v > 0.0)
+            tau = tau + M.diagonal() * (gains.soft_stop_stiffness * (d_lo - d_hi)
+                                        - (gains.soft_stop_damping / m) * toward * v)
 
         tau, flags = self._saturate(tau, flags)
         if not math.isfinite(float(tau.dot(tau))):  # cannot happen for finite inputs; never NaN

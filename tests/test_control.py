@@ -170,18 +170,19 @@ def test_saturation_clips_to_effort_limits(arm, rng):
 
 
 def test_soft_stop_pushes_away_from_a_limit(arm):
-    """Inside the soft-stop margin of the elbow's upper limit: elbow torque - effort * depth."""
+    """Inside the soft-stop margin of the elbow's upper limit: elbow torque - M_44 k depth."""
     q = arm.neutral().copy()
     q[3] = arm.upper[3] - 0.05
-    margin = 0.1
+    margin, k = 0.1, 900.0
     phi = float(swivel_angle(arm, q))
-    with_stop = _controller(arm, phi, gains=ControllerGains(soft_stop_margin=margin))
+    with_stop = _controller(arm, phi, gains=ControllerGains(soft_stop_margin=margin,
+                                                            soft_stop_stiffness=k))
     without = _controller(arm, phi, gains=ControllerGains(soft_stop_margin=0.0))
     tau1, st1 = with_stop.step(q, np.zeros(7), 0.0)
     tau0, st0 = without.step(q, np.zeros(7), 0.0)
     assert st1.flags & ControlFlag.SOFT_STOP and not st0.flags & ControlFlag.SOFT_STOP
     expected = np.zeros(7)
-    expected[3] = -arm.effort_limit[3] * (margin - 0.05) / margin
+    expected[3] = -dy.mass_matrix(arm, q)[3, 3] * k * (margin - 0.05)
     np.testing.assert_allclose(tau1 - tau0, expected, atol=1e-9)
 
 
@@ -337,3 +338,27 @@ def test_sources_return_their_targets(arm):
     _tau, st = ctl.step(q, np.zeros(7), 2.0)
     assert st.phi_target == pytest.approx(-0.2)
     assert FixedSwivel(0.4)(None) == 0.4
+
+
+def test_target_fault_holds_last_target_then_releases(arm, rng):
+    """A target fault keeps the last valid target with a fading pull, then releases to g(q)."""
+    q = _bent_configurations(arm, rng, 1)[0]
+    goal = float(swivel_angle(arm, q)) - 0.2
+    state = {"nan": False}
+
+    def source(ctx):
+        return math.nan if state["nan"] else goal
+
+    ctl = SwivelController(arm, source, ik=None, clamp=None)
+    tau0, _ = ctl.step(q, np.zeros(7), 0.0)
+    state["nan"] = True
+    tau1, st = ctl.step(q, np.zeros(7), 0.001)
+    assert st.flags & ControlFlag.TARGET_INVALID and st.phi_target == pytest.approx(goal)
+    assert np.abs(tau1 - tau0).max() < 0.05 * np.abs(tau0 - dy.gravity_torque(arm, q)).max()
+    for k in range(2, 400):
+        tau, st = ctl.step(q, np.zeros(7), 0.001 * k)
+    assert math.isnan(st.phi_target)
+    np.testing.assert_allclose(tau, dy.gravity_torque(arm, q), atol=1e-10)
+    state["nan"] = False
+    _tau, st = ctl.step(q, np.zeros(7), 1.0)
+    assert not st.fault and st.phi_target == pytest.approx(goal)
