@@ -443,15 +443,20 @@ class FeasibleSwivelClamp:
     most 20 ms old: the hand moves little in that time, and the soft stops take what
     the stale arcs miss.
 
+    The arcs are shrunk by ``margin`` at both ends: an arc ends where a joint reaches a
+    limit or where two IK branches merge, and a branch merge is a singularity of the
+    self-motion (joint rates per unit swivel rate grow without bound there).
+
     Args:
         period: Calls between refreshes, >= 1.
+        margin: Inward margin at each arc end [rad], >= 0.
 
     Raises:
         ModelError: exo_ctrl.ik.feasible is not installed.
-        InvalidInputError: ``period`` < 1.
+        InvalidInputError: ``period`` < 1 or a negative margin.
     """
 
-    def __init__(self, period: int = 20) -> None:
+    def __init__(self, period: int = 20, margin: float = 0.05) -> None:
         intervals = _find("exo_ctrl.ik.feasible:feasible_swivel_intervals")
         branches = _find("exo_ctrl.ik.feasible:branch_configurations")
         to_arcs = _find("exo_ctrl.ik.feasible:clamp_to_arcs")
@@ -461,7 +466,11 @@ class FeasibleSwivelClamp:
         if not (isinstance(period, int) and period >= 1):
             raise InvalidInputError(f"period must be an int >= 1, got {period!r}",
                                     name="period", value=period)
+        if not (math.isfinite(margin) and margin >= 0.0):
+            raise InvalidInputError(f"margin must be a finite angle >= 0 rad, got {margin!r}",
+                                    name="margin", value=margin)
         self.period = period
+        self.margin = float(margin)
         self._intervals = intervals
         self._branches = branches
         self._to_arcs = to_arcs
@@ -490,7 +499,16 @@ class FeasibleSwivelClamp:
         d = np.where(exists[0], np.einsum("bi,bi->b", x, x), np.inf)
         label = BRANCHES[int(np.argmin(d))]
         self.branch = label
-        self._arcs = tuple(result.intervals[label])
+        m = self.margin
+        arcs = []
+        for a, b in result.intervals[label]:
+            if b - a >= _TWO_PI - 1e-12:  # the whole circle
+                arcs.append((a, b))
+            elif b - a > 2.0 * m:
+                arcs.append((a + m, b - m))
+            else:
+                arcs.append((0.5 * (a + b), 0.5 * (a + b)))
+        self._arcs = tuple(arcs)
 
     def __call__(self, arm: Arm, T_world_tool: FloatArray, phi: float, q: FloatArray) -> float:
         """The feasible swivel nearest to ``phi`` on the cached arcs [rad].
@@ -590,6 +608,8 @@ class SwivelController:
         self.velocity_margin = float(velocity_margin)
         self.range_tolerance = float(range_tolerance)
         self.fade_time = float(fade_time)
+        #: Fraction of the joint velocity limits the commanded self-motion may use.
+        self.velocity_fraction = 0.8
         #: Time constant of the low-pass on the target swivel's rate [s].
         self.target_rate_filter = 0.02
         #: Largest |dq/dphi| of the self-motion [rad/rad] before the pose counts as singular.
@@ -657,6 +677,16 @@ class SwivelController:
         self._target_rate = 0.0
         self._last_target: float | None = None
         self._target_faults = 0
+        self._rate_cap = math.inf
+
+    @property
+    def swivel_rate_cap(self) -> float:
+        """The current cap on the command's swivel rate from the joint velocity limits [rad/s].
+
+        velocity_fraction * min_i(velocity_limit_i / |z_i|) with z = dq/dphi the self-motion
+        of the last step (inf before the first): small near singular poses.
+        """
+        return self._rate_cap
 
     # helpers ---------------------------------------------------------------------
 
@@ -737,7 +767,7 @@ class SwivelController:
         """
         gains, dt = self.gains, self.dt
         w = gains.swivel_command_bandwidth
-        vmax, amax = gains.swivel_rate_limit, gains.swivel_command_acceleration
+        vmax, amax = min(gains.swivel_rate_limit, self._rate_cap), gains.swivel_command_acceleration
         p0, v0 = self._phi_cmd, self._phi_cmd_dot
         # the target's rate, differenced, clipped to the rate limit and low-passed (20 ms):
         # fed forward so that a moving target is followed without the model's ramp lag
@@ -1009,4 +1039,8 @@ class SwivelController:
         if not math.isfinite(float(sol.sum())) or np.abs(sol[:, 1]).max() > \
                 self.max_self_motion_gain:
             return None
+        # the self-motion's joint rates z phi' must stay within the velocity limits: cap the
+        # command rate of the next step at velocity_fraction of the tightest joint
+        zabs = np.abs(sol[:, 1])
+        self._rate_cap = self.velocity_fraction * float((self._vlim / (zabs + 1e-9)).min())
         return sol[:, 0]

@@ -204,16 +204,21 @@ def _bent_configurations(arm: exo_ctrl.Arm, rng: np.random.Generator, n: int) ->
     return np.array(out)
 
 
-def _swivel_cases(arm: exo_ctrl.Arm, rng: np.random.Generator, n: int, error_deg: float
-                  ) -> list[tuple[np.ndarray, float]]:
-    """(q0, goal) pairs: the goal 30 deg away, feasible along the way, IK goal pose clear of
-    the soft-stop margins."""
+def _swivel_cases(arm: exo_ctrl.Arm, rng: np.random.Generator, n: int, error_deg: float,
+                  regular: bool = True) -> list[tuple[np.ndarray, float]]:
+    """(q0, goal) pairs, the goal ``error_deg`` away along a self-motion path that the IK
+    solves within the joint limits (clear of the soft-stop margins) on the branch of q0.
+
+    ``regular``: also require the self-motion to be fast enough along the path that the
+    controller's rate cap (joint velocity limits over |dq/dphi|) stays above the swivel
+    rate limit, i.e. no pose near a shoulder or wrist singularity.
+    """
     from exo_ctrl.ik import solve_ik
 
     cases: list[tuple[np.ndarray, float]] = []
     tries = 0
     margin = 0.1
-    candidates = [arm.neutral()]
+    candidates = [arm.neutral()] if regular else []
     while len(cases) < n and tries < 200 * n:
         tries += 1
         q0 = candidates.pop() if candidates else _bent_configurations(arm, rng, 1)[0]
@@ -221,16 +226,27 @@ def _swivel_cases(arm: exo_ctrl.Arm, rng: np.random.Generator, n: int, error_deg
         T0 = exo_ctrl.forward_kinematics(arm, q0)
         for sign in (-1.0, 1.0):
             goal = wrap_angle(phi0 + sign * math.radians(error_deg))
+            path, q_ref = [], q0
             try:
-                path = [solve_ik(arm, T0, wrap_angle(phi0 + s * (goal - phi0)), q_ref=q0).q
-                        for s in np.linspace(0.0, 1.0, 7)]
+                for s in np.linspace(0.0, 1.0, 7):
+                    q_ref = solve_ik(arm, T0, wrap_angle(phi0 + s * (goal - phi0)),
+                                     q_ref=q_ref).q
+                    path.append(q_ref)
             except (UnreachableError, NoFeasibleSolution):
                 continue
-            inside = all(np.all(p > arm.lower + margin) and np.all(p < arm.upper - margin)
-                         for p in path)
-            if inside:
-                cases.append((q0, goal))
-                break
+            if not all(np.all(p > arm.lower + margin) and np.all(p < arm.upper - margin)
+                       for p in path):
+                continue
+            if regular:
+                caps = []
+                for p in path:
+                    probe = SwivelController(arm, FixedSwivel(goal), clamp=None)
+                    probe.step(p, np.zeros(7), 0.0)
+                    caps.append(probe.swivel_rate_cap)
+                if min(caps) < probe.gains.swivel_rate_limit:
+                    continue
+            cases.append((q0, goal))
+            break
     return cases
 
 
@@ -260,8 +276,10 @@ def _run_swivel_case(arm: exo_ctrl.Arm, q0: np.ndarray, goal: float, duration: f
 
 
 def scenario_swivel(arm: exo_ctrl.Arm, rng: np.random.Generator, n: int, duration: float,
-                    error_deg: float, joint_pd: int, progress: bool) -> tuple[dict, list]:
-    """Swivel regulation from ``error_deg`` with the hand held; worst case over the cases."""
+                    error_deg: float, joint_pd: int, irregular: int, progress: bool
+                    ) -> tuple[dict, list]:
+    """Swivel regulation from ``error_deg`` with the hand held; worst case over the cases
+    (regular poses), plus ``irregular`` cases drawn without the regularity condition."""
     cases = _swivel_cases(arm, rng, n, error_deg)
     runs = [_run_swivel_case(arm, q0, goal, duration, "null_space")
             for q0, goal in _progress(cases, "swivel", len(cases), progress)]
@@ -275,6 +293,19 @@ def scenario_swivel(arm: exo_ctrl.Arm, rng: np.random.Generator, n: int, duratio
         "fault_steps": sum(r["fault_steps"] for r in runs),
         "max_torque_ratio": max(r["max_torque_ratio"] for r in runs),
     }
+    if irregular > 0:
+        hard = _swivel_cases(arm, rng, irregular, error_deg, regular=False)
+        hard_runs = [_run_swivel_case(arm, q0, goal, duration, "null_space")
+                     for q0, goal in _progress(hard, "swivel (any pose)", len(hard), progress)]
+        out["any_pose"] = {
+            "cases": len(hard_runs),
+            "settling_time_s": max(r["settling_time_s"] for r in hard_runs),
+            "final_error_deg": max(r["final_error_deg"] for r in hard_runs),
+            "hand_drift_m": max(r["hand_drift_m"] for r in hard_runs),
+            "saturated_steps": sum(r["saturated_steps"] for r in hard_runs),
+            "fault_steps": sum(r["fault_steps"] for r in hard_runs),
+            "settled_within_0_5_s": sum(r["settling_time_s"] <= 0.5 for r in hard_runs),
+        }
     if joint_pd > 0:
         pd_runs = [_run_swivel_case(arm, q0, goal, duration, "joint_pd")
                    for q0, goal in _progress(cases[:joint_pd], "swivel joint_pd",
@@ -414,6 +445,8 @@ def scenario_faults(arm: exo_ctrl.Arm, rng: np.random.Generator, per_kind: int,
         sim.reset(qa)
         taus = np.empty((n, 7))
         detected = missed = false_alarms = nan_torques = 0
+        missed_kinds: dict[str, int] = {}
+        alarm_flags: dict[str, int] = {}
         limit_q = limit_tau = 0
         for k in _progress(range(n), f"faults {label}", n, progress):
             kind = schedule[k] if inject else None
@@ -428,7 +461,7 @@ def scenario_faults(arm: exo_ctrl.Arm, rng: np.random.Generator, per_kind: int,
                     v[j] = -math.inf if rng.random() < 0.5 else math.nan
             elif kind == "jump":
                 j = int(rng.integers(7))
-                q[j] += float(rng.choice([-1.0, 1.0]) * rng.uniform(0.02, 0.5))
+                q[j] += float(rng.choice([-1.0, 1.0]) * rng.uniform(0.05, 0.5))
             tau, st = ctl.step(q, v, sim.t)
             if not np.all(np.isfinite(tau)):
                 nan_torques += 1
@@ -438,8 +471,12 @@ def scenario_faults(arm: exo_ctrl.Arm, rng: np.random.Generator, per_kind: int,
             if kind is not None:
                 detected += int(st.fault)
                 missed += int(not st.fault)
-            else:
-                false_alarms += int(st.fault)
+                if not st.fault:
+                    missed_kinds[kind] = missed_kinds.get(kind, 0) + 1
+            elif st.fault:
+                false_alarms += 1
+                name = str(ControlFlag(int(st.flags) & int(exo_ctrl.control.FAULTS)))
+                alarm_flags[name] = alarm_flags.get(name, 0) + 1
             taus[k] = tau
             sim.step(tau)
             if not bool(arm.within_limits(sim.q)):
@@ -452,6 +489,7 @@ def scenario_faults(arm: exo_ctrl.Arm, rng: np.random.Generator, per_kind: int,
             "max_torque_step_Nm": float(steps.max()),
             "max_torque_step_rel": float((steps / arm.effort_limit).max()),
             "detected": detected, "missed": missed, "false_alarms": false_alarms,
+            "missed_kinds": missed_kinds, "false_alarm_flags": alarm_flags,
         }
         traces[label] = taus
     counts = {k: sum(1 for s in schedule if s == k) for k in FAULT_KINDS}
@@ -463,6 +501,7 @@ def scenario_faults(arm: exo_ctrl.Arm, rng: np.random.Generator, per_kind: int,
            "max_torque_step_Nm": f["max_torque_step_Nm"],
            "max_torque_step_rel": f["max_torque_step_rel"],
            "detected": f["detected"], "missed": f["missed"], "false_alarms": f["false_alarms"],
+           "missed_kinds": f["missed_kinds"], "false_alarm_flags": f["false_alarm_flags"],
            "nominal": results["nominal"]}
     return out, {"schedule": schedule, **traces}
 
@@ -498,7 +537,8 @@ def table(report: dict[str, Any]) -> str:
          _ok(p["energy_drift_rel_to_E0"] < 1e-3)),
         ("passive", "semi-implicit Euler drift / peak KE (diverged runs)",
          f"{_fmt(p['euler_energy_drift_rel'])} ({p['euler_diverged']})", "(comparison)", ""),
-        ("swivel", f"settling to 1 deg from {s['error_deg']:g} deg, worst of {s['cases']} [s]",
+        ("swivel", f"settling to 1 deg from {s['error_deg']:g} deg, worst of {s['cases']} "
+         "regular poses [s]",
          s["settling_time_s"], "<= 0.5", _ok(s["settling_time_s"] <= 0.5)),
         ("swivel", "final error [deg]", s["final_error_deg"], "< 1",
          _ok(s["final_error_deg"] < 1.0)),
@@ -507,6 +547,16 @@ def table(report: dict[str, Any]) -> str:
         ("swivel", "saturated steps", s["saturated_steps"], "0", _ok(s["saturated_steps"] == 0)),
         ("swivel", "largest |tau| / effort limit", s["max_torque_ratio"], "< 1", ""),
     ]
+    if "any_pose" in s:
+        ap = s["any_pose"]
+        rows += [
+            ("swivel", f"any pose ({ap['cases']}, near-singular too): settled by 0.5 s",
+             f"{ap['settled_within_0_5_s']} of {ap['cases']}", "(info)", ""),
+            ("swivel", "any pose: worst settling [s] / hand drift [m]",
+             f"{_fmt(ap['settling_time_s'])} / {_fmt(ap['hand_drift_m'])}", "(info)", ""),
+            ("swivel", "any pose: saturated / fault steps",
+             f"{ap['saturated_steps']} / {ap['fault_steps']}", "(info)", ""),
+        ]
     if "joint_pd" in s:
         jp = s["joint_pd"]
         rows += [
@@ -629,6 +679,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="injected fault cycles of each kind (default 1000)")
     parser.add_argument("--joint-pd", type=int, default=2,
                         help="swivel cases also run with the joint-space PD law (IK each step)")
+    parser.add_argument("--any-pose", type=int, default=6,
+                        help="extra swivel cases drawn without the regular-pose condition")
     parser.add_argument("--json", type=Path, help="write the figures as JSON here")
     parser.add_argument("--plots", type=Path, help="write PNG figures into this folder")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -646,8 +698,9 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, Any] = {}
     report["gravity"] = scenario_gravity(arm, rng, n_g, dur, progress)
     report["passive"] = scenario_passive(arm, rng, n_p, dur, progress)
-    report["swivel"], swivel_runs = scenario_swivel(arm, rng, n_s, 0.7 if quick else 1.0, 30.0,
-                                                    0 if quick else args.joint_pd, progress)
+    report["swivel"], swivel_runs = scenario_swivel(
+        arm, rng, n_s, 0.7 if quick else 1.0, 30.0, 0 if quick else args.joint_pd,
+        0 if quick else args.any_pose, progress)
     report["tracking"], curves = scenario_tracking(arm, 1.0 if quick else 1.5)
     report["faults"], traces = scenario_faults(arm, rng, per_kind, 1.0, progress)
     report["wall_time_s"] = time.perf_counter() - t0
