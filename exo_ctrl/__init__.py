@@ -123,3 +123,63 @@ __all__ += [
     "reference_swivel_scalar",
 ]
 # --- end manipulability and reference swivel ---
+
+# --- dynamics, swivel controller, simulation (issue 7) ---
+from exo_ctrl.control import (  # noqa: E402
+    ControlFlag,
+    ControllerGains,
+    ControlStatus,
+    EstimatorSwivel,
+    FeasibleSwivelClamp,
+    FixedSwivel,
+    ReferenceSwivel,
+    SwivelContext,
+    SwivelController,
+    SwivelSource,
+    SwivelTrajectory,
+)
+from exo_ctrl.dynamics import (  # noqa: E402
+    FrictionModel,
+    compensation_torque,
+    coriolis_matrix,
+    forward_dynamics,
+    gravity_torque,
+    mass_matrix,
+    mechanical_energy,
+    nonlinear_effects,
+)
+from exo_ctrl.simulation import (  # noqa: E402
+    FixedPose,
+    MinimumJerkPose,
+    SimulationResult,
+    Simulator,
+    WearerModel,
+)
+
+__all__ += [
+    "ControlFlag",
+    "ControlStatus",
+    "ControllerGains",
+    "EstimatorSwivel",
+    "FeasibleSwivelClamp",
+    "FixedPose",
+    "FixedSwivel",
+    "FrictionModel",
+    "MinimumJerkPose",
+    "ReferenceSwivel",
+    "SimulationResult",
+    "Simulator",
+    "SwivelContext",
+    "SwivelController",
+    "SwivelSource",
+    "SwivelTrajectory",
+    "WearerModel",
+    "compensation_torque",
+    "coriolis_matrix",
+    "forward_dynamics",
+    "gravity_torque",
+    "mass_matrix",
+    "mechanical_energy",
+    "nonlinear_effects",
+]
+# --- end dynamics, swivel controller, simulation ---
