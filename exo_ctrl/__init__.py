@@ -230,3 +230,12 @@ __all__ += [
     "nonlinear_effects",
 ]
 # --- end dynamics, swivel controller, simulation ---
+
+# --- feasible swivel intervals and clamping (exo_ctrl.ik.feasible) ---
+from exo_ctrl.ik.feasible import (  # noqa: E402
+    SwivelIntervals,
+    clamp_swivel,
+    feasible_swivel_intervals,
+)
+
+__all__ += ["SwivelIntervals", "clamp_swivel", "feasible_swivel_intervals"]
