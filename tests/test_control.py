@@ -362,3 +362,114 @@ def test_target_fault_holds_last_target_then_releases(arm, rng):
     state["nan"] = False
     _tau, st = ctl.step(q, np.zeros(7), 1.0)
     assert not st.fault and st.phi_target == pytest.approx(goal)
+
+
+# --- sources, clamp and IK in the loop ------------------------------------------------
+
+
+def test_reference_source_is_phi_ref_of_the_measured_wrist(arm, rng):
+    """ReferenceSwivel's target equals reference_swivel (vectorised path) at the FK wrist."""
+    from exo_ctrl.control import ReferenceSwivel
+    from exo_ctrl.estimation.reference import reference_swivel
+
+    Pm = arm.p_world_shoulder + np.array([-0.065, 0.18, 0.18])
+    ctl = SwivelController(arm, ReferenceSwivel.for_arm(arm, Pm), clamp=None)
+    for k, q in enumerate(_bent_configurations(arm, rng, 5)):
+        _tau, st = ctl.step(q, np.zeros(7), float(k))
+        ctl.reset()
+        c = joint_centers(arm, q)
+        expected = reference_swivel(c.shoulder, c.wrist, Pm, arm.upper_arm_length,
+                                    arm.forearm_length, arm.down)
+        assert st.phi_target == pytest.approx(float(expected), abs=1e-12)
+
+
+def test_estimator_source_matches_the_estimator(arm, rng):
+    """EstimatorSwivel passes the measured S, W and the chest to SwivelEstimator (phi_ref part)."""
+    from exo_ctrl.control import EstimatorSwivel
+    from exo_ctrl.estimation.estimator import SwivelEstimator, default_head_target
+    from exo_ctrl.estimation.reference import reference_swivel
+
+    est = SwivelEstimator(default_head_target(), None, arm.upper_arm_length,
+                          arm.forearm_length)
+    p_chest = arm.p_world_shoulder + np.array([0.05, 0.18, -0.10])
+    ctl = SwivelController(arm, EstimatorSwivel(est, p_chest), clamp=None)
+    q = _bent_configurations(arm, rng, 1)[0]
+    _tau, st = ctl.step(q, np.zeros(7), 0.0)
+    c = joint_centers(arm, q)
+    Pm = default_head_target().position(p_chest)
+    expected = reference_swivel(c.shoulder, c.wrist, Pm, arm.upper_arm_length,
+                                arm.forearm_length, arm.down)
+    assert st.phi_target == pytest.approx(float(expected), abs=1e-12)
+    with pytest.raises(InvalidInputError, match="predict_one"):
+        EstimatorSwivel(object(), p_chest)
+    with pytest.raises(InvalidInputError, match="p_world_chest"):
+        EstimatorSwivel(est, [0.0, np.nan, 0.0])
+
+
+def test_feasible_clamp_keeps_the_ik_within_limits(arm, rng):
+    """Clamped swivels solve by IK within the limits on the clamp's branch; feasible ones pass."""
+    from exo_ctrl.control import FeasibleSwivelClamp
+    from exo_ctrl.ik import solve_ik
+
+    clamp = FeasibleSwivelClamp(period=1, margin=0.0)
+    inner = FeasibleSwivelClamp(period=1, margin=0.05)
+    for q in _bent_configurations(arm, rng, 6):
+        T = forward_kinematics(arm, q)
+        phi = float(swivel_angle(arm, q))
+        assert clamp(arm, T, phi, q) == pytest.approx(phi)  # the measured pose is feasible
+        for target in np.linspace(-math.pi, math.pi, 9)[:-1]:
+            out = clamp(arm, T, target, q)
+            sol = solve_ik(arm, T, out, q_ref=q, respect_limits=False)
+            on_branch = [s for s, b in zip(sol.all_solutions, sol.all_branches, strict=True)
+                         if b == clamp.branch]
+            assert on_branch and bool(arm.within_limits(on_branch[0], tol=1e-7))
+            out2 = inner(arm, T, target, q)
+            for d in (-0.049, 0.049):
+                sol2 = solve_ik(arm, T, out2 + d, q_ref=q, respect_limits=False)
+                qb = [s for s, b in zip(sol2.all_solutions, sol2.all_branches, strict=True)
+                      if b == inner.branch]
+                assert qb and bool(arm.within_limits(qb[0], tol=1e-7))
+    with pytest.raises(InvalidInputError, match="period"):
+        FeasibleSwivelClamp(period=0)
+    with pytest.raises(InvalidInputError, match="margin"):
+        FeasibleSwivelClamp(margin=-1.0)
+
+
+def test_ik_in_the_loop_gives_the_desired_configuration(arm, rng):
+    """With ik='auto', q_desired has the measured hand pose and the commanded swivel."""
+    q = _bent_configurations(arm, rng, 1)[0]
+    ctl = SwivelController(arm, FixedSwivel(float(swivel_angle(arm, q)) - 0.3), ik="auto",
+                           clamp=None)
+    _tau, st = ctl.step(q, np.zeros(7), 0.0)
+    assert st.q_desired is not None
+    np.testing.assert_allclose(forward_kinematics(arm, st.q_desired), forward_kinematics(arm, q),
+                               atol=1e-9)
+    assert float(swivel_angle(arm, st.q_desired)) == pytest.approx(st.phi_command, abs=1e-9)
+
+
+def test_infeasible_swivel_is_a_target_fault_with_real_ik(arm, rng):
+    """A swivel no IK branch can reach within the limits: TARGET_INFEASIBLE, torque g(q)."""
+    from exo_ctrl.ik.feasible import feasible_swivel_intervals
+
+    q = _bent_configurations(arm, rng, 1)[0]
+    iv = feasible_swivel_intervals(arm, forward_kinematics(arm, q))
+    grid = np.linspace(-math.pi, math.pi, 721)
+    infeasible = [p for p in grid if not any(iv.contains(p, b) for b in iv.intervals)]
+    assert infeasible
+    ctl = SwivelController(arm, FixedSwivel(0.0), ik="auto", clamp=None)
+    ctl._shape = lambda target: (infeasible[0], 0.0, 0.0, False)  # command it in one step
+    tau, st = ctl.step(q, np.zeros(7), 0.0)
+    assert st.flags & ControlFlag.TARGET_INFEASIBLE and st.q_desired is None
+    np.testing.assert_allclose(tau, dy.gravity_torque(arm, q), atol=1e-10)
+
+
+def test_joint_pd_law_also_regulates_the_swivel(arm):
+    """The joint-space PD comparison law reaches the goal swivel with the hand held."""
+    q0 = arm.neutral()
+    goal = float(swivel_angle(arm, q0)) - math.radians(20.0)
+    T0 = forward_kinematics(arm, q0)
+    sim = Simulator(arm, wearer=WearerModel(FixedPose(T0)))
+    sim.reset(q0)
+    ctl = SwivelController(arm, FixedSwivel(goal), law="joint_pd", ik="auto", clamp=None)
+    res = sim.run(ctl.step, 0.6)
+    assert abs(wrap_angle(float(swivel_angle(arm, res.q[-1])) - goal)) < math.radians(1.0)
