@@ -640,7 +640,8 @@ def write_plots(directory: Path, swivel_runs: list, curves: dict, traces: dict) 
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 4))
     for name, c in curves.items():
-        ax.plot(c["t"], np.degrees(c["phi"]), label=f"swivel ({name})")
+        label = "swivel controller" if name == "swivel" else name.replace("_", " ")
+        ax.plot(c["t"], np.degrees(c["phi"]), label=f"measured swivel, {label}")
     ax.plot(curves["swivel"]["t"], np.degrees(curves["swivel"]["phi_ref"]), "k--",
             label="phi_ref")
     ax.set(xlabel="t [s]", ylabel="[deg]", title="Reaching: swivel vs phi_ref")

@@ -473,3 +473,19 @@ def test_joint_pd_law_also_regulates_the_swivel(arm):
     ctl = SwivelController(arm, FixedSwivel(goal), law="joint_pd", ik="auto", clamp=None)
     res = sim.run(ctl.step, 0.6)
     assert abs(wrap_angle(float(swivel_angle(arm, res.q[-1])) - goal)) < math.radians(1.0)
+
+
+def test_feasible_clamp_raises_when_the_branch_has_no_feasible_swivel(arm):
+    """Elbow beyond its limit (accepted within the range tolerance): the clamp raises, flagged."""
+    from exo_ctrl.control import FeasibleSwivelClamp, ReferenceSwivel
+
+    q = arm.neutral().copy()
+    q[3] = arm.upper[3] + 0.05  # theta4 is set by the hand pose: no swivel fixes it
+    clamp = FeasibleSwivelClamp()
+    with pytest.raises(NoFeasibleSolution):
+        clamp(arm, forward_kinematics(arm, q), 0.0, q)
+    ctl = SwivelController(arm, FixedSwivel(0.0), clamp=FeasibleSwivelClamp())
+    _tau, st = ctl.step(q, np.zeros(7), 0.0)
+    assert st.flags & ControlFlag.TARGET_INFEASIBLE
+    with pytest.raises(InvalidInputError, match="p_world_target"):
+        ReferenceSwivel((0.0, np.inf, 0.0), 0.3, 0.28)

@@ -179,3 +179,9 @@ def test_divergence_raises_solver_error(arm):
     sim.reset(arm.neutral())
     with pytest.raises(SolverError, match="diverged"):
         sim.step(np.full(7, 1e300))
+
+
+def test_fixed_pose_rejects_a_non_rigid_transform():
+    """FixedPose validates its pose: a scaled rotation raises InvalidInputError."""
+    with pytest.raises(InvalidInputError, match="orthonormal"):
+        FixedPose(np.diag([2.0, 1.0, 1.0, 1.0]))
