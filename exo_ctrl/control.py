@@ -12,8 +12,10 @@ background (Section 4.3). One :meth:`SwivelController.step` at 1 kHz does:
    inverted) and its rate;
 3. the target swivel from a pluggable :class:`SwivelSource` (fixed, a function
    of time, phi_ref of Eqs 26-28 from a head target, or a fitted phi_fin
-   estimator), clamped into the feasible swivel interval of the current hand
-   pose and rate-limited;
+   estimator), clamped into the feasible swivel arcs of the current hand pose
+   and IK branch, and shaped by a critically damped second-order reference
+   model with rate and acceleration limits (the rate also capped so that the
+   self-motion's joint rates stay within the velocity limits);
 4. optionally the closed-form IK at the commanded swivel with q_ref = q (the
    desired configuration; its failure marks the target infeasible). The
    null-space law below needs no IK: its desired self-motion comes in closed
@@ -32,7 +34,8 @@ joint rates to (hand twist, swivel rate); its inverse gives the self-motion
 direction z (J z = 0, J_phi z = 1) and a right inverse J# of J. The
 controller asks for the joint acceleration
 
-    a_des = z s + J# (-dJ/dt v),   s = k_p (phi_cmd - phi) + k_d (dphi_cmd - dphi),
+    a_des = z s + J# (-dJ/dt v),
+    s = d2phi_cmd + k_p (phi_cmd - phi) + k_d (dphi_cmd - dphi)  (|s| limited),
 
 and applies tau = M(q) a_des + g(q) + C(q, v) v + tau_f(v). The swivel part
 M z s lies in the dynamically consistent null space of the hand: M^-1 (M z s)
@@ -50,9 +53,10 @@ Faults. The controller never returns a non-finite torque. When the input is
 unusable (a NaN or inf in q, v or t, q outside the joint range by more than
 ``range_tolerance``, |v| above ``velocity_margin`` times the velocity limit,
 or a jump |q - q_last_valid| larger than ``jump_margin`` times the velocity
-limit times the elapsed periods), it holds the last safe command, fading it
-with time constant ``fade_time`` toward gravity compensation at the last valid
-q, and sets the fault bits and HOLDING in the status. When the target is
+limit times the periods since the last valid sample, so that a persistent
+offset is accepted once that much time has passed), it holds the last safe
+command, fading it with time constant ``fade_time`` toward gravity compensation
+at the last valid q, and sets the fault bits and HOLDING in the status. When the target is
 unusable (the source raises or returns a non-finite value, the clamp or the IK
 finds the pose unreachable or no swivel within the limits), the controller keeps
 pulling toward the last valid target with a gain fading over ``fade_time``, then
@@ -565,7 +569,9 @@ class SwivelController:
         jump_margin: Factor on velocity_limit * dt of the largest accepted change of q.
         velocity_margin: Factor on the velocity limit of the largest accepted |v|.
         range_tolerance: How far outside the joint limits q is still accepted [rad].
-        fade_time: Time constant of the held command's fade to gravity compensation [s].
+        fade_time: Time constant [s] of the held command's fade to gravity compensation
+            (input faults) and of the fading pull toward the last valid target (target
+            faults).
 
     Raises:
         InvalidInputError: A bad law, dt, margin, or an IK-less "joint_pd" controller.
