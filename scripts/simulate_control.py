@@ -9,8 +9,9 @@ Scenarios (issue 7), all on the UL-EXO7 simulated with ABA and RK4 at 1 kHz:
 - swivel: regulation from a 30 deg swivel error with the hand held in place by the
   wearer model (settling to 1 deg, final error, hand drift, saturation), the
   null-space law and, with --joint-pd, the joint-space PD law for comparison;
-- tracking: a reaching motion of the hand (minimum jerk) with the swivel target
-  phi_ref toward a head target (Eqs 26-28, 38), against compensation only;
+- tracking: a reaching motion of the hand (minimum jerk) with the estimated swivel
+  phi_fin of a SwivelEstimator (Eq. 24; unfitted by default, i.e. phi_ref toward
+  the default head target, Eqs 26-28, 38), against compensation only;
 - faults: a campaign of injected faults (NaN/inf inputs, impossible jumps,
   non-finite and infeasible/unreachable targets) during reaching motions:
   NaN torques, limit violations, the largest torque step.
@@ -38,6 +39,7 @@ import exo_ctrl  # noqa: E402
 from exo_ctrl import dynamics as dy  # noqa: E402
 from exo_ctrl.control import (  # noqa: E402
     ControlFlag,
+    EstimatorSwivel,
     FeasibleSwivelClamp,
     FixedSwivel,
     ReferenceSwivel,
@@ -331,16 +333,30 @@ def _interaction(res: Any) -> tuple[float, float]:
     return float(np.linalg.norm(f, axis=1).mean()), energy
 
 
-def scenario_tracking(arm: exo_ctrl.Arm, duration: float) -> tuple[dict, dict]:
-    """A reaching motion with the phi_ref source vs compensation only."""
-    from exo_ctrl.estimation.reference import reference_swivel
+def default_estimator(arm: exo_ctrl.Arm) -> Any:
+    """The unfitted swivel estimator (Eq. 24 with delta_phi = 0, default Po) for ``arm``."""
+    from exo_ctrl.estimation.estimator import SwivelEstimator
+    from exo_ctrl.estimation.reference import HeadTarget
 
+    return SwivelEstimator(HeadTarget(PO_BACK, PO_UP), None, arm.upper_arm_length,
+                           arm.forearm_length, tuple(arm.down.tolist()), arm.side)
+
+
+def scenario_tracking(arm: exo_ctrl.Arm, duration: float, estimator: Any = None
+                      ) -> tuple[dict, dict]:
+    """A reaching motion with the estimated swivel (EstimatorSwivel) vs compensation only.
+
+    The error is |measured swivel - the estimator's phi_fin at the measured state|.
+    """
     qa, Ta, Tb = reaching_motion(arm)
     traj = MinimumJerkPose(Ta, Tb, t_start=0.2, duration=duration)
     total = duration + 0.6
-    Pm = head_target(arm)
-    source = ReferenceSwivel.for_arm(arm, Pm)
-    out: dict[str, Any] = {"duration_s": duration}
+    est = default_estimator(arm) if estimator is None else estimator
+    p_chest = tuple((arm.p_world_shoulder + P_SHOULDER_CHEST).tolist())
+    source = EstimatorSwivel(est, p_chest)
+    out: dict[str, Any] = {"duration_s": duration,
+                           "estimator": "default (phi_ref, unfitted Po)" if estimator is None
+                           else "fitted (--estimator)"}
     curves: dict[str, Any] = {}
     data = arm.create_data()
     for name, make in (("swivel", lambda: SwivelController(arm, source).step),
@@ -351,9 +367,9 @@ def scenario_tracking(arm: exo_ctrl.Arm, duration: float) -> tuple[dict, dict]:
         res = sim.run(make(), total)
         c = exo_ctrl.joint_centers(arm, res.q)
         phi = np.asarray(exo_ctrl.swivel_angle(arm, res.q))
-        phi_ref = np.asarray(reference_swivel(c.shoulder, c.wrist, Pm, arm.upper_arm_length,
-                                              arm.forearm_length, arm.down))
-        err = swivel_error_deg(phi, phi_ref)
+        phi_est = np.array([est.predict_one(tuple(ps), tuple(pw), p_chest, *qk[4:7])
+                            for ps, pw, qk in zip(c.shoulder, c.wrist, res.q, strict=True)])
+        err = swivel_error_deg(phi, phi_est)
         hand_err = np.array([np.linalg.norm(res.p_world_hand[k] - traj(res.t[k])[0][:3, 3])
                              for k in range(len(res.t))])
         force, energy = _interaction(res)
@@ -369,7 +385,7 @@ def scenario_tracking(arm: exo_ctrl.Arm, duration: float) -> tuple[dict, dict]:
             out.update(rec)
         else:
             out["compensation_only"] = rec
-        curves[name] = {"t": res.t, "phi": phi, "phi_ref": phi_ref}
+        curves[name] = {"t": res.t, "phi": phi, "phi_ref": phi_est}
     return out, curves
 
 
@@ -568,9 +584,9 @@ def table(report: dict[str, Any]) -> str:
         ]
     co = tr["compensation_only"]
     rows += [
-        ("tracking", "swivel - phi_ref RMS during reaching [deg]", tr["swivel_rms_deg"], "",
-         ""),
-        ("tracking", "swivel - phi_ref max [deg]", tr["swivel_max_deg"], "", ""),
+        ("tracking", "swivel - estimate (phi_fin) RMS during reaching [deg]",
+         tr["swivel_rms_deg"], "", ""),
+        ("tracking", "swivel - estimate max [deg]", tr["swivel_max_deg"], "", ""),
         ("tracking", "  compensation only: RMS / max [deg]",
          f"{_fmt(co['swivel_rms_deg'])} / {_fmt(co['swivel_max_deg'])}", "(baseline)", ""),
         ("tracking", "hand lag behind the wearer's target, max [m]", tr["hand_error_max_m"],
@@ -643,8 +659,8 @@ def write_plots(directory: Path, swivel_runs: list, curves: dict, traces: dict) 
         label = "swivel controller" if name == "swivel" else name.replace("_", " ")
         ax.plot(c["t"], np.degrees(c["phi"]), label=f"measured swivel, {label}")
     ax.plot(curves["swivel"]["t"], np.degrees(curves["swivel"]["phi_ref"]), "k--",
-            label="phi_ref")
-    ax.set(xlabel="t [s]", ylabel="[deg]", title="Reaching: swivel vs phi_ref")
+            label="estimated swivel (phi_fin)")
+    ax.set(xlabel="t [s]", ylabel="[deg]", title="Reaching: measured vs estimated swivel")
     ax.legend()
     paths.append(directory / "tracking.png")
     fig.savefig(paths[-1], dpi=120, bbox_inches="tight")
@@ -682,6 +698,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="swivel cases also run with the joint-space PD law (IK each step)")
     parser.add_argument("--any-pose", type=int, default=6,
                         help="extra swivel cases drawn without the regular-pose condition")
+    parser.add_argument("--estimator", type=Path,
+                        help="a saved SwivelEstimator JSON for the tracking scenario (its world "
+                        "frame must be the arm's: x forward, y left, z up, origin at the "
+                        "shoulder's world frame); default: unfitted, phi_fin = phi_ref")
     parser.add_argument("--json", type=Path, help="write the figures as JSON here")
     parser.add_argument("--plots", type=Path, help="write PNG figures into this folder")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -702,7 +722,12 @@ def main(argv: list[str] | None = None) -> int:
     report["swivel"], swivel_runs = scenario_swivel(
         arm, rng, n_s, 0.7 if quick else 1.0, 30.0, 0 if quick else args.joint_pd,
         0 if quick else args.any_pose, progress)
-    report["tracking"], curves = scenario_tracking(arm, 1.0 if quick else 1.5)
+    estimator = None
+    if args.estimator is not None:
+        from exo_ctrl.estimation.estimator import SwivelEstimator
+
+        estimator = SwivelEstimator.load(args.estimator)
+    report["tracking"], curves = scenario_tracking(arm, 1.0 if quick else 1.5, estimator)
     report["faults"], traces = scenario_faults(arm, rng, per_kind, 1.0, progress)
     report["wall_time_s"] = time.perf_counter() - t0
     print(table(report))
