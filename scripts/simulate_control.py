@@ -272,6 +272,7 @@ def _run_swivel_case(arm: exo_ctrl.Arm, q0: np.ndarray, goal: float, duration: f
         "hand_drift_m": float(np.linalg.norm(res.p_world_hand - T0[:3, 3], axis=1).max()),
         "saturated_steps": int(np.count_nonzero(flags & int(ControlFlag.SATURATED))),
         "soft_stop_steps": int(np.count_nonzero(flags & int(ControlFlag.SOFT_STOP))),
+        "clamped_at_end": bool(flags[-1] & int(ControlFlag.CLAMPED)),
         "fault_steps": int(np.count_nonzero(flags & int(exo_ctrl.control.FAULTS))),
         "max_torque_ratio": float((np.abs(res.tau) / arm.effort_limit).max()),
     }
@@ -307,6 +308,7 @@ def scenario_swivel(arm: exo_ctrl.Arm, rng: np.random.Generator, n: int, duratio
             "saturated_steps": sum(r["saturated_steps"] for r in hard_runs),
             "fault_steps": sum(r["fault_steps"] for r in hard_runs),
             "settled_within_0_5_s": sum(r["settling_time_s"] <= 0.5 for r in hard_runs),
+            "clamped_cases": sum(r["clamped_at_end"] for r in hard_runs),
         }
     if joint_pd > 0:
         pd_runs = [_run_swivel_case(arm, q0, goal, duration, "joint_pd")
@@ -570,6 +572,8 @@ def table(report: dict[str, Any]) -> str:
              f"{ap['settled_within_0_5_s']} of {ap['cases']}", "(info)", ""),
             ("swivel", "any pose: worst settling [s] / hand drift [m]",
              f"{_fmt(ap['settling_time_s'])} / {_fmt(ap['hand_drift_m'])}", "(info)", ""),
+            ("swivel", "any pose: goal clamped (across a branch merge or limit)",
+             ap["clamped_cases"], "(info)", ""),
             ("swivel", "any pose: saturated / fault steps",
              f"{ap['saturated_steps']} / {ap['fault_steps']}", "(info)", ""),
         ]
@@ -696,7 +700,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="injected fault cycles of each kind (default 1000)")
     parser.add_argument("--joint-pd", type=int, default=2,
                         help="swivel cases also run with the joint-space PD law (IK each step)")
-    parser.add_argument("--any-pose", type=int, default=6,
+    parser.add_argument("--any-pose", type=int, default=12,
                         help="extra swivel cases drawn without the regular-pose condition")
     parser.add_argument("--estimator", type=Path,
                         help="a saved SwivelEstimator JSON for the tracking scenario (its world "
