@@ -449,7 +449,10 @@ class FeasibleSwivelClamp:
 
     The arcs are shrunk by ``margin`` at both ends: an arc ends where a joint reaches a
     limit or where two IK branches merge, and a branch merge is a singularity of the
-    self-motion (joint rates per unit swivel rate grow without bound there).
+    self-motion (joint rates per unit swivel rate grow without bound there). The swivel
+    therefore stays on the arm's current branch: a target beyond a merge is held
+    ``margin`` short of it (CLAMPED in the status) rather than driven through the
+    singular configuration.
 
     Args:
         period: Calls between refreshes, >= 1.
