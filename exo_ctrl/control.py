@@ -845,6 +845,7 @@ class SwivelController:
         try:
             qa = np.array(q, dtype=np.float64)
             va = np.array(v, dtype=np.float64)
+            qa.setflags(write=False)  # handed to the swivel source (SwivelContext.q)
         except (TypeError, ValueError) as err:
             raise InvalidInputError(f"q and v must be numeric sequences of 7, got {q!r}, {v!r}",
                                     name="q", value=q) from err
