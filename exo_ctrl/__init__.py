@@ -2,12 +2,61 @@
 
 Built on Pinocchio, after Kim & Rosen, "Predicting redundancy of a 7 DOF upper
 limb exoskeleton toward improved transparency between human and robot" (J Intell
-Robot Syst, 2015).
+Robot Syst, 2015). The controller's data path is the package layout: arm (model,
+FK, swivel geometry) -> estimation (reference swivel, wrist offset) -> ik (closed
+form, feasible arcs) -> dynamics -> control -> simulation; mocap feeds the
+estimator with real recordings and viz draws all of it.
 """
 
 from __future__ import annotations
 
-from exo_ctrl.arm import UL_EXO7_JOINTS, Arm, embedded_urdf_path, load_arm
+from exo_ctrl.arm import (
+    UL_EXO7_JOINTS,
+    Arm,
+    embedded_urdf_path,
+    load_arm,
+)
+from exo_ctrl.control import (
+    ControlFlag,
+    ControllerGains,
+    ControlStatus,
+    EstimatorSwivel,
+    FeasibleSwivelClamp,
+    FixedSwivel,
+    ReferenceSwivel,
+    SwivelContext,
+    SwivelController,
+    SwivelSource,
+    SwivelTrajectory,
+)
+from exo_ctrl.dynamics import (
+    FrictionModel,
+    compensation_torque,
+    coriolis_matrix,
+    forward_dynamics,
+    gravity_torque,
+    mass_matrix,
+    mechanical_energy,
+    nonlinear_effects,
+)
+from exo_ctrl.estimation.estimator import SwivelEstimator
+from exo_ctrl.estimation.orientation import (
+    OrientationOffset,
+    WristRange,
+    availability,
+    fit_orientation_offset,
+    fit_weights,
+)
+from exo_ctrl.estimation.reference import (
+    HeadTarget,
+    HeadTargetFit,
+    ReferenceFlag,
+    chest_rotation,
+    fit_head_target,
+    reference_swivel,
+    reference_swivel_numeric,
+    reference_swivel_scalar,
+)
 from exo_ctrl.exceptions import (
     DataFormatError,
     ExoCtrlError,
@@ -20,13 +69,15 @@ from exo_ctrl.exceptions import (
     NameNotFound,
     NoFeasibleSolution,
     NotSRSError,
+    OptionalDependencyError,
     OrientationUnreachableError,
     ParameterFileError,
     SolverError,
     UnreachableError,
     URDFError,
+    ViewerError,
 )
-from exo_ctrl.ik import (
+from exo_ctrl.ik.closed_form import (
     BRANCHES,
     IKFlag,
     IKSolution,
@@ -36,7 +87,47 @@ from exo_ctrl.ik import (
     solve_ik_batch,
     solve_ik_branches_batch,
 )
+from exo_ctrl.ik.feasible import (
+    SwivelIntervals,
+    clamp_swivel,
+    clamp_swivel_batch,
+    feasible_swivel_intervals,
+)
+from exo_ctrl.ik.qp import (
+    QPIKResult,
+    QPIKWorkspace,
+    solve_ik_qp,
+    swivel_jacobian,
+)
 from exo_ctrl.kinematics import JointCenters, forward_kinematics, joint_centers
+from exo_ctrl.manipulability import (
+    Ellipsoid,
+    HumanArm,
+    build_human_arm,
+    lemma1_sigma1,
+    manipulability_ellipsoid,
+)
+from exo_ctrl.mocap.anatomy import (
+    ArmTrajectory,
+    reconstruct_arm,
+    segment_lengths,
+    static_calibration,
+)
+from exo_ctrl.mocap.gaps import fill_gaps
+from exo_ctrl.mocap.human_arm import human_joint_angles, to_arm_frame
+from exo_ctrl.mocap.markers import MarkerSet
+from exo_ctrl.mocap.readers import read_c3d, read_markers, read_vicon_csv
+from exo_ctrl.mocap.rigid import register_cluster
+from exo_ctrl.mocap.score import score_center
+from exo_ctrl.mocap.ue_adl import load_participant_arm
+from exo_ctrl.screenshot import find_chromium, screenshot_page
+from exo_ctrl.simulation import (
+    FixedPose,
+    MinimumJerkPose,
+    SimulationResult,
+    Simulator,
+    WearerModel,
+)
 from exo_ctrl.swivel import (
     ElbowCircle,
     SwivelFlag,
@@ -45,159 +136,118 @@ from exo_ctrl.swivel import (
     swivel_frame,
     swivel_from_points,
 )
+from exo_ctrl.viz import ArmViewer, arm_geometry, page_commands
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Arm",
+    "ArmTrajectory",
+    "ArmViewer",
     "BRANCHES",
+    "ControlFlag",
+    "ControlStatus",
+    "ControllerGains",
+    "DataFormatError",
+    "ElbowCircle",
+    "Ellipsoid",
+    "EstimatorSwivel",
+    "ExoCtrlError",
+    "FeasibleSwivelClamp",
+    "FixedPose",
+    "FixedSwivel",
+    "FrameNotFound",
+    "FrictionModel",
+    "HeadTarget",
+    "HeadTargetFit",
+    "HumanArm",
     "IKFlag",
     "IKSolution",
     "IKStatus",
-    "OrientationUnreachableError",
-    "natural_branch",
-    "solve_ik",
-    "solve_ik_batch",
-    "solve_ik_branches_batch",
-    "UL_EXO7_JOINTS",
-    "Arm",
-    "DataFormatError",
-    "ElbowCircle",
-    "ExoCtrlError",
-    "FrameNotFound",
     "InvalidInputError",
     "JointCenters",
     "JointLimitError",
     "JointNotFound",
     "MarkerMissing",
+    "MarkerSet",
+    "MinimumJerkPose",
     "ModelError",
     "NameNotFound",
     "NoFeasibleSolution",
     "NotSRSError",
+    "OptionalDependencyError",
+    "OrientationOffset",
+    "OrientationUnreachableError",
     "ParameterFileError",
+    "QPIKResult",
+    "QPIKWorkspace",
+    "ReferenceFlag",
+    "ReferenceSwivel",
+    "SimulationResult",
+    "Simulator",
     "SolverError",
+    "SwivelContext",
+    "SwivelController",
+    "SwivelEstimator",
     "SwivelFlag",
+    "SwivelIntervals",
+    "SwivelSource",
+    "SwivelTrajectory",
+    "UL_EXO7_JOINTS",
     "URDFError",
     "UnreachableError",
-    "elbow_circle",
-    "embedded_urdf_path",
-    "forward_kinematics",
-    "joint_centers",
-    "load_arm",
-    "swivel_angle",
-    "swivel_frame",
-    "swivel_from_points",
-]
-
-# --- manipulability and reference swivel (issue 5) ---
-from exo_ctrl.estimation.reference import (  # noqa: E402
-    HeadTarget,
-    HeadTargetFit,
-    ReferenceFlag,
-    chest_rotation,
-    fit_head_target,
-    reference_swivel,
-    reference_swivel_numeric,
-    reference_swivel_scalar,
-)
-from exo_ctrl.manipulability import (  # noqa: E402
-    Ellipsoid,
-    HumanArm,
-    build_human_arm,
-    lemma1_sigma1,
-    manipulability_ellipsoid,
-)
-
-__all__ += [
-    "Ellipsoid",
-    "HeadTarget",
-    "HeadTargetFit",
-    "HumanArm",
-    "ReferenceFlag",
+    "ViewerError",
+    "WearerModel",
+    "WristRange",
+    "arm_geometry",
+    "availability",
     "build_human_arm",
     "chest_rotation",
-    "fit_head_target",
-    "lemma1_sigma1",
-    "manipulability_ellipsoid",
-    "reference_swivel",
-    "reference_swivel_numeric",
-    "reference_swivel_scalar",
-]
-# --- end manipulability and reference swivel ---
-
-# --- meshcat viewer (issue 8) ---
-from exo_ctrl.exceptions import OptionalDependencyError, ViewerError  # noqa: E402
-from exo_ctrl.screenshot import find_chromium, screenshot_page  # noqa: E402
-from exo_ctrl.viz import ArmViewer, arm_geometry, page_commands  # noqa: E402
-
-__all__ += [
-    "ArmViewer",
-    "OptionalDependencyError",
-    "ViewerError",
-    "arm_geometry",
-    "find_chromium",
-    "page_commands",
-    "screenshot_page",
-]
-# --- end meshcat viewer ---
-
-# --- QP IK, the independent check of the closed form (issue 4) ---
-from exo_ctrl.ik.qp import QPIKResult, QPIKWorkspace, solve_ik_qp, swivel_jacobian  # noqa: E402
-
-__all__ += ["QPIKResult", "QPIKWorkspace", "solve_ik_qp", "swivel_jacobian"]
-
-# --- mocap pipeline, delta_phi and the swivel estimator (issue 6) ---
-from exo_ctrl.estimation.estimator import SwivelEstimator  # noqa: E402
-from exo_ctrl.estimation.orientation import (  # noqa: E402
-    OrientationOffset,
-    WristRange,
-    availability,
-    fit_orientation_offset,
-    fit_weights,
-)
-from exo_ctrl.mocap.anatomy import (  # noqa: E402
-    ArmTrajectory,
-    reconstruct_arm,
-    segment_lengths,
-    static_calibration,
-)
-from exo_ctrl.mocap.gaps import fill_gaps  # noqa: E402
-from exo_ctrl.mocap.human_arm import human_joint_angles, to_arm_frame  # noqa: E402
-from exo_ctrl.mocap.markers import MarkerSet  # noqa: E402
-from exo_ctrl.mocap.readers import read_c3d, read_markers, read_vicon_csv  # noqa: E402
-from exo_ctrl.mocap.rigid import register_cluster  # noqa: E402
-from exo_ctrl.mocap.score import score_center  # noqa: E402
-from exo_ctrl.mocap.ue_adl import load_participant_arm  # noqa: E402
-
-__all__ += [
-    "ArmTrajectory",
-    "MarkerSet",
-    "OrientationOffset",
-    "SwivelEstimator",
-    "WristRange",
-    "availability",
+    "clamp_swivel",
+    "clamp_swivel_batch",
+    "compensation_torque",
+    "coriolis_matrix",
+    "elbow_circle",
+    "embedded_urdf_path",
+    "feasible_swivel_intervals",
     "fill_gaps",
+    "find_chromium",
+    "fit_head_target",
     "fit_orientation_offset",
     "fit_weights",
+    "forward_dynamics",
+    "forward_kinematics",
+    "gravity_torque",
     "human_joint_angles",
+    "joint_centers",
+    "lemma1_sigma1",
+    "load_arm",
     "load_participant_arm",
+    "manipulability_ellipsoid",
+    "mass_matrix",
+    "mechanical_energy",
+    "natural_branch",
+    "nonlinear_effects",
+    "page_commands",
     "read_c3d",
     "read_markers",
     "read_vicon_csv",
     "reconstruct_arm",
+    "reference_swivel",
+    "reference_swivel_numeric",
+    "reference_swivel_scalar",
     "register_cluster",
     "score_center",
+    "screenshot_page",
     "segment_lengths",
+    "solve_ik",
+    "solve_ik_batch",
+    "solve_ik_branches_batch",
+    "solve_ik_qp",
     "static_calibration",
+    "swivel_angle",
+    "swivel_frame",
+    "swivel_from_points",
+    "swivel_jacobian",
     "to_arm_frame",
 ]
-# --- end mocap pipeline ---
-
-# --- feasible swivel intervals and clamping (exo_ctrl.ik.feasible) ---
-from exo_ctrl.ik.feasible import (  # noqa: E402
-    SwivelIntervals,
-    clamp_swivel,
-    clamp_swivel_batch,
-    feasible_swivel_intervals,
-)
-
-__all__ += ["SwivelIntervals", "clamp_swivel", "clamp_swivel_batch", "feasible_swivel_intervals"]
