@@ -132,8 +132,10 @@ def joint_table(U: float = UPPER_ARM, L: float = FOREARM) -> list[JointSpec]:
             "wrist_link1",
             (0, 0, -L),
             (0, 0, 1),
-            -85 * d2r,
-            85 * d2r,
+            # From palm forward (0, full supination) through thumb forward (about 100)
+            # to full pronation: covers 99.7 % of the UE-ADL frames (urdf/README.md).
+            -10 * d2r,
+            210 * d2r,
             8.0,
             4.0,
             0.08,

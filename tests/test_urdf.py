@@ -105,7 +105,9 @@ def test_limits_cover_adl_ranges(arm):
     deg = np.pi / 180
     lo, hi = arm.lower, arm.upper
     assert lo[3] <= 0 and hi[3] >= 145 * deg  # elbow flexion 0-150 (hyperextension stop at 0)
-    assert lo[4] <= -80 * deg and hi[4] >= 80 * deg  # pronation / supination 80 each
+    # joint 5 is 0 palm forward (full supination) and 90 deg thumb forward (neutral):
+    # supination 80 and pronation 80 from neutral are 10 .. 170 deg
+    assert lo[4] <= 10 * deg and hi[4] >= 170 * deg
     assert lo[5] <= -70 * deg and hi[5] >= 80 * deg  # wrist extension 70, flexion 80
     assert lo[6] <= -20 * deg and hi[6] >= 30 * deg  # radial 20, ulnar 30
     assert lo[2] <= -70 * deg and hi[2] >= 70 * deg  # humeral rotation
