@@ -60,6 +60,7 @@ import enum
 import math
 import weakref
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -142,32 +143,60 @@ class IKSolution:
     """
 
     q: FloatArray
-    solutions: FloatArray
     branches: tuple[str, ...]
     index: int
-    all_solutions: FloatArray
     all_branches: tuple[str, ...]
     within_limits: tuple[bool, ...]
     flags: tuple[int, ...]
     distance: float
-    p_world_wrist: FloatArray
-    p_world_elbow: FloatArray
+    _rows: tuple = field(repr=False)  # rows of all_solutions, as float sequences
+    _selected: tuple[int, ...] = field(repr=False)  # rows of _rows that form solutions
+    _points: tuple = field(repr=False)  # (W, Pe) as float triples
 
     def __post_init__(self) -> None:
-        for name in ("q", "solutions", "all_solutions", "p_world_wrist", "p_world_elbow"):
-            getattr(self, name).setflags(write=False)
+        self.q.setflags(write=False)
 
     @classmethod
     def _trusted(cls, **fields: object) -> IKSolution:
-        """Build from read-only arrays without the dataclass machinery (the scalar hot path)."""
+        """Build without the dataclass machinery (the scalar hot path); q is read-only."""
         self = object.__new__(cls)
         self.__dict__.update(fields)
         return self
+
+    # The arrays below are built on first access: a control loop that reads only ``q``
+    # does not pay for them (each small numpy array costs about a microsecond).
+
+    @cached_property
+    def all_solutions(self) -> FloatArray:
+        """Every distinct real solution [rad], limits ignored, shape (m, 7)."""
+        return _readonly(np.array(self._rows, dtype=np.float64).reshape(-1, 7))
+
+    @cached_property
+    def solutions(self) -> FloatArray:
+        """The solutions [rad] of ``branches``, shape (k, 7); ``q`` is row ``index``."""
+        if len(self._selected) == len(self._rows):
+            return self.all_solutions
+        return _readonly(self.all_solutions[list(self._selected)])
+
+    @cached_property
+    def p_world_wrist(self) -> FloatArray:
+        """Wrist centre W in the world [m], shape (3,)."""
+        return _readonly(np.array(self._points[0], dtype=np.float64))
+
+    @cached_property
+    def p_world_elbow(self) -> FloatArray:
+        """Elbow centre Pe(phi) of Eq. 6 in the world [m], shape (3,)."""
+        return _readonly(np.array(self._points[1], dtype=np.float64))
 
     @property
     def branch(self) -> str:
         """Label of the commanded solution ``q``."""
         return self.branches[self.index]
+
+
+def _readonly(a: FloatArray) -> FloatArray:
+    a.setflags(write=False)
+    return a
 
 
 # --- per-arm constants ------------------------------------------------------
@@ -653,16 +682,9 @@ def _make_solution_scalar(arm: Arm, c: IKConstants, q: list, valid: list, flags:
         ref = q[nat] if qr is None else qr
         dists = [_wrapped_sq(keep_q[ti], ref) for ti in sel]
         best = dists.index(min(dists))
-    all_q = np.array(keep_q)
-    all_q.setflags(write=False)
-    if len(sel) != len(keep_q):
-        sols = all_q[sel]
-        sols.setflags(write=False)
-    else:
-        sols = all_q
-    points = np.array((W, Pe))
-    points.setflags(write=False)
+    qv = np.array(keep_q[sel[best]])
+    qv.setflags(write=False)
     return IKSolution._trusted(
-        q=sols[best], solutions=sols, branches=tuple(keep_l[t] for t in sel), index=best,
-        all_solutions=all_q, all_branches=tuple(keep_l), within_limits=tuple(keep_w),
-        flags=tuple(keep_f), distance=D, p_world_wrist=points[0], p_world_elbow=points[1])
+        q=qv, branches=tuple([keep_l[t] for t in sel]), index=best,
+        all_branches=tuple(keep_l), within_limits=tuple(keep_w), flags=tuple(keep_f),
+        distance=D, _rows=tuple(keep_q), _selected=tuple(sel), _points=(W, Pe))

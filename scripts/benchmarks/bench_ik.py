@@ -72,6 +72,8 @@ def run(ctx) -> list:
     # --- exo_ctrl scalar -------------------------------------------------------
     t_scalar = _median_over_poses(lambda Ti, p: exo_ctrl.solve_ik(arm, Ti, p), timed,
                                   median_time_us)
+    t_arrays = _median_over_poses(
+        lambda Ti, p: exo_ctrl.solve_ik(arm, Ti, p).all_solutions, timed, median_time_us)
     t_ref = _median_over_poses(
         lambda Ti, p: exo_ctrl.solve_ik(arm, Ti, p, q_ref=q[0]), timed, median_time_us)
     c, k = _scalar_constants(arm)
@@ -127,6 +129,8 @@ def run(ctx) -> list:
 
     rows.append(Row("ik", "solve_ik, one pose, all 8 branches", t_scalar, "us",
                     ctx.ratio(t_scalar), f"<= {GOAL_SCALAR_US:.0f} us", vs(t_scalar)))
+    rows.append(Row("ik", "solve_ik + reading .all_solutions (lazy array)", t_arrays, "us",
+                    ctx.ratio(t_arrays), "", "the arrays of IKSolution are built on access"))
     rows.append(Row("ik", "solve_ik with q_ref", t_ref, "us", ctx.ratio(t_ref), "", vs(t_ref)))
     rows.append(Row("ik", "pin.forwardKinematics, CPU time (reference below)", fk_cpu, "us",
                     ctx.ratio(fk_cpu), "", "process time, best of 5"))
@@ -138,7 +142,7 @@ def run(ctx) -> list:
                     f"{cpu_batch / fk_cpu:.2f} x FK(cpu); at FK = 0.34 us: "
                     f"{1e6 / (cpu_batch / fk_cpu * 0.34):,.0f} poses/s"))
     rows.append(Row("ik", "  of which pure-math core (_scalar.branches)", t_core, "us",
-                    ctx.ratio(t_core), "", "rest: validation + IKSolution arrays"))
+                    ctx.ratio(t_core), "", "rest: input checks, limits, choice, IKSolution"))
     for name, t in ((f"solve_ik_batch N={n_batch}", t_batch),
                     (f"solve_ik_batch N={n_batch}, q_ref (N,7)", t_batch_ref),
                     (f"solve_ik_branches_batch N={n_batch}", t_branches)):
