@@ -503,7 +503,9 @@ def test_branches_are_continuous_in_swivel(any_arm, rng):
     q = arm.neutral()
     T = forward_kinematics(arm, q)
     phi = np.linspace(-np.pi, np.pi, 20001)
-    Q, valid = solve_ik_branches_batch(arm, np.broadcast_to(T, (len(phi), 4, 4)), phi)
+    Q, valid = solve_ik_branches_batch(arm, T, phi)  # one pose, many swivel angles
+    Q2, _ = solve_ik_branches_batch(arm, np.broadcast_to(T, (len(phi), 4, 4)), phi)
+    np.testing.assert_array_equal(Q, Q2)
     assert valid.all()
     steps = np.abs(_wrap(np.diff(Q, axis=0)))
     assert np.percentile(steps.max(axis=2), 99.9) < 0.01

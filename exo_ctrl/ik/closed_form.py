@@ -397,7 +397,8 @@ def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.A
 
     Args:
         arm: The arm.
-        T_world_tool: Tool poses in the world frame, shape (N, 4, 4) or (4, 4).
+        T_world_tool: Tool poses in the world frame, shape (N, 4, 4), or (4, 4): one
+            pose for every swivel angle (a scan of its self-motion).
         swivel: Swivel angles phi [rad] (Eq. 6), scalar or shape (N,).
         q_ref: Values [rad] for joints the pose leaves undetermined (theta1 or theta5 at a
             singularity), shape (7,) or (N, 7); None uses 0.
@@ -438,6 +439,9 @@ def _solve_rows(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
     if not (T.ndim == 3 and T.shape[1:] == (4, 4) and _batch.poses_ok(T)):
         T, _batched = _validate.poses(T_world_tool, "T_world_tool")  # raises the error
     n = T.shape[0]
+    if n == 1 and np.ndim(swivel) == 1 and np.shape(swivel)[0] > 1:
+        n = np.shape(swivel)[0]  # one pose, many swivel angles (a self-motion scan)
+        T = np.broadcast_to(T, (n, 4, 4))
     phi = _swivels(swivel, n)
     qr = _q_ref_rows(q_ref, n)
     return T, phi, qr, ik_constants(arm)
@@ -454,7 +458,8 @@ def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
 
     Args:
         arm: The arm.
-        T_world_tool: Tool poses in the world frame, shape (N, 4, 4) (or (4, 4): N = 1).
+        T_world_tool: Tool poses in the world frame, shape (N, 4, 4), or (4, 4): one
+            pose for every swivel angle.
         swivel: Swivel angles phi [rad] (Eq. 6), scalar or shape (N,).
         q_ref: Reference configurations [rad], shape (7,) or (N, 7), or None.
         respect_limits: Only solutions within the joint limits are candidates.
