@@ -360,7 +360,7 @@ def test_invalid_swivel_and_q_ref_raise(arm):
                  lambda: solve_ik(arm, T, "a"),
                  lambda: solve_ik(arm, T, 0.0, q_ref=np.zeros(6)),
                  lambda: solve_ik(arm, T, 0.0, q_ref=np.full(7, np.nan)),
-                 lambda: solve_ik_batch(arm, T[None], [0.0, 1.0]),
+                 lambda: solve_ik_batch(arm, np.stack([T, T]), [0.0, 1.0, 2.0]),
                  lambda: solve_ik_batch(arm, T[None], [0.0], q_ref=np.zeros((2, 7))),
                  lambda: solve_ik_branches_batch(arm, T[None], [np.inf])):
         with pytest.raises(InvalidInputError):
