@@ -542,3 +542,18 @@ def test_ik_subproblems_match_the_generic_ones(any_arm, rng):
                                                         sh.theta_j[0, s_col]]), 0, atol=1e-9)
         np.testing.assert_allclose(_wrap(Q[i, b, 4:6] - [wr.theta_i[0, w_col],
                                                          wr.theta_j[0, w_col]]), 0, atol=1e-9)
+
+
+def test_parallel_subproblem_axes_raise_model_error(arm):
+    """An arm whose axes 1 and 2 are parallel cannot use the closed form: ModelError."""
+    from dataclasses import replace
+
+    from exo_ctrl.exceptions import ModelError
+    from exo_ctrl.ik import _scalar
+    from exo_ctrl.ik.closed_form import ik_constants
+
+    c = ik_constants(arm)
+    w = np.array(c.w)
+    w[1] = w[0]
+    with pytest.raises(ModelError):
+        _scalar.build(replace(c, w=w))
