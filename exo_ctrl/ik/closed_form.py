@@ -410,6 +410,7 @@ def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.A
 
     Raises:
         InvalidInputError: Bad shapes, non-finite values, non-orthonormal rotations.
+        ModelError: The arm's axes defeat the closed form (parallel axes in a subproblem).
     """
     T, phi, qr, c = _solve_rows(arm, T_world_tool, swivel, q_ref)
     k = _scalar_constants_of(c)
@@ -470,6 +471,7 @@ def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
 
     Raises:
         InvalidInputError: Bad shapes, non-finite values, non-orthonormal rotations.
+        ModelError: The arm's axes defeat the closed form (parallel axes in a subproblem).
     """
     T, phi, qr, c = _solve_rows(arm, T_world_tool, swivel, q_ref)
     k = _scalar_constants_of(c)
@@ -551,6 +553,7 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
             rotation reproduces the pose at this swivel (non-orthogonal shoulder/wrist axes).
         NoFeasibleSolution: Solutions exist but none is within the joint limits; carries,
             per branch, the violated joints and by how much.
+        ModelError: The arm's axes defeat the closed form (parallel axes in a subproblem).
     """
     rows = _fast_pose(T_world_tool)
     if rows is None:
