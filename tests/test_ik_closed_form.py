@@ -557,3 +557,39 @@ def test_parallel_subproblem_axes_raise_model_error(arm):
     w[1] = w[0]
     with pytest.raises(ModelError):
         _scalar.build(replace(c, w=w))
+
+
+@pytest.fixture(scope="module")
+def tilted_arm(tmp_path_factory):
+    """The UL-EXO7 with its upper-arm rotation axis tilted off the upper arm (Pe0 off axis 3)."""
+    src = exo_ctrl.embedded_urdf_path("right").read_text()
+    old = ('<origin xyz="0 0 0" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>\n'
+           '    <limit lower="-1.57079632679"')
+    assert src.count(old) == 1
+    text = src.replace(old, old.replace('<axis xyz="0 0 1"/>', '<axis xyz="0.6 0 0.8"/>'))
+    path = tmp_path_factory.mktemp("tilted") / "ul_exo7_tilted.urdf"
+    path.write_text(text)
+    return exo_ctrl.load_arm(path, joints=exo_ctrl.UL_EXO7_JOINTS, tool_frame="hand")
+
+
+def test_round_trip_with_the_elbow_off_axis_3(tilted_arm, rng):
+    """With Pe0 off axis 3 the shoulder subproblem is solved per elbow branch: the round trip
+    through Pinocchio still recovers q and reproduces T and phi (scalar and batch agree)."""
+    arm = tilted_arm
+    q = arm.random_configurations(20_000, rng)
+    T = forward_kinematics(arm, q)
+    phi = swivel_angle(arm, q)
+    Q, valid = solve_ik_branches_batch(arm, T, phi)
+    err = np.abs(_wrap(Q - q[:, None, :])).max(axis=2).min(axis=1)
+    missed = np.flatnonzero(err > 1e-9)
+    assert np.all(_singular_measure(arm, q[missed]) < 2e-3)
+    ok = valid.reshape(-1)
+    flat = Q.reshape(-1, 7)[ok]
+    dp, dr = _pose_errors(arm, flat, np.repeat(T, 8, axis=0)[ok])
+    assert dp.max() < 1e-10 and dr.max() < 1e-10
+    dphi = np.abs(_wrap(swivel_angle(arm, flat) - np.repeat(phi, 8)[ok]))
+    assert dphi.max() < 1e-10
+    for i in range(50):
+        sol = solve_ik(arm, T[i], phi[i], respect_limits=False)
+        for lab, qs in zip(sol.all_branches, sol.all_solutions, strict=True):
+            np.testing.assert_allclose(qs, Q[i, BRANCHES.index(lab)], atol=1e-9)
