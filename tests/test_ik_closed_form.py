@@ -593,3 +593,29 @@ def test_round_trip_with_the_elbow_off_axis_3(tilted_arm, rng):
         sol = solve_ik(arm, T[i], phi[i], respect_limits=False)
         for lab, qs in zip(sol.all_branches, sol.all_solutions, strict=True):
             np.testing.assert_allclose(qs, Q[i, BRANCHES.index(lab)], atol=1e-9)
+
+
+def test_arbitrary_poses_and_swivels(any_arm):
+    """Random rotations, wrist positions in and out of reach and any swivel: no NaN, and every
+    branch reported valid reproduces T and phi through Pinocchio."""
+    from scipy.spatial.transform import Rotation
+
+    arm = any_arm
+    rng = np.random.default_rng(11)
+    n = 5000
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = Rotation.random(n, random_state=3).as_matrix()
+    T[:, :3, 3] = arm.p_world_shoulder + rng.normal(size=(n, 3)) * 0.3
+    phi = rng.uniform(-4.0, 4.0, n)
+    Q, valid = solve_ik_branches_batch(arm, T, phi)
+    assert np.all(np.isfinite(Q)) and 0.3 < valid.any(axis=1).mean() < 1.0
+    ok = valid.reshape(-1)
+    flat = Q.reshape(-1, 7)[ok]
+    dp, dr = _pose_errors(arm, flat, np.repeat(T, 8, axis=0)[ok])
+    assert dp.max() < 1e-10 and dr.max() < 1e-10
+    dphi = np.abs(_wrap(swivel_angle(arm, flat) - np.repeat(phi, 8)[ok]))
+    assert dphi.max() < 1e-10
+    qb, status = solve_ik_batch(arm, T, phi)
+    assert np.all(np.isfinite(qb))
+    assert set(np.unique(status)) == {IKStatus.OK, IKStatus.UNREACHABLE, IKStatus.LIMITS}
+    assert np.array_equal(status == IKStatus.UNREACHABLE, ~valid.any(axis=1))
