@@ -53,6 +53,45 @@ def _lin(*args: object) -> FloatArray:
     return out
 
 
+def _is_zero(x: object) -> bool:
+    return isinstance(x, float) and x == 0.0
+
+
+def _axpb(x: FloatArray, a: float, b: float, c: FloatArray | float = 0.0) -> FloatArray:
+    """a x + b + c, skipping a = 1, b = 0 and c = 0 (constants of the arm); 0.0 if a = 0."""
+    if a == 0.0:
+        y = b
+    else:
+        y = x if a == 1.0 else (-x if a == -1.0 else x * a)
+        if b != 0.0:
+            y = y + b
+    if not _is_zero(c):
+        y = c + y
+    return y
+
+
+def _sp1_args(c: FloatArray, s: FloatArray, w_ij: float, ay0, ay1, ay2, ax0, ax1, ax2,
+              az0, az1, az2, w_kj: float) -> tuple[FloatArray, FloatArray]:
+    """(y, x) of subproblem 1 for theta3 / theta7 given cos, sin of theta1 / theta5.
+
+    With r = c X + s (wi x wj) + (1 - c) (wi . wj) wi (Rodrigues) dotted into the fixed
+    vectors: y = r . a_y, x = r . a_x - (r . a_z)(wk . wj); terms with a zero constant
+    (w_ij = wi . wj, w_kj = wk . wj) are left out.
+    """
+    y = c * ay0 + s * ay1
+    x = c * ax0 + s * ax1
+    if w_ij != 0.0:
+        u = (1.0 - c) * w_ij
+        y = y + u * ay2
+        x = x + u * ax2
+    if w_kj != 0.0:
+        z = c * az0 + s * az1
+        if w_ij != 0.0:
+            z = z + (1.0 - c) * w_ij * az2
+        x = x - z * w_kj
+    return y, x
+
+
 def _wrap(x: FloatArray, mid: float, general: bool = False) -> FloatArray:
     """x into (mid - pi, mid + pi]; x from atan2, in (-pi, pi], needs one shift at most."""
     if general or abs(mid) >= math.pi:
@@ -210,17 +249,23 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray, *,
     w2d = nw2 * np_ + mw2 * mp_ + kw2 * kp_
     dc = ncr * np_ + mcr * mp_ + kcr * kp_
     dV = nV * np_ + mV * mp_ + kV * kp_
-    al = (w1d - w12 * w2p) / cn12
-    be = (w2p - w12 * w1d) / cn12
+    # Eqs 15-16 (zero constants of axis-aligned arms folded away)
+    al = _axpb(w1d, 1.0 / cn12, -w12 * w2p / cn12)
+    be = _axpb(w1d, -w12 / cn12, w2p / cn12)
     # Eq. 17 as |d x w1|^2 / |w1 x w2|^2 - beta^2: no cancellation near the singular set
-    g2 = (dc * dc + dV * dV) / (cn12 * cn12) - be * be
+    g2 = _axpb(dc * dc + dV * dV, 1.0 / (cn12 * cn12), 0.0)
+    if not _is_zero(be):
+        g2 = g2 - be * be
     sh_ok = g2 >= -_ROOT_TOL
     if extras:
         fl |= np.where(sh_ok & (g2 <= _ROOT_TOL), _SH_FOLD, 0)
     ga = np.where(g2 > _ROOT_TOL, np.sqrt(np.maximum(g2, 0.0)), 0.0)
     gs = _SIGN2 * ga  # (2s, 2e, N)
-    th2 = np.arctan2(al * K1 + gs * K2, al * K3w + gs * K5)
-    th1 = np.arctan2(be * dc + gs * dV, be * (w2d - w12 * w1d) + gs * dc)
+    th2 = np.arctan2(_lin(al, K1, gs, K2), _lin(al, K3w, gs, K5))
+    if _is_zero(be):
+        th1 = np.arctan2(gs * dV, gs * dc)
+    else:
+        th1 = np.arctan2(be * dc + gs * dV, be * _axpb(w1d, -w12, 0.0, w2d) + gs * dc)
     near = np.abs(w1d) > 1.0 - 1e-6
     if np.any(near):
         e_i, n_i = np.nonzero(near)
@@ -240,7 +285,6 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray, *,
             else:
                 fl[e_s, n_s] |= _SH_SING
     c1, s1 = np.cos(th1), np.sin(th1)
-    u1_ = (1.0 - c1) * w12
     a230 = nw2 * n23 + mw2 * m23 + kw2 * k23
     a231 = ncr * n23 + mcr * m23 + kcr * k23
     a232 = nw1 * n23 + mw1 * m23 + kw1 * k23
@@ -250,8 +294,8 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray, *,
     a30 = nw2 * n3y + mw2 * m3y + kw2 * k3y
     a31 = ncr * n3y + mcr * m3y + kcr * k3y
     a32 = nw1 * n3y + mw1 * m3y + kw1 * k3y
-    th3 = np.arctan2(c1 * a230 + s1 * a231 + u1_ * a232,
-                     (c1 * a20 + s1 * a21 + u1_ * a22) - (c1 * a30 + s1 * a31 + u1_ * a32) * w32)
+    th3 = np.arctan2(*_sp1_args(c1, s1, w12, a230, a231, a232, a20, a21, a22, a30, a31, a32,
+                                w32))
     # ---- wrist
     rna, rnb = na * ct4 + nb * st4, nb * ct4 - na * st4
     rma, rmb = ma * ct4 + mb * st4, mb * ct4 - ma * st4
@@ -272,16 +316,21 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray, *,
     w6d = n6 * g70 + m6 * g71 + k6 * g72
     dcw = ncw * g70 + mcw * g71 + kcw * g72
     dVw = nvw * g70 + mvw * g71 + kvw * g72
-    al = (w5d - w56 * w6p) / cn56
-    be = (w6p - w56 * w5d) / cn56
-    g2 = (dcw * dcw + dVw * dVw) / (cn56 * cn56) - be * be
+    al = _axpb(w5d, 1.0 / cn56, -w56 * w6p / cn56)
+    be = _axpb(w5d, -w56 / cn56, w6p / cn56)
+    g2 = _axpb(dcw * dcw + dVw * dVw, 1.0 / (cn56 * cn56), 0.0)
+    if not _is_zero(be):
+        g2 = g2 - be * be
     wr_ok = g2 >= -_ROOT_TOL
     if extras:
         fl |= np.where(wr_ok & (g2 <= _ROOT_TOL), _WR_FOLD, 0)
     ga = np.where(g2 > _ROOT_TOL, np.sqrt(np.maximum(g2, 0.0)), 0.0)
     gs = _SIGN2 * ga
-    th6 = np.arctan2(al * L1 + gs * L2, al * L3w + gs * L5)
-    th5 = np.arctan2(be * dcw + gs * dVw, be * (w6d - w56 * w5d) + gs * dcw)
+    th6 = np.arctan2(_lin(al, L1, gs, L2), _lin(al, L3w, gs, L5))
+    if _is_zero(be):
+        th5 = np.arctan2(gs * dVw, gs * dcw)
+    else:
+        th5 = np.arctan2(be * dcw + gs * dVw, be * _axpb(w5d, -w56, 0.0, w6d) + gs * dcw)
     near = np.abs(w5d) > 1.0 - 1e-6
     if np.any(near):
         e_i, n_i = np.nonzero(near)
@@ -303,9 +352,8 @@ def branches(k: tuple, T: FloatArray, phi: FloatArray, q_def: FloatArray, *,
     b61 = ncw * g60 + mcw * g61 + kcw * g62
     b62 = n5 * g60 + m5 * g61 + k5 * g62
     c5, s5 = np.cos(th5), np.sin(th5)
-    u5_ = (1.0 - c5) * w56
-    th7 = np.arctan2(c5 * b670 + s5 * b671 + u5_ * b672,
-                     (c5 * b60 + s5 * b61 + u5_ * b62) - (c5 * w6d + s5 * dcw + u5_ * w5d) * w76)
+    th7 = np.arctan2(*_sp1_args(c5, s5, w56, b670, b671, b672, b60, b61, b62, w6d, dcw, w5d,
+                                w76))
     ok = in_reach & sh_ok & wr_ok  # (2e, N)
     W = np.stack([Wx, Wy, Wz], axis=-1) if extras else None
     th1 = np.broadcast_to(th1, (2, 2, N))
