@@ -426,8 +426,8 @@ def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.A
     return q, valid
 
 
-#: Poses per vectorised chunk: large enough to amortise numpy's per-call cost, small enough
-#: that the temporaries stay in the CPU cache (the batch is memory-bound otherwise).
+#: Poses per vectorised chunk: large enough to amortise numpy's per-call cost (about 600
+#: calls per chunk), small enough that the temporaries stay in the CPU's L2 cache.
 CHUNK = 8192
 _ZEROS7 = np.zeros(7)
 
@@ -438,7 +438,8 @@ def _solve_rows(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
     if T.shape == (4, 4):
         T = T[None]
     if not (T.ndim == 3 and T.shape[1:] == (4, 4) and _batch.poses_ok(T)):
-        T, _batched = _validate.poses(T_world_tool, "T_world_tool")  # raises the error
+        # the checks of _validate.poses, vectorised above; it raises the precise error
+        T, _batched = _validate.poses(T_world_tool, "T_world_tool")
     n = T.shape[0]
     if n == 1 and np.ndim(swivel) == 1 and np.shape(swivel)[0] > 1:
         n = np.shape(swivel)[0]  # one pose, many swivel angles (a self-motion scan)
@@ -499,7 +500,7 @@ def _fast_pose(T_world_tool: object) -> list | None:
     rows = T_world_tool.tolist()
     r0, r1, r2, r3 = rows
     try:
-        if not math.isfinite(math.fsum(r0) + math.fsum(r1) + math.fsum(r2) + math.fsum(r3)):
+        if not math.isfinite(sum(r0) + sum(r1) + sum(r2) + sum(r3)):
             return None
     except (TypeError, OverflowError):
         return None
