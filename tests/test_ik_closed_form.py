@@ -619,3 +619,21 @@ def test_arbitrary_poses_and_swivels(any_arm):
     assert np.all(np.isfinite(qb))
     assert set(np.unique(status)) == {IKStatus.OK, IKStatus.UNREACHABLE, IKStatus.LIMITS}
     assert np.array_equal(status == IKStatus.UNREACHABLE, ~valid.any(axis=1))
+
+
+def test_left_arm_round_trip_and_natural_branch(left_arm, rng):
+    """The mirrored left UL-EXO7: round trip through Pinocchio, and its natural branch is the
+    branch of its mid-range configuration (mirroring flips the shoulder sign: shoulder+)."""
+    arm = left_arm
+    q = arm.random_configurations(10_000, rng)
+    T = forward_kinematics(arm, q)
+    phi = swivel_angle(arm, q)
+    Q, valid = solve_ik_branches_batch(arm, T, phi)
+    assert valid.all()
+    err = np.abs(_wrap(Q - q[:, None, :])).max(axis=2).min(axis=1)
+    assert np.all(_singular_measure(arm, q[err > 1e-9]) < 2e-3)
+    dp, dr = _pose_errors(arm, Q.reshape(-1, 7), np.repeat(T, 8, axis=0))
+    assert dp.max() < 1e-10 and dr.max() < 1e-10
+    qm = arm.neutral()
+    sol = solve_ik(arm, forward_kinematics(arm, qm), float(swivel_angle(arm, qm)))
+    assert sol.branch == natural_branch(arm) == "shoulder+ elbow+ wrist+"
