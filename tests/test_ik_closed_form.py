@@ -622,8 +622,8 @@ def test_arbitrary_poses_and_swivels(any_arm):
 
 
 def test_left_arm_round_trip_and_natural_branch(left_arm, rng):
-    """The mirrored left UL-EXO7: round trip through Pinocchio, and its natural branch is the
-    branch of its mid-range configuration (mirroring flips the shoulder sign: shoulder+)."""
+    """The mirrored left UL-EXO7: round trip through Pinocchio; its natural branch is the
+    branch of its mid-range configuration, with |theta6| < pi/2 and theta4 in [0, pi]."""
     arm = left_arm
     q = arm.random_configurations(10_000, rng)
     T = forward_kinematics(arm, q)
@@ -636,4 +636,7 @@ def test_left_arm_round_trip_and_natural_branch(left_arm, rng):
     assert dp.max() < 1e-10 and dr.max() < 1e-10
     qm = arm.neutral()
     sol = solve_ik(arm, forward_kinematics(arm, qm), float(swivel_angle(arm, qm)))
-    assert sol.branch == natural_branch(arm) == "shoulder+ elbow+ wrist+"
+    assert sol.branch == natural_branch(arm)
+    nat = Q[:, BRANCHES.index(natural_branch(arm))]
+    assert np.all(np.abs(nat[:, 5]) <= np.pi / 2 + 1e-9)  # wrist flexion within +-90 deg
+    assert np.all((nat[:, 3] >= -1e-9) & (nat[:, 3] <= np.pi + 1e-9))  # elbow flexes forward
