@@ -360,7 +360,7 @@ def test_invalid_swivel_and_q_ref_raise(arm):
                  lambda: solve_ik(arm, T, "a"),
                  lambda: solve_ik(arm, T, 0.0, q_ref=np.zeros(6)),
                  lambda: solve_ik(arm, T, 0.0, q_ref=np.full(7, np.nan)),
-                 lambda: solve_ik_batch(arm, T[None], [0.0, 1.0]),
+                 lambda: solve_ik_batch(arm, np.stack([T, T]), [0.0, 1.0, 2.0]),
                  lambda: solve_ik_batch(arm, T[None], [0.0], q_ref=np.zeros((2, 7))),
                  lambda: solve_ik_branches_batch(arm, T[None], [np.inf])):
         with pytest.raises(InvalidInputError):
@@ -503,7 +503,9 @@ def test_branches_are_continuous_in_swivel(any_arm, rng):
     q = arm.neutral()
     T = forward_kinematics(arm, q)
     phi = np.linspace(-np.pi, np.pi, 20001)
-    Q, valid = solve_ik_branches_batch(arm, np.broadcast_to(T, (len(phi), 4, 4)), phi)
+    Q, valid = solve_ik_branches_batch(arm, T, phi)  # one pose, many swivel angles
+    Q2, _ = solve_ik_branches_batch(arm, np.broadcast_to(T, (len(phi), 4, 4)), phi)
+    np.testing.assert_array_equal(Q, Q2)
     assert valid.all()
     steps = np.abs(_wrap(np.diff(Q, axis=0)))
     assert np.percentile(steps.max(axis=2), 99.9) < 0.01
@@ -540,3 +542,101 @@ def test_ik_subproblems_match_the_generic_ones(any_arm, rng):
                                                         sh.theta_j[0, s_col]]), 0, atol=1e-9)
         np.testing.assert_allclose(_wrap(Q[i, b, 4:6] - [wr.theta_i[0, w_col],
                                                          wr.theta_j[0, w_col]]), 0, atol=1e-9)
+
+
+def test_parallel_subproblem_axes_raise_model_error(arm):
+    """An arm whose axes 1 and 2 are parallel cannot use the closed form: ModelError."""
+    from dataclasses import replace
+
+    from exo_ctrl.exceptions import ModelError
+    from exo_ctrl.ik import _scalar
+    from exo_ctrl.ik.closed_form import ik_constants
+
+    c = ik_constants(arm)
+    w = np.array(c.w)
+    w[1] = w[0]
+    with pytest.raises(ModelError):
+        _scalar.build(replace(c, w=w))
+
+
+@pytest.fixture(scope="module")
+def tilted_arm(tmp_path_factory):
+    """The UL-EXO7 with its upper-arm rotation axis tilted off the upper arm (Pe0 off axis 3)."""
+    src = exo_ctrl.embedded_urdf_path("right").read_text()
+    old = ('<origin xyz="0 0 0" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>\n'
+           '    <limit lower="-1.57079632679"')
+    assert src.count(old) == 1
+    text = src.replace(old, old.replace('<axis xyz="0 0 1"/>', '<axis xyz="0.6 0 0.8"/>'))
+    path = tmp_path_factory.mktemp("tilted") / "ul_exo7_tilted.urdf"
+    path.write_text(text)
+    return exo_ctrl.load_arm(path, joints=exo_ctrl.UL_EXO7_JOINTS, tool_frame="hand")
+
+
+def test_round_trip_with_the_elbow_off_axis_3(tilted_arm, rng):
+    """With Pe0 off axis 3 the shoulder subproblem is solved per elbow branch: the round trip
+    through Pinocchio still recovers q and reproduces T and phi (scalar and batch agree)."""
+    arm = tilted_arm
+    q = arm.random_configurations(20_000, rng)
+    T = forward_kinematics(arm, q)
+    phi = swivel_angle(arm, q)
+    Q, valid = solve_ik_branches_batch(arm, T, phi)
+    err = np.abs(_wrap(Q - q[:, None, :])).max(axis=2).min(axis=1)
+    missed = np.flatnonzero(err > 1e-9)
+    assert np.all(_singular_measure(arm, q[missed]) < 2e-3)
+    ok = valid.reshape(-1)
+    flat = Q.reshape(-1, 7)[ok]
+    dp, dr = _pose_errors(arm, flat, np.repeat(T, 8, axis=0)[ok])
+    assert dp.max() < 1e-10 and dr.max() < 1e-10
+    dphi = np.abs(_wrap(swivel_angle(arm, flat) - np.repeat(phi, 8)[ok]))
+    assert dphi.max() < 1e-10
+    for i in range(50):
+        sol = solve_ik(arm, T[i], phi[i], respect_limits=False)
+        for lab, qs in zip(sol.all_branches, sol.all_solutions, strict=True):
+            np.testing.assert_allclose(qs, Q[i, BRANCHES.index(lab)], atol=1e-9)
+
+
+def test_arbitrary_poses_and_swivels(any_arm):
+    """Random rotations, wrist positions in and out of reach and any swivel: no NaN, and every
+    branch reported valid reproduces T and phi through Pinocchio."""
+    from scipy.spatial.transform import Rotation
+
+    arm = any_arm
+    rng = np.random.default_rng(11)
+    n = 5000
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = Rotation.random(n, random_state=3).as_matrix()
+    T[:, :3, 3] = arm.p_world_shoulder + rng.normal(size=(n, 3)) * 0.3
+    phi = rng.uniform(-4.0, 4.0, n)
+    Q, valid = solve_ik_branches_batch(arm, T, phi)
+    assert np.all(np.isfinite(Q)) and 0.3 < valid.any(axis=1).mean() < 1.0
+    ok = valid.reshape(-1)
+    flat = Q.reshape(-1, 7)[ok]
+    dp, dr = _pose_errors(arm, flat, np.repeat(T, 8, axis=0)[ok])
+    assert dp.max() < 1e-10 and dr.max() < 1e-10
+    dphi = np.abs(_wrap(swivel_angle(arm, flat) - np.repeat(phi, 8)[ok]))
+    assert dphi.max() < 1e-10
+    qb, status = solve_ik_batch(arm, T, phi)
+    assert np.all(np.isfinite(qb))
+    assert set(np.unique(status)) == {IKStatus.OK, IKStatus.UNREACHABLE, IKStatus.LIMITS}
+    assert np.array_equal(status == IKStatus.UNREACHABLE, ~valid.any(axis=1))
+
+
+def test_left_arm_round_trip_and_natural_branch(left_arm, rng):
+    """The mirrored left UL-EXO7: round trip through Pinocchio; its natural branch is the
+    branch of its mid-range configuration, with |theta6| < pi/2 and theta4 in [0, pi]."""
+    arm = left_arm
+    q = arm.random_configurations(10_000, rng)
+    T = forward_kinematics(arm, q)
+    phi = swivel_angle(arm, q)
+    Q, valid = solve_ik_branches_batch(arm, T, phi)
+    assert valid.all()
+    err = np.abs(_wrap(Q - q[:, None, :])).max(axis=2).min(axis=1)
+    assert np.all(_singular_measure(arm, q[err > 1e-9]) < 2e-3)
+    dp, dr = _pose_errors(arm, Q.reshape(-1, 7), np.repeat(T, 8, axis=0))
+    assert dp.max() < 1e-10 and dr.max() < 1e-10
+    qm = arm.neutral()
+    sol = solve_ik(arm, forward_kinematics(arm, qm), float(swivel_angle(arm, qm)))
+    assert sol.branch == natural_branch(arm)
+    nat = Q[:, BRANCHES.index(natural_branch(arm))]
+    assert np.all(np.abs(nat[:, 5]) <= np.pi / 2 + 1e-9)  # wrist flexion within +-90 deg
+    assert np.all((nat[:, 3] >= -1e-9) & (nat[:, 3] <= np.pi + 1e-9))  # elbow flexes forward

@@ -60,6 +60,7 @@ import enum
 import math
 import weakref
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -142,32 +143,60 @@ class IKSolution:
     """
 
     q: FloatArray
-    solutions: FloatArray
     branches: tuple[str, ...]
     index: int
-    all_solutions: FloatArray
     all_branches: tuple[str, ...]
     within_limits: tuple[bool, ...]
     flags: tuple[int, ...]
     distance: float
-    p_world_wrist: FloatArray
-    p_world_elbow: FloatArray
+    _rows: tuple = field(repr=False)  # rows of all_solutions, as float sequences
+    _selected: tuple[int, ...] = field(repr=False)  # rows of _rows that form solutions
+    _points: tuple = field(repr=False)  # (W, Pe) as float triples
 
     def __post_init__(self) -> None:
-        for name in ("q", "solutions", "all_solutions", "p_world_wrist", "p_world_elbow"):
-            getattr(self, name).setflags(write=False)
+        self.q.setflags(write=False)
 
     @classmethod
     def _trusted(cls, **fields: object) -> IKSolution:
-        """Build from read-only arrays without the dataclass machinery (the scalar hot path)."""
+        """Build without the dataclass machinery (the scalar hot path); q is read-only."""
         self = object.__new__(cls)
         self.__dict__.update(fields)
         return self
+
+    # The arrays below are built on first access: a control loop that reads only ``q``
+    # does not pay for them (each small numpy array costs about a microsecond).
+
+    @cached_property
+    def all_solutions(self) -> FloatArray:
+        """Every distinct real solution [rad], limits ignored, shape (m, 7)."""
+        return _readonly(np.array(self._rows, dtype=np.float64).reshape(-1, 7))
+
+    @cached_property
+    def solutions(self) -> FloatArray:
+        """The solutions [rad] of ``branches``, shape (k, 7); ``q`` is row ``index``."""
+        if len(self._selected) == len(self._rows):
+            return self.all_solutions
+        return _readonly(self.all_solutions[list(self._selected)])
+
+    @cached_property
+    def p_world_wrist(self) -> FloatArray:
+        """Wrist centre W in the world [m], shape (3,)."""
+        return _readonly(np.array(self._points[0], dtype=np.float64))
+
+    @cached_property
+    def p_world_elbow(self) -> FloatArray:
+        """Elbow centre Pe(phi) of Eq. 6 in the world [m], shape (3,)."""
+        return _readonly(np.array(self._points[1], dtype=np.float64))
 
     @property
     def branch(self) -> str:
         """Label of the commanded solution ``q``."""
         return self.branches[self.index]
+
+
+def _readonly(a: FloatArray) -> FloatArray:
+    a.setflags(write=False)
+    return a
 
 
 # --- per-arm constants ------------------------------------------------------
@@ -368,7 +397,8 @@ def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.A
 
     Args:
         arm: The arm.
-        T_world_tool: Tool poses in the world frame, shape (N, 4, 4) or (4, 4).
+        T_world_tool: Tool poses in the world frame, shape (N, 4, 4), or (4, 4): one
+            pose for every swivel angle (a scan of its self-motion).
         swivel: Swivel angles phi [rad] (Eq. 6), scalar or shape (N,).
         q_ref: Values [rad] for joints the pose leaves undetermined (theta1 or theta5 at a
             singularity), shape (7,) or (N, 7); None uses 0.
@@ -380,6 +410,7 @@ def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.A
 
     Raises:
         InvalidInputError: Bad shapes, non-finite values, non-orthonormal rotations.
+        ModelError: The arm's axes defeat the closed form (parallel axes in a subproblem).
     """
     T, phi, qr, c = _solve_rows(arm, T_world_tool, swivel, q_ref)
     k = _scalar_constants_of(c)
@@ -395,8 +426,8 @@ def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.A
     return q, valid
 
 
-#: Poses per vectorised chunk: large enough to amortise numpy's per-call cost, small enough
-#: that the temporaries stay in the CPU cache (the batch is memory-bound otherwise).
+#: Poses per vectorised chunk: large enough to amortise numpy's per-call cost (about 600
+#: calls per chunk), small enough that the temporaries stay in the CPU's L2 cache.
 CHUNK = 8192
 _ZEROS7 = np.zeros(7)
 
@@ -407,8 +438,12 @@ def _solve_rows(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
     if T.shape == (4, 4):
         T = T[None]
     if not (T.ndim == 3 and T.shape[1:] == (4, 4) and _batch.poses_ok(T)):
-        T, _batched = _validate.poses(T_world_tool, "T_world_tool")  # raises the error
+        # the checks of _validate.poses, vectorised above; it raises the precise error
+        T, _batched = _validate.poses(T_world_tool, "T_world_tool")
     n = T.shape[0]
+    if n == 1 and np.ndim(swivel) == 1 and np.shape(swivel)[0] > 1:
+        n = np.shape(swivel)[0]  # one pose, many swivel angles (a self-motion scan)
+        T = np.broadcast_to(T, (n, 4, 4))
     phi = _swivels(swivel, n)
     qr = _q_ref_rows(q_ref, n)
     return T, phi, qr, ik_constants(arm)
@@ -425,7 +460,8 @@ def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
 
     Args:
         arm: The arm.
-        T_world_tool: Tool poses in the world frame, shape (N, 4, 4) (or (4, 4): N = 1).
+        T_world_tool: Tool poses in the world frame, shape (N, 4, 4), or (4, 4): one
+            pose for every swivel angle.
         swivel: Swivel angles phi [rad] (Eq. 6), scalar or shape (N,).
         q_ref: Reference configurations [rad], shape (7,) or (N, 7), or None.
         respect_limits: Only solutions within the joint limits are candidates.
@@ -436,6 +472,7 @@ def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
 
     Raises:
         InvalidInputError: Bad shapes, non-finite values, non-orthonormal rotations.
+        ModelError: The arm's axes defeat the closed form (parallel axes in a subproblem).
     """
     T, phi, qr, c = _solve_rows(arm, T_world_tool, swivel, q_ref)
     k = _scalar_constants_of(c)
@@ -463,7 +500,7 @@ def _fast_pose(T_world_tool: object) -> list | None:
     rows = T_world_tool.tolist()
     r0, r1, r2, r3 = rows
     try:
-        if not math.isfinite(math.fsum(r0) + math.fsum(r1) + math.fsum(r2) + math.fsum(r3)):
+        if not math.isfinite(sum(r0) + sum(r1) + sum(r2) + sum(r3)):
             return None
     except (TypeError, OverflowError):
         return None
@@ -517,6 +554,7 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
             rotation reproduces the pose at this swivel (non-orthogonal shoulder/wrist axes).
         NoFeasibleSolution: Solutions exist but none is within the joint limits; carries,
             per branch, the violated joints and by how much.
+        ModelError: The arm's axes defeat the closed form (parallel axes in a subproblem).
     """
     rows = _fast_pose(T_world_tool)
     if rows is None:
@@ -653,16 +691,9 @@ def _make_solution_scalar(arm: Arm, c: IKConstants, q: list, valid: list, flags:
         ref = q[nat] if qr is None else qr
         dists = [_wrapped_sq(keep_q[ti], ref) for ti in sel]
         best = dists.index(min(dists))
-    all_q = np.array(keep_q)
-    all_q.setflags(write=False)
-    if len(sel) != len(keep_q):
-        sols = all_q[sel]
-        sols.setflags(write=False)
-    else:
-        sols = all_q
-    points = np.array((W, Pe))
-    points.setflags(write=False)
+    qv = np.array(keep_q[sel[best]])
+    qv.setflags(write=False)
     return IKSolution._trusted(
-        q=sols[best], solutions=sols, branches=tuple(keep_l[t] for t in sel), index=best,
-        all_solutions=all_q, all_branches=tuple(keep_l), within_limits=tuple(keep_w),
-        flags=tuple(keep_f), distance=D, p_world_wrist=points[0], p_world_elbow=points[1])
+        q=qv, branches=tuple([keep_l[t] for t in sel]), index=best,
+        all_branches=tuple(keep_l), within_limits=tuple(keep_w), flags=tuple(keep_f),
+        distance=D, _rows=tuple(keep_q), _selected=tuple(sel), _points=(W, Pe))
