@@ -40,6 +40,7 @@ from exo_ctrl.estimation.estimator import (  # noqa: E402
     wrap_angle,
 )
 from exo_ctrl.estimation.orientation import WristRange  # noqa: E402
+from exo_ctrl.estimation.reference import chest_rotation_from_shoulders  # noqa: E402
 from exo_ctrl.mocap.gaps import DEFAULT_MAX_GAP_FRAMES  # noqa: E402
 from exo_ctrl.mocap.human_arm import human_joint_angles, to_arm_frame  # noqa: E402
 from exo_ctrl.mocap.ue_adl import TASKS, load_participant_arm  # noqa: E402
@@ -64,6 +65,7 @@ class TrialData:
     E: np.ndarray
     W: np.ndarray
     C: np.ndarray
+    R: np.ndarray | None  # chest orientation per frame (None: the lab-fixed upright one)
     theta_wrist: np.ndarray
     phi: np.ndarray
     usable: np.ndarray  # valid markers, IK solved, well-conditioned
@@ -122,6 +124,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--region-joint", choices=("5", "6", "7", "best"), default="5",
                    help="wrist joint whose deviation from neutral picks the sigmoid region "
                         "(default 5, the paper's Fig. 12; best: the best-agreeing joint)")
+    p.add_argument("--chest-frame", choices=("lab", "tilt", "level"), default="lab",
+                   help="chest orientation T_sh^ch(t) of Eq. 38: lab-fixed upright (default), "
+                        "or per frame from the two acromion clusters (x = left-to-right "
+                        "shoulder line; tilt: up made normal to it; level: the line made "
+                        "horizontal, only the trunk's turn about the vertical)")
     p.add_argument("--max-gap-frames", type=int, default=DEFAULT_MAX_GAP_FRAMES,
                    help="longest marker gap filled by a cubic spline [frames]")
     p.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
@@ -149,6 +156,19 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
         h = human_joint_angles(arm, fr, respect_limits=False)
         T = fr.valid.shape[0]
         gap = ~(fr.valid & h.solved)
+        R_chest = None
+        if args.chest_frame != "lab":
+            if fr.p_world_right_acromion is None:
+                raise SystemExit(f"--chest-frame {args.chest_frame} needs both acromion "
+                                 f"clusters (RSHO1-4, LSHO1-4); {lt.trial.label} lacks one")
+            R_chest = np.full((T, 3, 3), np.nan)
+            okr = (np.all(np.isfinite(fr.p_world_right_acromion), axis=1)
+                   & np.all(np.isfinite(fr.p_world_left_acromion), axis=1))
+            if okr.any():
+                R_chest[okr] = chest_rotation_from_shoulders(
+                    fr.p_world_right_acromion[okr], fr.p_world_left_acromion[okr],
+                    -np.asarray(arm.down), mode=args.chest_frame)
+            gap |= ~okr
         ill = fr.ill_conditioned & ~gap
         a = fr.p_world_shoulder - fr.p_world_elbow
         b = fr.p_world_wrist - fr.p_world_elbow
@@ -164,7 +184,7 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
             calib = np.full(T, lt.trial.number == args.calibrate_on_trials)
         out.append(TrialData(lt.trial.label, lt.trial.task, lt.trial.number, lt.arm.time,
                              fr.p_world_shoulder, fr.p_world_elbow, fr.p_world_wrist,
-                             fr.p_world_chest, h.q[:, 4:7], fr.swivel, usable, gap, ill, ext,
+                             fr.p_world_chest, R_chest, h.q[:, 4:7], fr.swivel, usable, gap, ill, ext,
                              calib, ~calib))
         ok = h.solved
         n_solved += int(ok.sum())
@@ -211,12 +231,15 @@ def main(argv: list[str] | None = None) -> int:
     W = cat([t.W[m] for t, m in zip(trials, fit_mask, strict=True)])
     C = cat([t.C[m] for t, m in zip(trials, fit_mask, strict=True)])
     TH = cat([t.theta_wrist[m] for t, m in zip(trials, fit_mask, strict=True)])
+    RC = (None if args.chest_frame == "lab"
+          else cat([t.R[m] for t, m in zip(trials, fit_mask, strict=True)]))
     if S.shape[0] < 10:
         print(f"error: only {S.shape[0]} calibration frames", file=sys.stderr)
         return 2
     U, L = model["upper_arm_length_m"], model["forearm_length_m"]
     wr = WristRange.from_limits(arm) if args.wrist_range == "limits" else None
     est, rep = SwivelEstimator.fit(S, E, W, C, TH, upper_arm_length=U, forearm_length=L,
+                                   R_world_chest=RC,
                                    down=tuple(arm.down), side=args.side, wrist_range=wr,
                                    norm_rule=args.norm_rule, elbow_side=args.elbow_side,
                                    region_joint=None if args.region_joint == "best"
@@ -247,9 +270,10 @@ def main(argv: list[str] | None = None) -> int:
             fin = np.full(t.phi.shape, np.nan)
             ref0 = np.full(t.phi.shape, np.nan)
             if ok.any():
-                ref[ok] = est.phi_ref(t.S[ok], t.W[ok], t.C[ok])
-                fin[ok] = est.predict(t.S[ok], t.W[ok], t.C[ok], t.theta_wrist[ok])
-                ref0[ok] = est0.phi_ref(t.S[ok], t.W[ok], t.C[ok])
+                Rk = None if t.R is None else t.R[ok]
+                ref[ok] = est.phi_ref(t.S[ok], t.W[ok], t.C[ok], Rk)
+                fin[ok] = est.predict(t.S[ok], t.W[ok], t.C[ok], t.theta_wrist[ok], Rk)
+                ref0[ok] = est0.phi_ref(t.S[ok], t.W[ok], t.C[ok], Rk)
             series[t.label] = (t, ref, fin, ref0)
             errs["const"].append(wrap_angle(t.phi[m] - phi_const))
             errs["ref0"].append(wrap_angle(t.phi[m] - ref0[m]))

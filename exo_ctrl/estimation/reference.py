@@ -533,6 +533,70 @@ def chest_rotation(forward: npt.ArrayLike, up: npt.ArrayLike) -> FloatArray:
     return R if (bf or bu) else R[0]
 
 
+#: Chest-frame constructions from the two acromion markers (see
+#: :func:`chest_rotation_from_shoulders`): "tilt" (x along the shoulder line, z the world up
+#: made normal to it) and "level" (x the horizontal part of the shoulder line, z the world up).
+CHEST_FROM_SHOULDERS = ("tilt", "level")
+
+
+def chest_rotation_from_shoulders(p_right_shoulder: npt.ArrayLike,
+                                  p_left_shoulder: npt.ArrayLike,
+                                  up: npt.ArrayLike = (0.0, 0.0, 1.0), *,
+                                  mode: str = "tilt") -> FloatArray:
+    """Chest frame R_world_chest(t) of Eq. 38 from the right and left acromion markers.
+
+    The sagittal plane's normal (chest x, the subject's right) is the left-to-right
+    shoulder line; the chest z is the world ``up``, made normal to that line ("tilt":
+    the frame rolls with the shoulder line) or the line is made horizontal instead
+    ("level": only the trunk's turn about ``up`` is followed; the acromion markers also
+    move with shoulder elevation, which "level" ignores); chest y = z x x (forward).
+
+    Args:
+        p_right_shoulder: Right acromion (e.g. the RSHO cluster centroid) [m], world,
+            (3,) or (N, 3).
+        p_left_shoulder: Left acromion [m], world, (3,) or (N, 3).
+        up: World up direction, (3,) (the opposite of the swivel's ``down``).
+        mode: "tilt" or "level" (:data:`CHEST_FROM_SHOULDERS`).
+
+    Returns:
+        Rotation matrices (3, 3) or (N, 3, 3), columns the chest x, y, z axes in the world.
+
+    Raises:
+        InvalidInputError: Bad shapes or values, an unknown ``mode``, coincident shoulders or
+            a shoulder line along ``up``.
+    """
+    if mode not in CHEST_FROM_SHOULDERS:
+        raise InvalidInputError(f"mode must be one of {CHEST_FROM_SHOULDERS}, got {mode!r}",
+                                name="mode", value=mode)
+    Pr, br = _validate.vectors(p_right_shoulder, "p_right_shoulder", 3)
+    Pl, bl = _validate.vectors(p_left_shoulder, "p_left_shoulder", 3)
+    if Pr.shape[0] != 1 and Pl.shape[0] != 1 and Pr.shape[0] != Pl.shape[0]:
+        raise InvalidInputError(f"p_right_shoulder has {Pr.shape[0]} rows but "
+                                f"p_left_shoulder has {Pl.shape[0]}", name="p_left_shoulder")
+    z0 = _validate.unit_vector(up, "up")
+    lat = Pr - Pl
+    lat = np.broadcast_to(lat, (max(Pr.shape[0], Pl.shape[0]), 3))
+    nl = np.linalg.norm(lat, axis=1)
+    horiz = lat - (lat @ z0)[:, None] * z0
+    nh = np.linalg.norm(horiz, axis=1)
+    bad = (nl < 1e-6) | (nh < 1e-3 * np.maximum(nl, 1e-300))
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        raise InvalidInputError(f"frame {i}: the shoulders coincide or their line is along "
+                                f"up (|right - left| = {nl[i]:.3g} m)",
+                                name="p_right_shoulder", value=lat[i])
+    if mode == "level":
+        x = horiz / nh[:, None]
+        z = np.broadcast_to(z0, x.shape)
+    else:
+        x = lat / nl[:, None]
+        z = z0 - (x @ z0)[:, None] * x
+        z = z / np.linalg.norm(z, axis=1, keepdims=True)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z], axis=2)
+    return R if (br or bl) else R[0]
+
+
 def _rotations(R: npt.ArrayLike, name: str) -> tuple[FloatArray, bool]:
     arr = _validate.as_float_array(R, name)
     if arr.shape == (3, 3):

@@ -27,7 +27,10 @@ the side letter (``RUAR1``, ``LSPR``).
   y = z x x), origin at W. Built in the static trial from W, the finger base FB
   and the styloids (y along -(SPR - SPU) for the right arm, +(SPR - SPU) for the
   left, made normal to z), and carried by the hand cluster.
-- Chest marker: STRN (the paper's Pch, Eq. 38).
+- Chest marker: STRN (the paper's Pch, Eq. 38). The trunk's orientation is not marked
+  on the trunk itself; the centroids of the two acromion clusters (RSHO1-4, LSHO1-4)
+  are kept (when both are in the file) so that a chest frame can be built from the
+  shoulder line (:func:`~exo_ctrl.estimation.reference.chest_rotation_from_shoulders`).
 """
 
 from __future__ import annotations
@@ -260,6 +263,9 @@ class ArmTrajectory:
         valid: Every quantity above is finite in the frame, (T,).
         cluster_rms: Cluster name -> Kabsch fit residual per frame [m], (T,).
         side: "right" or "left".  source: The recording.
+        p_right_acromion, p_left_acromion: Centroids of the RSHO1-4 and LSHO1-4 clusters
+            [m], (T, 3) (NaN where a marker is missing), or None when either cluster is
+            absent from the file. Not part of ``valid``.
     """
 
     time: FloatArray
@@ -272,6 +278,8 @@ class ArmTrajectory:
     cluster_rms: dict[str, FloatArray] = field(repr=False)
     side: str = "right"
     source: str = ""
+    p_right_acromion: FloatArray | None = None
+    p_left_acromion: FloatArray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -283,7 +291,11 @@ class ArmTrajectory:
         return ArmTrajectory(self.time[index], self.p_shoulder[index], self.p_elbow[index],
                              self.p_wrist[index], self.R_lab_hand[index], self.p_chest[index],
                              self.valid[index], {k: v[index] for k, v in self.cluster_rms.items()},
-                             self.side, self.source)
+                             self.side, self.source,
+                             None if self.p_right_acromion is None
+                             else self.p_right_acromion[index],
+                             None if self.p_left_acromion is None
+                             else self.p_left_acromion[index])
 
 
 def reconstruct_arm(trial: MarkerSet, calib: StaticCalibration,
@@ -317,8 +329,16 @@ def reconstruct_arm(trial: MarkerSet, calib: StaticCalibration,
     valid = (np.all(np.isfinite(S), axis=1) & np.all(np.isfinite(E), axis=1)
              & np.all(np.isfinite(W), axis=1) & np.all(np.isfinite(R_hand), axis=(1, 2))
              & np.all(np.isfinite(chest), axis=1))
+    acromion = []
+    for sd in SIDES:
+        names = cluster_names(sd, "SHO")
+        acromion.append(trial.markers(names).mean(axis=1) if all(n in trial for n in names)
+                        else None)
+    if any(a is None for a in acromion):
+        acromion = [None, None]
     return ArmTrajectory(np.array(trial.time), S, E, W, R_hand, chest, valid,
-                         {c: f.rms for c, f in fits.items()}, side, trial.source)
+                         {c: f.rms for c, f in fits.items()}, side, trial.source,
+                         acromion[0], acromion[1])
 
 
 @dataclass(frozen=True)

@@ -59,6 +59,9 @@ class ArmFrameTrajectory:
         swivel_flags: :class:`~exo_ctrl.swivel.SwivelFlag` bits, (N,).
         ill_conditioned: |n . down| > ``ILL_CONDITIONED_COS`` (0.95), (N,).
         valid: The markers gave every quantity (no gap), (N,).
+        p_world_right_acromion, p_world_left_acromion: Acromion-cluster centroids [m],
+            (N, 3), or None when the recording lacks them (for a chest frame built from
+            the shoulder line).
     """
 
     p_world_shoulder: FloatArray
@@ -71,6 +74,8 @@ class ArmFrameTrajectory:
     swivel_flags: npt.NDArray[np.int64]
     ill_conditioned: npt.NDArray[np.bool_]
     valid: npt.NDArray[np.bool_]
+    p_world_right_acromion: FloatArray | None = None
+    p_world_left_acromion: FloatArray | None = None
 
 
 def tool_offset(arm: Any) -> tuple[FloatArray, FloatArray]:
@@ -117,7 +122,9 @@ def to_arm_frame(traj: ArmTrajectory, arm: Any) -> ArmFrameTrajectory:
     n = np.where(valid[:, None], W - S, 1.0)
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
     ill = valid & (np.abs(n @ np.asarray(arm.down)) > ILL_CONDITIONED_COS)
-    return ArmFrameTrajectory(S, E, W, C, R_hand, T, phi, flags, ill, valid)
+    acr = [None if p is None else world(p)
+           for p in (traj.p_right_acromion, traj.p_left_acromion)]
+    return ArmFrameTrajectory(S, E, W, C, R_hand, T, phi, flags, ill, valid, acr[0], acr[1])
 
 
 @dataclass(frozen=True, eq=False)
