@@ -12,6 +12,12 @@ scoring the remaining four fifths; with --calibrate-on-trials N, the whole trial
 every task, scoring the other trials. Frames with marker gaps or an ill-conditioned
 swivel (|n . down| > 0.95) are not scored and are counted.
 
+Defaults (each with the earlier choice behind a flag): Po searched in the
+anthropometric head region (--po-region head; a Po on its edge is reported), the
+delta_phi weights bounded by ||W|| <= 1 with lambda >= 0 (--norm-rule at_most), and
+a lab-fixed upright chest frame (--chest-frame lab; tilt and level build it per frame
+from the two acromion clusters).
+
     python scripts/evaluate_swivel.py --data ../shared/data/ue_adl --participant ADL001
     python scripts/evaluate_swivel.py --data ../shared/data/ue_adl --participant ADL002 \\
         --calibrate-on-trials 1 --json out.json --plots figs/
@@ -40,7 +46,13 @@ from exo_ctrl.estimation.estimator import (  # noqa: E402
     wrap_angle,
 )
 from exo_ctrl.estimation.orientation import WristRange  # noqa: E402
-from exo_ctrl.estimation.reference import chest_rotation_from_shoulders  # noqa: E402
+from exo_ctrl.estimation.reference import (  # noqa: E402
+    DEFAULT_Y_RANGE,
+    DEFAULT_Z_RANGE,
+    HEAD_Y_RANGE,
+    HEAD_Z_RANGE,
+    chest_rotation_from_shoulders,
+)
 from exo_ctrl.mocap.gaps import DEFAULT_MAX_GAP_FRAMES  # noqa: E402
 from exo_ctrl.mocap.human_arm import human_joint_angles, to_arm_frame  # noqa: E402
 from exo_ctrl.mocap.ue_adl import TASKS, load_participant_arm  # noqa: E402
@@ -118,9 +130,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also leave out frames whose elbow angle 180 - angle(S, E, W) is below "
                         "DEG (near full extension the swivel is set by the carrying angle; "
                         "default 0: none left out)")
-    p.add_argument("--norm-rule", choices=("equal", "at_most"), default="equal",
-                   help="lambda of Eq. 37: ||W|| = 1 exactly (default, the paper) or "
-                        "||W|| <= 1 (lambda = 0 when least squares is within the bound)")
+    p.add_argument("--norm-rule", choices=("equal", "at_most"), default="at_most",
+                   help="lambda of Eq. 37: ||W|| <= 1 with lambda >= 0 (default: plain least "
+                        "squares when it is inside the bound; on the UE-ADL it always is, and "
+                        "||W|| = 1 then needs a negative lambda that inflates W) or equal: "
+                        "||W|| = 1 exactly (the paper's text)")
     p.add_argument("--region-joint", choices=("5", "6", "7", "best"), default="5",
                    help="wrist joint whose deviation from neutral picks the sigmoid region "
                         "(default 5, the paper's Fig. 12; best: the best-agreeing joint)")
@@ -129,6 +143,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "or per frame from the two acromion clusters (x = left-to-right "
                         "shoulder line; tilt: up made normal to it; level: the line made "
                         "horizontal, only the trunk's turn about the vertical)")
+    p.add_argument("--po-region", choices=("head", "wide"), default="head",
+                   help="search region of Po (Eq. 39): head: y -0.20..-0.05, z 0.15..0.40 m "
+                        "(default; where a head centre is relative to a sternum marker: the "
+                        "paper's Table 1 and the ktk head markers, see "
+                        "exo_ctrl.estimation.reference.HEAD_Y_RANGE) or wide: y -0.30..0.10, "
+                        "z 0..0.50 m (the earlier default)")
     p.add_argument("--max-gap-frames", type=int, default=DEFAULT_MAX_GAP_FRAMES,
                    help="longest marker gap filled by a cubic spline [frames]")
     p.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
@@ -184,8 +204,8 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
             calib = np.full(T, lt.trial.number == args.calibrate_on_trials)
         out.append(TrialData(lt.trial.label, lt.trial.task, lt.trial.number, lt.arm.time,
                              fr.p_world_shoulder, fr.p_world_elbow, fr.p_world_wrist,
-                             fr.p_world_chest, R_chest, h.q[:, 4:7], fr.swivel, usable, gap, ill, ext,
-                             calib, ~calib))
+                             fr.p_world_chest, R_chest, h.q[:, 4:7], fr.swivel, usable, gap,
+                             ill, ext, calib, ~calib))
         ok = h.solved
         n_solved += int(ok.sum())
         inlim.append(h.within_limits[ok])
@@ -238,15 +258,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     U, L = model["upper_arm_length_m"], model["forearm_length_m"]
     wr = WristRange.from_limits(arm) if args.wrist_range == "limits" else None
+    y_rng, z_rng = ((HEAD_Y_RANGE, HEAD_Z_RANGE) if args.po_region == "head"
+                    else (DEFAULT_Y_RANGE, DEFAULT_Z_RANGE))
     est, rep = SwivelEstimator.fit(S, E, W, C, TH, upper_arm_length=U, forearm_length=L,
                                    R_world_chest=RC,
                                    down=tuple(arm.down), side=args.side, wrist_range=wr,
                                    norm_rule=args.norm_rule, elbow_side=args.elbow_side,
                                    region_joint=None if args.region_joint == "best"
-                                   else int(args.region_joint) - 5)
+                                   else int(args.region_joint) - 5,
+                                   y_range=y_rng, z_range=z_rng)
     est0 = SwivelEstimator(default_head_target(), None, U, L, tuple(arm.down), args.side,
                            args.elbow_side)
-    y_rng, z_rng = (-0.30, 0.10), (0.00, 0.50)
     po_at_bound = bool(min(abs(est.head_target.y - b) for b in y_rng) < 1e-6
                        or min(abs(est.head_target.z - b) for b in z_rng) < 1e-6)
     phi_const = _circular_mean(cat([t.phi[m] for t, m in zip(trials, cal, strict=True)]))
@@ -314,6 +336,8 @@ def main(argv: list[str] | None = None) -> int:
              else f"GTH offset ({pa.shoulder.note})"))
     print(f"Po = (y, z) = ({po.y:+.3f}, {po.z:+.3f}) m in the chest frame (STRN)"
           + (" [on the edge of the search region]" if po_at_bound else "")
+          + f" [region {args.po_region}: y {y_rng[0]:+.2f}..{y_rng[1]:+.2f}, z "
+          f"{z_rng[0]:+.2f}..{z_rng[1]:+.2f} m; chest frame {args.chest_frame}]"
           + f"; elbow side {args.elbow_side}; calibration frames {rep.n_used}, fit error "
           f"{rep.head.error_deg:.2f} deg")
     if o is not None and est.orientation is not None:
@@ -366,6 +390,8 @@ def main(argv: list[str] | None = None) -> int:
         "fit": {"calibration_frames": rep.n_used, "head_target_error_deg": rep.head.error_deg,
                 "po_at_search_bound": po_at_bound, "elbow_side": args.elbow_side,
                 "norm_rule": args.norm_rule, "wrist_range": args.wrist_range,
+                "po_region": args.po_region, "po_search_y_m": list(y_rng),
+                "po_search_z_m": list(z_rng), "chest_frame": args.chest_frame,
                 "exclude_extended_deg": args.exclude_extended_deg,
                 "phi_ref_calibration_mae_deg": math.degrees(rep.phi_ref_mae),
                 "phi_fin_calibration_mae_deg": math.degrees(rep.phi_fin_mae),

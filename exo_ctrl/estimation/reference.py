@@ -740,6 +740,13 @@ class HeadTarget:
 #: z 17..39 cm).
 DEFAULT_Y_RANGE = (-0.30, 0.10)
 DEFAULT_Z_RANGE = (0.00, 0.50)
+#: Anthropometric search region of Po = (y, z) [m]: where a head centre can be relative to a
+#: sternum marker. Union of the paper's Table 1 (10 subjects: 7-16 cm behind, 17-39 cm above
+#: the chest marker) and the one recording here with head markers (shared/data/ktk tennis
+#: serve: head-marker centre 0.19 m behind, 0.40 m above STRN), rounded outward to 5 cm.
+#: A fit on its edge is reported (the data alone do not pin Po there).
+HEAD_Y_RANGE = (-0.20, -0.05)
+HEAD_Z_RANGE = (0.15, 0.40)
 _EXCLUDE = (SwivelFlag.ILL_CONDITIONED | SwivelFlag.AXIS_ALONG_DOWN
             | SwivelFlag.WRIST_AT_SHOULDER | SwivelFlag.ELBOW_ON_AXIS)
 
