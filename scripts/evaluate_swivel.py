@@ -53,6 +53,7 @@ from exo_ctrl.estimation.reference import (  # noqa: E402
     HEAD_Z_RANGE,
     chest_rotation_from_shoulders,
 )
+from exo_ctrl.exceptions import InvalidInputError  # noqa: E402
 from exo_ctrl.mocap.gaps import DEFAULT_MAX_GAP_FRAMES  # noqa: E402
 from exo_ctrl.mocap.human_arm import human_joint_angles, to_arm_frame  # noqa: E402
 from exo_ctrl.mocap.ue_adl import TASKS, load_participant_arm  # noqa: E402
@@ -260,13 +261,20 @@ def main(argv: list[str] | None = None) -> int:
     wr = WristRange.from_limits(arm) if args.wrist_range == "limits" else None
     y_rng, z_rng = ((HEAD_Y_RANGE, HEAD_Z_RANGE) if args.po_region == "head"
                     else (DEFAULT_Y_RANGE, DEFAULT_Z_RANGE))
-    est, rep = SwivelEstimator.fit(S, E, W, C, TH, upper_arm_length=U, forearm_length=L,
-                                   R_world_chest=RC,
-                                   down=tuple(arm.down), side=args.side, wrist_range=wr,
-                                   norm_rule=args.norm_rule, elbow_side=args.elbow_side,
-                                   region_joint=None if args.region_joint == "best"
-                                   else int(args.region_joint) - 5,
-                                   y_range=y_rng, z_range=z_rng)
+    fit_kw = {"upper_arm_length": U, "forearm_length": L, "R_world_chest": RC,
+              "down": tuple(arm.down), "side": args.side, "wrist_range": wr,
+              "norm_rule": args.norm_rule, "elbow_side": args.elbow_side,
+              "region_joint": None if args.region_joint == "best"
+              else int(args.region_joint) - 5, "y_range": y_rng, "z_range": z_rng}
+    delta_phi_note = ""
+    try:
+        est, rep = SwivelEstimator.fit(S, E, W, C, TH, **fit_kw)
+    except InvalidInputError as err:
+        if "region" not in str(err):
+            raise
+        # too few calibration frames on one side of phi_ref: no delta_phi (phi_fin = phi_ref)
+        delta_phi_note = f"delta_phi not fitted ({err}); phi_fin = phi_ref"
+        est, rep = SwivelEstimator.fit(S, E, W, C, None, **fit_kw)
     est0 = SwivelEstimator(default_head_target(), None, U, L, tuple(arm.down), args.side,
                            args.elbow_side)
     po_at_bound = bool(min(abs(est.head_target.y - b) for b in y_rng) < 1e-6
@@ -347,6 +355,8 @@ def main(argv: list[str] | None = None) -> int:
               f"(lambda {ow.above.lam:.3g}); clipped {o.n_clipped_below}/{o.n_below} and "
               f"{o.n_clipped_above}/{o.n_above}; region rule (joint {ow.rule.joint + 5}) "
               f"agreement {o.rule_agreement:.2f}")
+    if delta_phi_note:
+        print(delta_phi_note)
     print(f"human IK: {model['ik_frames_solved']} frames, within UL-EXO7 limits "
           f"{model['fraction_within_ul_exo7_limits']:.3f} (per joint "
           f"{np.round(model['fraction_within_limits_per_joint'], 3).tolist()}); elbow "
@@ -390,6 +400,7 @@ def main(argv: list[str] | None = None) -> int:
         "fit": {"calibration_frames": rep.n_used, "head_target_error_deg": rep.head.error_deg,
                 "po_at_search_bound": po_at_bound, "elbow_side": args.elbow_side,
                 "norm_rule": args.norm_rule, "wrist_range": args.wrist_range,
+                "delta_phi_note": delta_phi_note or None,
                 "po_region": args.po_region, "po_search_y_m": list(y_rng),
                 "po_search_z_m": list(z_rng), "chest_frame": args.chest_frame,
                 "exclude_extended_deg": args.exclude_extended_deg,

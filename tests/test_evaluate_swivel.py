@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "evaluate_swivel.py"
@@ -55,3 +56,39 @@ def test_main_unknown_participant_fails_cleanly(data_dir):
 
     with pytest.raises(DataFormatError, match="not found"):
         _module().main(["--data", str(data_dir / "ue_adl"), "--participant", "ADL999"])
+
+
+def test_main_default_and_earlier_choices(data_dir, tmp_path, capsys):
+    """Defaults: head region, ||W|| <= 1, lab chest; the earlier choices and a marker chest
+    frame are selectable, recorded in the JSON, and Po stays inside its search region."""
+    mod = _module()
+    base = ["--data", str(data_dir / "ue_adl"), "--participant", "ADL001", "--trials", "2"]
+    out = tmp_path / "d.json"
+    assert mod.main([*base, "--json", str(out)]) == 0
+    fit = json.loads(out.read_text())["fit"]
+    assert (fit["po_region"], fit["norm_rule"], fit["chest_frame"]) == ("head", "at_most", "lab")
+    po = json.loads(out.read_text())["params"]["head_target"]
+    assert fit["po_search_y_m"][0] <= po["y"] <= fit["po_search_y_m"][1]
+    assert fit["po_search_z_m"][0] <= po["z"] <= fit["po_search_z_m"][1]
+    for w in ("below", "above"):
+        assert np.linalg.norm(json.loads(out.read_text())["params"]["orientation"][w]
+                              ["weights"]) <= 1.0 + 1e-9
+    out2 = tmp_path / "o.json"
+    assert mod.main([*base, "--po-region", "wide", "--norm-rule", "equal", "--chest-frame",
+                     "tilt", "--json", str(out2)]) == 0
+    r = json.loads(out2.read_text())
+    assert (r["fit"]["po_region"], r["fit"]["chest_frame"]) == ("wide", "tilt")
+    assert r["fit"]["po_search_y_m"] == [-0.30, 0.10]
+    assert "chest frame tilt" in capsys.readouterr().out
+
+
+def test_main_without_both_regions_fits_phi_ref_only(data_dir, tmp_path, capsys):
+    """Calibration frames all on one side of phi_ref: delta_phi is skipped and said so."""
+    out = tmp_path / "n.json"
+    assert _module().main(["--data", str(data_dir / "ue_adl"), "--participant", "ADL001",
+                           "--trials", "2", "--tasks", "FA", "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert r["params"]["orientation"] is None
+    assert "has 0 samples" in r["fit"]["delta_phi_note"]
+    assert r["overall"]["phi_fin_mae_deg"] == r["overall"]["phi_ref_mae_deg"]
+    assert "delta_phi not fitted" in capsys.readouterr().out

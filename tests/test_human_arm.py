@@ -94,3 +94,26 @@ def test_real_recording_joint_angles(data_dir):
     # wrist flexion and deviation stay inside the UL-EXO7 range on this task
     inside = (h.q >= arm.lower) & (h.q <= arm.upper)
     assert inside[:, 5:7].mean() > 0.95
+
+
+def test_acromion_centroids_follow_the_lab_to_arm_transform(arm, rng):
+    """Acromion centroids are carried like the chest marker; absent ones stay None."""
+    q = arm.random_configurations(20, rng)
+    base = _as_lab_recording(arm, q, np.array([0.2, -0.3, 0.4]))
+    fr0 = to_arm_frame(base, arm)
+    assert fr0.p_world_right_acromion is None and fr0.p_world_left_acromion is None
+    p_r = rng.normal(0.0, 0.2, (20, 3))
+    p_l = rng.normal(0.0, 0.2, (20, 3))
+    traj = ArmTrajectory(base.time, base.p_shoulder, base.p_elbow, base.p_wrist,
+                         base.R_lab_hand, base.p_chest, base.valid, {}, arm.side, "synthetic",
+                         p_r, p_l)
+    fr = to_arm_frame(traj, arm)
+    S0 = np.asarray(arm.p_world_shoulder)
+    for p_lab, p_world in ((p_r, fr.p_world_right_acromion), (p_l, fr.p_world_left_acromion)):
+        back = (p_world - S0) @ R_ARM_LAB + base.p_shoulder  # R_ARM_LAB^-1 = R_ARM_LAB^T
+        np.testing.assert_allclose(back, p_lab, atol=1e-12)
+    # the chest-to-acromion vectors keep their lengths (a rigid change of frame)
+    np.testing.assert_allclose(np.linalg.norm(fr.p_world_right_acromion - fr.p_world_chest, axis=1),
+                               np.linalg.norm(p_r - base.p_chest, axis=1), atol=1e-12)
+    sub = traj.frames(slice(5, 9))
+    np.testing.assert_array_equal(sub.p_left_acromion, p_l[5:9])

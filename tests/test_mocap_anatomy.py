@@ -142,6 +142,12 @@ def test_real_participant_joint_centres(data_dir, side):
         R = lt.arm.R_lab_hand
         np.testing.assert_allclose(np.einsum("nji,njk->nik", R, R), np.eye(3)[None].repeat(
             len(R), 0), atol=1e-9)
+        # both acromion-cluster centroids are kept: the means of RSHO1-4 and LSHO1-4
+        for letter, p in (("R", lt.arm.p_right_acromion), ("L", lt.arm.p_left_acromion)):
+            names = [f"{letter}SHO{i}" for i in range(1, 5)]
+            np.testing.assert_allclose(p, lt.markers.markers(names).mean(axis=1))
+        width = np.linalg.norm(lt.arm.p_right_acromion - lt.arm.p_left_acromion, axis=1)
+        assert 0.2 < np.nanmedian(width) < 0.45  # a shoulder breadth
     fb = gth_fallback(pa.calibration)
     assert fb.method == "gth_offset"
     # the documented offset lands within 3 cm of the functional centre

@@ -10,10 +10,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from exo_ctrl.estimation.reference import (
+    HEAD_Y_RANGE,
+    HEAD_Z_RANGE,
     R_WORLD_CHEST_UPRIGHT,
     HeadTarget,
     ReferenceFlag,
     chest_rotation,
+    chest_rotation_from_shoulders,
     fit_head_target,
     reference_swivel,
     reference_swivel_numeric,
@@ -537,3 +540,64 @@ def test_fit_away_recovers_target_and_bad_side_raises(rng):
 
 
 S0, W0, P0 = np.zeros(3), np.array([0.3, 0.0, -0.2]), np.array([0.0, 0.2, 0.1])
+
+
+def _rot(axis: str, deg: float) -> np.ndarray:
+    c, s_ = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    if axis == "z":
+        return np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s_], [0.0, s_, c]])  # about x
+
+
+def test_chest_from_shoulders_recovers_a_known_trunk(rng):
+    """Acromions of a trunk turned (yaw) and leaning sideways (roll) give its frame back."""
+    n = 500
+    yaw = rng.uniform(-40.0, 40.0, n)
+    roll = rng.uniform(-15.0, 15.0, n)
+    # project world: x forward, y left, z up; the upright chest frame turned about z, then
+    # rolled about its own forward axis (chest y = world x at yaw 0)
+    R_true = np.stack([_rot("z", a) @ _rot("x", b) @ R_WORLD_CHEST_UPRIGHT
+                       for a, b in zip(yaw, roll, strict=True)])
+    mid = rng.normal(0.0, 0.3, (n, 3))
+    half = rng.uniform(0.12, 0.20, n)[:, None]
+    p_r = mid + half * R_true[:, :, 0]
+    p_l = mid - half * R_true[:, :, 0]
+    R = chest_rotation_from_shoulders(p_r, p_l, (0.0, 0.0, 1.0))
+    np.testing.assert_allclose(R, R_true, atol=1e-12)
+    R_lev = chest_rotation_from_shoulders(p_r, p_l, (0.0, 0.0, 1.0), mode="level")
+    R_yaw = np.stack([_rot("z", a) @ R_WORLD_CHEST_UPRIGHT for a in yaw])
+    np.testing.assert_allclose(R_lev, R_yaw, atol=1e-12)
+    one = chest_rotation_from_shoulders(p_r[0], p_l[0])
+    assert one.shape == (3, 3)
+    np.testing.assert_allclose(one, R_true[0], atol=1e-12)
+    # a level, facing-forward trunk is the upright constant
+    np.testing.assert_allclose(chest_rotation_from_shoulders([0, -0.15, 0], [0, 0.15, 0]),
+                               R_WORLD_CHEST_UPRIGHT, atol=1e-15)
+
+
+def test_chest_from_shoulders_rejects_bad_input():
+    """Unknown mode, coincident shoulders, a vertical shoulder line and shape mismatches raise."""
+    with pytest.raises(InvalidInputError, match="mode"):
+        chest_rotation_from_shoulders([0, -0.15, 0], [0, 0.15, 0], mode="tilted")
+    with pytest.raises(InvalidInputError, match="coincide"):
+        chest_rotation_from_shoulders([0, 0.1, 0], [0, 0.1, 0])
+    with pytest.raises(InvalidInputError, match="along"):
+        chest_rotation_from_shoulders([0, 0, 0.3], [0, 0, 0.0])
+    with pytest.raises(InvalidInputError, match="rows"):
+        chest_rotation_from_shoulders(np.zeros((3, 3)) + [0, -0.1, 0], np.zeros((2, 3)))
+    with pytest.raises(InvalidInputError):
+        chest_rotation_from_shoulders([0, -0.15, np.nan], [0, 0.15, 0])
+
+
+def test_fit_in_the_head_region_and_on_its_edge(rng):
+    """Po inside the head region is recovered; Po outside it lands on the region's edge."""
+    S, E, W, C = synthetic_recording(20000, rng, Po=(-0.15, 0.25))
+    fit = fit_head_target(S, E, W, C, y_range=HEAD_Y_RANGE, z_range=HEAD_Z_RANGE)
+    assert 1000 * np.hypot(fit.target.y + 0.15, fit.target.z - 0.25) < 5.0
+    assert HEAD_Y_RANGE[0] < fit.target.y < HEAD_Y_RANGE[1]
+    S, E, W, C = synthetic_recording(20000, rng, Po=(0.05, 0.25))
+    fit = fit_head_target(S, E, W, C, y_range=HEAD_Y_RANGE, z_range=HEAD_Z_RANGE)
+    assert abs(fit.target.y - HEAD_Y_RANGE[1]) < 1e-6
+    # the anthropometric region holds the paper's Table 1 range and the ktk head target
+    for y, z in ((-0.16, 0.17), (-0.07, 0.39), (-0.19, 0.40)):
+        assert HEAD_Y_RANGE[0] <= y <= HEAD_Y_RANGE[1] and HEAD_Z_RANGE[0] <= z <= HEAD_Z_RANGE[1]
