@@ -61,6 +61,7 @@ _LOCAL = pin.ReferenceFrame.LOCAL
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _frame_placement = pin.updateFramePlacement
 _TWO_PI = 2.0 * math.pi
+_POSE_TOL = 1e-6  # rotation orthonormality and last-row tolerance of a target pose
 
 
 def _wrap(angle: float) -> float:
@@ -157,8 +158,9 @@ def _swivel_and_gradients(
 
 
 def _swivel_wrench(p_elbow: Sequence[float], p_wrist: Sequence[float],
-                   g_elbow: Sequence[float], g_wrist: Sequence[float]) -> FloatArray:
-    """The 6-vector F with F . J_world[:, j] = g_E . v_E,j + g_W . v_W,j for j < 4.
+                   g_elbow: Sequence[float], g_wrist: Sequence[float],
+                   ) -> tuple[float, float, float, float, float, float]:
+    """The 6-vector F (6 floats) with F . J_world[:, j] = g_E . v_E,j + g_W . v_W,j, j < 4.
 
     A point p on the body of joint j has the world velocity v_j + w_j x p for a column
     (v_j, w_j) of the WORLD joint Jacobian, so g . (v + w x p) = (g, p x g) . (v, w).
@@ -169,12 +171,12 @@ def _swivel_wrench(p_elbow: Sequence[float], p_wrist: Sequence[float],
     wx, wy, wz = p_wrist
     ax, ay, az = g_elbow
     bx, by, bz = g_wrist
-    return np.array((
+    return (
         ax + bx, ay + by, az + bz,
         ey * az - ez * ay + wy * bz - wz * by,
         ez * ax - ex * az + wz * bx - wx * bz,
         ex * ay - ey * ax + wx * by - wy * bx,
-    ))
+    )
 
 
 def swivel_jacobian(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None,
@@ -279,6 +281,29 @@ class QPIKWorkspace:
         self.qp_solves = 0
         self.qp_retries = 0  # QPs solved again in a fresh workspace after a failure
         self._new_qp()
+        # Buffers of solve_ik_qp, allocated once: aug = [W J | W e] (7, 8), M = aug^T aug
+        # (8, 8) with its views H = M[:7, :7], A^T b = M[:7, 7] and H's diagonal, the
+        # matrix G (7, 6) with G J_world = J (pose rows Jlog6 Ad^-1, swivel row F), the step
+        # QP's linear term, box (lower and upper row) and the step dq.
+        aug = np.zeros((7, 8))
+        M = np.zeros((8, 8))
+        G = np.zeros((7, 6))
+        self._buffers = (aug, aug.T, M, M[:7, :7], M[:7, 7], M.reshape(-1)[0:63:9], G, G[:6],
+                         aug[:, :7], aug[6, 4:7], aug[:6, 7], np.empty(7), np.empty((2, 7)),
+                         np.empty(7))
+        self._limits = np.stack([arm.lower, arm.upper])  # (2, 7)
+        self._shoulder = arm.p_world_shoulder.tolist()
+        self._down = arm.down.tolist()
+        self._weight_key: tuple[float, float, float] | None = None
+        self._weight_col = np.empty((7, 1))
+
+    def _weights(self, w_p: float, w_r: float, w_s: float) -> FloatArray:
+        """The task weights W as a column (7, 1): w_p x3, w_r x3, w_s (cached)."""
+        key = (w_p, w_r, w_s)
+        if key != self._weight_key:
+            self._weight_col[:, 0] = (w_p, w_p, w_p, w_r, w_r, w_r, w_s)
+            self._weight_key = key
+        return self._weight_col
 
     def _new_qp(self) -> None:
         self.qp = proxsuite.proxqp.dense.QP(7, 0, 0, True)
@@ -312,28 +337,35 @@ class QPIKWorkspace:
             qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
             self.initialised = True
         qp.solve()
-        info = qp.results.info
+        results = qp.results
+        info = results.info
         self.qp_iterations += info.iter
         self.qp_solves += 1
-        if info.status != _SOLVED:
-            # A warm start can leave proxsuite's penalty parameters where it crawls:
-            # solve the same QP once more in a fresh workspace before giving up.
-            self._new_qp()
-            qp = self.qp
-            qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
-            self.initialised = True
-            qp.solve()
-            info = qp.results.info
-            self.qp_iterations += info.iter
-            self.qp_retries += 1
-            status = info.status
-            if status != _SOLVED:
-                self._new_qp()  # the next QP must not start from a failed result
-                raise SolverError(
-                    f"proxsuite did not solve the IK step QP: status {status.name} after "
-                    f"{info.iter} iterations (primal residual {info.pri_res:.3g}, dual "
-                    f"residual {info.dua_res:.3g}, tolerance {self.eps_abs:.3g})",
-                    status=status)
+        if info.status == _SOLVED:
+            return results.x
+        return self._retry(H, g, l_box, u_box)
+
+    def _retry(self, H: FloatArray, g: FloatArray, l_box: FloatArray,
+               u_box: FloatArray) -> FloatArray:
+        """Solve the QP once more in a fresh proxsuite workspace after a failure."""
+        # A warm start can leave proxsuite's penalty parameters where it crawls:
+        # solve the same QP once more in a fresh workspace before giving up.
+        self._new_qp()
+        qp = self.qp
+        qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
+        self.initialised = True
+        qp.solve()
+        info = qp.results.info
+        self.qp_iterations += info.iter
+        self.qp_retries += 1
+        status = info.status
+        if status != _SOLVED:
+            self._new_qp()  # the next QP must not start from a failed result
+            raise SolverError(
+                f"proxsuite did not solve the IK step QP: status {status.name} after "
+                f"{info.iter} iterations (primal residual {info.pri_res:.3g}, dual "
+                f"residual {info.dua_res:.3g}, tolerance {self.eps_abs:.3g})",
+                status=status)
         return qp.results.x
 
 
@@ -345,6 +377,58 @@ def _default_workspace(arm: Arm) -> QPIKWorkspace:
     if ws is None:
         ws = local.qp_ik_workspace = QPIKWorkspace(arm)
     return ws
+
+
+
+def _pose(value: object) -> FloatArray:
+    """A desired pose (4, 4), checked as _validate.poses does (cheaply for a float64 array)."""
+    if type(value) is np.ndarray and value.shape == (4, 4) and value.dtype == np.float64:
+        (r00, r01, r02, p0), (r10, r11, r12, p1), (r20, r21, r22, p2), last = value.tolist()
+        if math.isfinite(r00 + r01 + r02 + p0 + r10 + r11 + r12 + p1 + r20 + r21 + r22 + p2
+                         + sum(last)):
+            ortho = max(abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0),
+                        abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
+                        abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0),
+                        abs(r00 * r01 + r10 * r11 + r20 * r21),
+                        abs(r00 * r02 + r10 * r12 + r20 * r22),
+                        abs(r01 * r02 + r11 * r12 + r21 * r22))
+            det = (r00 * (r11 * r22 - r12 * r21) - r01 * (r10 * r22 - r12 * r20)
+                   + r02 * (r10 * r21 - r11 * r20))
+            l0, l1, l2, l3 = last
+            if ortho <= _POSE_TOL and det >= 0.0 and max(abs(l0), abs(l1), abs(l2),
+                                                         abs(l3 - 1.0)) <= _POSE_TOL:
+                return value
+    T, batched = _validate.poses(value, "T_world_tool", tol=_POSE_TOL)  # raises if bad
+    if batched:
+        raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T.shape}",
+                                name="T_world_tool", value=value)
+    return T[0]
+
+
+def _angle(value: object) -> float:
+    """The desired swivel angle as a finite float [rad]."""
+    if type(value) is float or isinstance(value, np.floating):
+        x = float(value)
+        if math.isfinite(x):
+            return x
+    arr = _validate.as_float_array(value, "swivel")
+    if arr.shape != ():
+        raise InvalidInputError(f"swivel must be a scalar angle [rad], got shape "
+                                f"{arr.shape}", name="swivel", value=value)
+    _validate.check_finite(arr, "swivel")
+    return float(arr)
+
+
+def _joint_vector(value: object) -> FloatArray:
+    """A copy of the start configuration q0, a finite (7,) vector [rad]."""
+    if type(value) is np.ndarray and value.shape == (7,) and value.dtype == np.float64 \
+            and math.isfinite(value.dot(value)):
+        return value.copy()
+    qs, batched = _validate.joint_vectors(value, 7, "q0")
+    if batched:
+        raise InvalidInputError(f"q0 must have shape (7,), got {np.shape(value)}", name="q0",
+                                value=value)
+    return qs[0].copy()
 
 
 def _check_positive(value: float, name: str) -> float:
@@ -416,20 +500,9 @@ def solve_ik_qp(
             ``q0`` not a finite (7,) vector, or a bad option value.
         SolverError: proxsuite did not solve a step QP (its status is attached).
     """
-    T_des, batched = _validate.poses(T_world_tool, "T_world_tool")
-    if batched:
-        raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T_des.shape}",
-                                name="T_world_tool", value=T_world_tool)
-    phi_des = _validate.as_float_array(swivel, "swivel")
-    if phi_des.shape != ():
-        raise InvalidInputError(f"swivel must be a scalar angle [rad], got shape "
-                                f"{phi_des.shape}", name="swivel", value=swivel)
-    _validate.check_finite(phi_des, "swivel")
-    phi_des = float(phi_des)
-    qs, qb = _validate.joint_vectors(q0, 7, "q0")
-    if qb:
-        raise InvalidInputError(f"q0 must have shape (7,), got {np.shape(q0)}", name="q0",
-                                value=q0)
+    T_des = _pose(T_world_tool)
+    phi_des = _angle(swivel)
+    q = _joint_vector(q0)
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) \
             or max_iterations < 1:
         raise InvalidInputError(f"max_iterations must be an integer >= 1, got "
@@ -452,7 +525,6 @@ def solve_ik_qp(
                                 value=workspace)
 
     lower, upper = arm.lower, arm.upper
-    q = qs[0].copy()
     outside = (q < lower) | (q > upper)
     if np.any(outside):
         i = int(np.argmax(outside))
@@ -462,34 +534,35 @@ def solve_ik_qp(
             "projected onto the limits", stacklevel=2)
         q = np.clip(q, lower, upper)
 
-    oMdes = pin.SE3(T_des[0])
-    w_row = np.array([w_p, w_p, w_p, w_r, w_r, w_r, w_s / arm.reach[1]])
-    w_col = w_row[:, None]
+    oMdes = pin.SE3(T_des)
     model, data = arm.model, ws.data
     tool_id = arm.tool_frame_id
     ide, idw = arm.frame_ids["elbow_center"], arm.frame_ids["wrist_center"]
-    A = np.zeros((7, 7))  # rows: weighted pose (6) and swivel (1) Jacobians
-    b = np.empty(7)
-    w6 = w_row[:6].copy()
-    w_swivel = float(w_row[6])
+    w_swivel = w_s / arm.reach[1]
     wp2, wr2 = w_p * w_p, w_r * w_r
-    solve = ws.solve_qp
-    limits = np.stack([lower, upper])  # (2, 7)
-    box = np.empty((2, 7))  # rows: lower and upper bound of the step
+    # Preallocated per-workspace buffers (see QPIKWorkspace._buffers): aug = [A | b] with
+    # A = W J (7, 7) and b = W e (7,), so that one product M = aug^T aug gives the Hessian
+    # A^T A (M[:7, :7]), the linear term A^T b (M[:7, 7]) and |W e|^2 (M[7, 7]).
+    aug, aug_t, M, H, g_raw, m_diag, G, G6, A, A_tail, b_pose, g, box, dq = ws._buffers
+    w_col = ws._weights(w_p, w_r, w_swivel)
     box_lo, box_hi = box[0], box[1]
-    S, a = arm.p_world_shoulder.tolist(), arm.down.tolist()
-    Jlog, log6, frame_jacobian, jacobians = pin.Jlog6, pin.log6, pin.getFrameJacobian, \
-        pin.computeJointJacobians
+    limits = ws._limits
+    S, a = ws._shoulder, ws._down
+    Jlog, log6, act_inv = pin.Jlog6, pin.log6, pin.SE3.toActionMatrixInverse
+    jacobians, copyto, multiply, matmul = pin.computeJointJacobians, np.copyto, np.multiply, \
+        np.matmul
+    maximum, minimum = np.maximum, np.minimum
 
-    iterations = 0
+    iterations = qp_iterations = qp_solves = 0
     while True:
         jacobians(model, data, q)
-        dM = oMdes.actInv(_frame_placement(model, data, tool_id))
+        oMtool = _frame_placement(model, data, tool_id)
+        dM = oMdes.actInv(oMtool)
         e6 = log6(dM).vector
         p_E = _frame_placement(model, data, ide).translation.tolist()
         p_W = _frame_placement(model, data, idw).translation.tolist()
         phi, r, g_e, g_w = _swivel_and_gradients(S, p_E, p_W, a)
-        e_phi = _wrap(phi - phi_des)
+        e_phi = (phi - phi_des + math.pi) % _TWO_PI - math.pi  # wrapped to [-pi, pi)
         ex, ey, ez = dM.translation.tolist()
         pos_err = math.sqrt(ex * ex + ey * ey + ez * ez)
         e0, e1, e2, wx, wy, wz = e6.tolist()
@@ -497,13 +570,18 @@ def solve_ik_qp(
         if (pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
                 or iterations >= max_iterations:
             break
-        np.matmul(Jlog(dM), frame_jacobian(model, data, tool_id, _LOCAL), out=A[:6])
-        # The swivel row r d(phi)/dq: scaled by the elbow's distance r from the
-        # shoulder-wrist axis (the residual is the elbow's arc length r (phi - phi_des)
-        # [m]), it stays bounded as the arm stretches, where phi is undefined.
-        np.matmul(_swivel_wrench(p_E, p_W, g_e, g_w), data.J[:, :4], out=A[6, :4])
-        A *= w_col
-        b_phi = w_swivel * r * e_phi
+        # Pose rows Jlog6(dM) J_local = Jlog6(dM) Ad(oMtool^-1) J_world and the swivel row
+        # r d(phi)/dq = F . J_world[:, :4] (zero for the wrist joints), both through the
+        # WORLD joint Jacobian data.J in one product.
+        matmul(Jlog(dM), act_inv(oMtool), out=G6)
+        G[6] = _swivel_wrench(p_E, p_W, g_e, g_w)
+        matmul(G, data.J, out=A)
+        A_tail.fill(0.0)
+        copyto(b_pose, e6)
+        b_phi = r * e_phi
+        aug[6, 7] = b_phi
+        aug *= w_col
+        b_phi *= w_swivel
         res2 = (wp2 * (e0 * e0 + e1 * e1 + e2 * e2) + wr2 * (wx * wx + wy * wy + wz * wz)
                 + b_phi * b_phi)  # |W e|^2
         # Solve for x = dq / s with s = |W e|: the QP then has O(1) data whatever the
@@ -512,21 +590,31 @@ def solve_ik_qp(
         # <= min(upper - q, step) (q is inside the limits, so lower - q <= 0 <= upper - q).
         s = math.sqrt(res2)
         inv_s = 1.0 / s
-        np.multiply(e6, w6 * inv_s, out=b[:6])
-        b[6] = b_phi * inv_s
-        At = A.T
-        H = At @ A
-        H.flat[::8] += lam0 + lam1 * res2
+        matmul(aug_t, aug, out=M)
+        m_diag += lam0 + lam1 * res2
+        multiply(g_raw, inv_s, out=g)
         np.subtract(limits, q, out=box)
-        np.maximum(box, -step, out=box)
-        np.minimum(box, step, out=box)
+        maximum(box, -step, out=box)
+        minimum(box, step, out=box)
         box *= inv_s
-        x = solve(H, At @ b, box_lo, box_hi)
-        x *= s
-        q += x
-        np.minimum(np.maximum(q, lower, out=q), upper, out=q)  # against QP round-off
+        if ws.initialised:  # the fast path of ws.solve_qp: update and solve the QP
+            qp = ws.qp
+            qp.update(H=H, g=g, l_box=box_lo, u_box=box_hi)
+            qp.solve()
+            results = qp.results
+            info = results.info
+            qp_iterations += info.iter
+            qp_solves += 1
+            x = results.x if info.status == _SOLVED else ws._retry(H, g, box_lo, box_hi)
+        else:
+            x = ws.solve_qp(H, g, box_lo, box_hi)
+        multiply(x, s, out=dq)
+        q += dq
+        minimum(maximum(q, lower, out=q), upper, out=q)  # against QP round-off
         iterations += 1
 
+    ws.qp_iterations += qp_iterations
+    ws.qp_solves += qp_solves
     converged = pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol
     return QPIKResult(q=q, converged=bool(converged), iterations=iterations,
                       position_error=pos_err, rotation_error=rot_err, swivel_error=abs(e_phi))
