@@ -61,6 +61,10 @@ _LOCAL = pin.ReferenceFrame.LOCAL
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _frame_placement = pin.updateFramePlacement
 _TWO_PI = 2.0 * math.pi
+try:  # the clip ufunc behind np.clip, without np.clip's Python wrapper (about 2 us a call)
+    from numpy._core.umath import clip as _clip
+except ImportError:  # numpy < 2
+    _clip = np.clip
 _POSE_TOL = 1e-6  # rotation orthonormality and last-row tolerance of a target pose
 
 
@@ -281,16 +285,17 @@ class QPIKWorkspace:
         self.qp_solves = 0
         self.qp_retries = 0  # QPs solved again in a fresh workspace after a failure
         self._new_qp()
-        # Buffers of solve_ik_qp, allocated once: aug = [W J | W e] (7, 8), M = aug^T aug
-        # (8, 8) with its views H = M[:7, :7], A^T b = M[:7, 7] and H's diagonal, the
-        # matrix G (7, 6) with G J_world = J (pose rows Jlog6 Ad^-1, swivel row F), the step
-        # QP's linear term, box (lower and upper row) and the step dq.
+        # Buffers of solve_ik_qp, allocated once: aug = [W J | W e / s] (7, 8), M = aug^T aug
+        # (8, 8, symmetric) with its views H = M[:7, :7] (passed transposed: an F-ordered
+        # view proxsuite reads without conversion), the linear term A^T W e / s = M[7, :7]
+        # (a contiguous row) and H's diagonal; the matrix G (7, 6) with A = G J_world
+        # (pose rows Jlog6 Ad(oMtool^-1), swivel row F), the box (lower and upper row of
+        # the scaled step).
         aug = np.zeros((7, 8))
         M = np.zeros((8, 8))
         G = np.zeros((7, 6))
-        self._buffers = (aug, aug.T, M, M[:7, :7], M[:7, 7], M.reshape(-1)[0:63:9], G, G[:6],
-                         aug[:, :7], aug[6, 4:7], aug[:6, 7], np.empty(7), np.empty((2, 7)),
-                         np.empty(7))
+        self._buffers = (aug, aug.T, M, M[:7, :7].T, M[7, :7], M.reshape(-1)[0:63:9], G, G[:6],
+                         aug[:, :7], aug[6, 4:7], aug[:6, 7], np.empty((2, 7)))
         self._limits = np.stack([arm.lower, arm.upper])  # (2, 7)
         self._shoulder = arm.p_world_shoulder.tolist()
         self._down = arm.down.tolist()
@@ -315,6 +320,16 @@ class QPIKWorkspace:
         settings.default_rho = self.rho
         settings.verbose = False
         self.initialised = False
+        self._fast: tuple | None = None
+
+    def _bind(self) -> None:
+        """Mark the QP initialised and keep its update and solve methods, its info and its
+        solution vector (views of proxsuite's own storage, which update and solve reuse)
+        for the fast path of solve_ik_qp."""
+        qp = self.qp
+        results = qp.results
+        self._fast = (qp.update, qp.solve, results.info, results.x)
+        self.initialised = True
 
     def solve_qp(self, H: FloatArray, g: FloatArray, l_box: FloatArray,
                  u_box: FloatArray) -> FloatArray:
@@ -335,7 +350,7 @@ class QPIKWorkspace:
             qp.update(H=H, g=g, l_box=l_box, u_box=u_box)
         else:
             qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
-            self.initialised = True
+            self._bind()
         qp.solve()
         results = qp.results
         info = results.info
@@ -353,7 +368,7 @@ class QPIKWorkspace:
         self._new_qp()
         qp = self.qp
         qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
-        self.initialised = True
+        self._bind()
         qp.solve()
         info = qp.results.info
         self.qp_iterations += info.iter
@@ -539,19 +554,18 @@ def solve_ik_qp(
     tool_id = arm.tool_frame_id
     ide, idw = arm.frame_ids["elbow_center"], arm.frame_ids["wrist_center"]
     w_swivel = w_s / arm.reach[1]
-    wp2, wr2 = w_p * w_p, w_r * w_r
-    # Preallocated per-workspace buffers (see QPIKWorkspace._buffers): aug = [A | b] with
-    # A = W J (7, 7) and b = W e (7,), so that one product M = aug^T aug gives the Hessian
-    # A^T A (M[:7, :7]), the linear term A^T b (M[:7, 7]) and |W e|^2 (M[7, 7]).
-    aug, aug_t, M, H, g_raw, m_diag, G, G6, A, A_tail, b_pose, g, box, dq = ws._buffers
+    wp2, wr2, ws2 = w_p * w_p, w_r * w_r, w_swivel * w_swivel
+    # Preallocated per-workspace buffers (see QPIKWorkspace.__init__): aug = [A | b] with
+    # A = W J (7, 7) and b = W e / s (7,), so that one product M = aug^T aug gives the
+    # Hessian A^T A (M[:7, :7]) and the scaled linear term A^T W e / s (M[7, :7]).
+    aug, aug_t, M, H, g, m_diag, G, G6, A, A_tail, b_pose, box = ws._buffers
     w_col = ws._weights(w_p, w_r, w_swivel)
     box_lo, box_hi = box[0], box[1]
     limits = ws._limits
     S, a = ws._shoulder, ws._down
     Jlog, log6, act_inv = pin.Jlog6, pin.log6, pin.SE3.toActionMatrixInverse
-    jacobians, copyto, multiply, matmul = pin.computeJointJacobians, np.copyto, np.multiply, \
-        np.matmul
-    maximum, minimum = np.maximum, np.minimum
+    jacobians, multiply, matmul = pin.computeJointJacobians, np.multiply, np.matmul
+    clip = _clip
 
     iterations = qp_iterations = qp_solves = 0
     while True:
@@ -563,11 +577,13 @@ def solve_ik_qp(
         p_W = _frame_placement(model, data, idw).translation.tolist()
         phi, r, g_e, g_w = _swivel_and_gradients(S, p_E, p_W, a)
         e_phi = (phi - phi_des + math.pi) % _TWO_PI - math.pi  # wrapped to [-pi, pi)
-        ex, ey, ez = dM.translation.tolist()
-        pos_err = math.sqrt(ex * ex + ey * ey + ez * ez)
-        e0, e1, e2, wx, wy, wz = e6.tolist()
+        v0, v1, v2, wx, wy, wz = e6.tolist()
+        # |log6(dM).linear| bounds the position error |p_tool - p_des| from above (the
+        # translation is V(w) v with |V(w)| <= 1), so it serves in the stopping test; the
+        # exact position error is computed once, after the loop.
+        lin_err = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
         rot_err = math.sqrt(wx * wx + wy * wy + wz * wz)
-        if (pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
+        if (lin_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
                 or iterations >= max_iterations:
             break
         # Pose rows Jlog6(dM) J_local = Jlog6(dM) Ad(oMtool^-1) J_world and the swivel row
@@ -577,44 +593,45 @@ def solve_ik_qp(
         G[6] = _swivel_wrench(p_E, p_W, g_e, g_w)
         matmul(G, data.J, out=A)
         A_tail.fill(0.0)
-        copyto(b_pose, e6)
         b_phi = r * e_phi
-        aug[6, 7] = b_phi
-        aug *= w_col
-        b_phi *= w_swivel
-        res2 = (wp2 * (e0 * e0 + e1 * e1 + e2 * e2) + wr2 * (wx * wx + wy * wy + wz * wz)
-                + b_phi * b_phi)  # |W e|^2
+        res2 = (wp2 * (v0 * v0 + v1 * v1 + v2 * v2) + wr2 * (wx * wx + wy * wy + wz * wz)
+                + ws2 * b_phi * b_phi)  # |W e|^2
         # Solve for x = dq / s with s = |W e|: the QP then has O(1) data whatever the
         # error, so proxsuite's absolute tolerance acts as a relative one on the step and
-        # the iteration converges to 1e-10 and beyond. Box: max(lower - q, -step) <= dq
-        # <= min(upper - q, step) (q is inside the limits, so lower - q <= 0 <= upper - q).
+        # the iteration converges to 1e-10 and beyond. The b column holds e / s before
+        # the weighting, so M[7, :7] = A^T W e / s is the QP's linear term.
         s = math.sqrt(res2)
         inv_s = 1.0 / s
+        multiply(e6, inv_s, out=b_pose)
+        aug[6, 7] = b_phi * inv_s
+        aug *= w_col
         matmul(aug_t, aug, out=M)
         m_diag += lam0 + lam1 * res2
-        multiply(g_raw, inv_s, out=g)
+        # Box: max(lower - q, -step) <= dq <= min(upper - q, step) (q is inside the
+        # limits, so lower - q <= 0 <= upper - q), divided by s.
         np.subtract(limits, q, out=box)
-        maximum(box, -step, out=box)
-        minimum(box, step, out=box)
+        clip(box, -step, step, out=box)
         box *= inv_s
-        if ws.initialised:  # the fast path of ws.solve_qp: update and solve the QP
-            qp = ws.qp
-            qp.update(H=H, g=g, l_box=box_lo, u_box=box_hi)
-            qp.solve()
-            results = qp.results
-            info = results.info
+        fast = ws._fast
+        if fast is not None:  # the fast path of ws.solve_qp: update and solve the QP
+            update, qp_solve, info, x = fast
+            update(H=H, g=g, l_box=box_lo, u_box=box_hi)
+            qp_solve()
             qp_iterations += info.iter
             qp_solves += 1
-            x = results.x if info.status == _SOLVED else ws._retry(H, g, box_lo, box_hi)
+            if info.status != _SOLVED:
+                x = ws._retry(H, g, box_lo, box_hi)
         else:
             x = ws.solve_qp(H, g, box_lo, box_hi)
-        multiply(x, s, out=dq)
-        q += dq
-        minimum(maximum(q, lower, out=q), upper, out=q)  # against QP round-off
+        x *= s  # in place: the warm start option then starts from the previous dq
+        q += x
+        clip(q, lower, upper, out=q)  # against QP round-off
         iterations += 1
 
     ws.qp_iterations += qp_iterations
     ws.qp_solves += qp_solves
+    ex, ey, ez = dM.translation.tolist()
+    pos_err = math.sqrt(ex * ex + ey * ey + ez * ez)
     converged = pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol
     return QPIKResult(q=q, converged=bool(converged), iterations=iterations,
                       position_error=pos_err, rotation_error=rot_err, swivel_error=abs(e_phi))
