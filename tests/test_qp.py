@@ -377,3 +377,55 @@ def test_default_workspace_is_per_thread_and_reused(arm, rng):
     t.join()
     assert seen["ws"] is not main_ws
     assert seen["res"].converged
+
+
+# --- homotopy start ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("which", ["arm", "other_arm"])
+def test_elbow_target_matches_the_swivel_module(which, request, rng):
+    """The solver's scalar elbow target equals swivel.elbow_circle(...).elbow(phi)."""
+    from exo_ctrl.ik.qp import _elbow_target
+    from exo_ctrl.swivel import elbow_circle
+
+    arm = request.getfixturevalue(which)
+    S = arm.p_world_shoulder
+    for _ in range(200):  # reachable and unreachable wrists (|W - S| up to 2 reach)
+        W = S + rng.normal(size=3) * arm.reach[1]
+        phi = float(rng.uniform(-np.pi, np.pi))
+        ref = elbow_circle(S, W, arm.upper_arm_length, arm.forearm_length,
+                           arm.down).elbow(phi)
+        got = _elbow_target(S.tolist(), W.tolist(), arm.upper_arm_length,
+                            arm.forearm_length, arm.down.tolist(), phi)
+        np.testing.assert_allclose(got, ref, atol=1e-12)
+
+
+def test_staged_start_off_converges_from_perturbed_starts(arm, rng):
+    """Without the homotopy stage the plain QP iteration still converges near a solution."""
+    qs, T, phi = _targets(arm, rng, 40)
+    for k in range(40):
+        res = solve_ik_qp(arm, T[k], phi[k], _perturbed(arm, qs[k], rng), staged_start=False)
+        assert res.converged
+        assert max(_independent_errors(arm, res.q, T[k], phi[k])) <= 2e-10
+
+
+def test_staged_start_helps_from_the_neutral_pose(arm):
+    """From the neutral pose the homotopy start converges on more random targets than without."""
+    rng = np.random.default_rng(7)
+    qs = arm.random_configurations(150, rng)
+    T, phi = exo_ctrl.forward_kinematics(arm, qs), exo_ctrl.swivel_angle(arm, qs)
+    on = off = 0
+    for k in range(150):
+        res = solve_ik_qp(arm, T[k], phi[k], arm.neutral())
+        on += res.converged
+        if res.converged:
+            assert max(_independent_errors(arm, res.q, T[k], phi[k])) <= 2e-10
+        off += solve_ik_qp(arm, T[k], phi[k], arm.neutral(), staged_start=False).converged
+    assert on > off
+
+
+def test_bad_stage_tolerance_raises(arm, rng):
+    """A non-positive stage_tolerance raises InvalidInputError."""
+    qs, T, phi = _targets(arm, rng, 1)
+    with pytest.raises(InvalidInputError, match="stage_tolerance"):
+        solve_ik_qp(arm, T[0], phi[0], arm.neutral(), stage_tolerance=0.0)

@@ -33,6 +33,13 @@ previous result is available (``initial_guess="warm_start"``) but measured worse
 16 % more time per IK iteration, 99.4 % instead of 100 % converged (the previous step is
 no guess for the next one; see scripts/benchmarks/bench_qp.py).
 
+From a far start, the first QPs solve a reduced problem (homotopy, ``staged_start``):
+joints 1-4 bring the elbow and wrist centres to their targets (both follow from the
+target pose and swivel through the swivel geometry, Eqs 1-6), the wrist joints held;
+then the full task. Position targets for the two centres are better conditioned than the
+pose error for picking the shoulder's branch: from the mid-range pose of the UL-EXO7 this
+raised the converged fraction on random targets from 70 % to 80 %.
+
 This module shares nothing with the closed-form IK beyond :class:`~exo_ctrl.arm.Arm`
 and the swivel convention of :mod:`exo_ctrl.swivel` (Eqs 1-6): it is the independent
 check of the closed form.
@@ -181,6 +188,40 @@ def _swivel_wrench(p_elbow: Sequence[float], p_wrist: Sequence[float],
         ez * ax - ex * az + wz * bx - wx * bz,
         ex * ay - ey * ax + wx * by - wy * bx,
     )
+
+
+def _elbow_target(p_shoulder: Sequence[float], p_wrist: Sequence[float], U: float, L: float,
+                  down: Sequence[float], phi: float) -> list[float]:
+    """The elbow position on its circle (Eqs 1-6) at swivel ``phi`` [m], 3 floats.
+
+    Scalar form of :func:`exo_ctrl.swivel.elbow_circle` ``(...).elbow(phi)`` for the
+    solver's homotopy start (no numpy calls; checked against it in the tests): the
+    circle's centre S + U cos(w) n and radius U sin(w), cos(w) = (U^2 + D^2 - L^2) / (2 U D)
+    clamped to [-1, 1] (an unreachable wrist gets the nearest, zero-radius circle).
+    """
+    sx, sy, sz = p_shoulder
+    dx, dy, dz = p_wrist[0] - sx, p_wrist[1] - sy, p_wrist[2] - sz
+    D = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if D < 1e-12:  # wrist on the shoulder: no axis, no circle
+        return [sx, sy, sz]
+    nx, ny, nz = dx / D, dy / D, dz / D
+    ax, ay, az = down
+    c = ax * nx + ay * ny + az * nz
+    bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
+    beta = math.sqrt(bx * bx + by * by + bz * bz)
+    if beta < _EPS_PARALLEL:
+        ax, ay, az = _fallback_reference(np.array(down, dtype=float)).tolist()
+        c = ax * nx + ay * ny + az * nz
+        bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
+        beta = math.sqrt(bx * bx + by * by + bz * bz)
+    ux, uy, uz = bx / beta, by / beta, bz / beta
+    vx, vy, vz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
+    cos_w = min(1.0, max(-1.0, (U * U + D * D - L * L) / (2.0 * U * D)))
+    radius = U * math.sqrt(1.0 - cos_w * cos_w)
+    h = U * cos_w
+    cp, sp = radius * math.cos(phi), radius * math.sin(phi)
+    return [sx + h * nx + cp * ux + sp * vx, sy + h * ny + cp * uy + sp * vy,
+            sz + h * nz + cp * uz + sp * vz]
 
 
 def swivel_jacobian(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None,
@@ -473,6 +514,8 @@ def solve_ik_qp(
     adaptive_damping: float = 1e-2,
     max_step: float = 0.5,
     workspace: QPIKWorkspace | None = None,
+    staged_start: bool = True,
+    stage_tolerance: float = 1e-3,
 ) -> QPIKResult:
     """Tool pose and swivel angle to joint positions, by a sequence of proxsuite QPs.
 
@@ -505,6 +548,17 @@ def solve_ik_qp(
         max_step: Step bound per joint and iteration [rad], > 0.
         workspace: The QP workspace to (re)use (its proxsuite QP is only updated, never
             rebuilt); None uses one cached per arm and thread.
+        staged_start: Homotopy start (stage 1): while the elbow and wrist centres are
+            farther than ``stage_tolerance`` x reach from their targets, the QPs move
+            joints 1-4 only (joints 5-7 held by the box) to bring them there: the wrist
+            centre to its place in the target tool frame, the elbow to its circle point at
+            the desired swivel (Eqs 1-6). At most min(30, max_iterations // 2) such QPs,
+            counted in ``iterations``; then the full task. Measured on the UL-EXO7 (seed 0
+            of scripts/validate_ik.py): 80.2 % instead of 70.2 % of random targets converge
+            from the neutral pose; from perturbed starts 100 % (median 7 iterations)
+            instead of 99.97 % (median 5).
+        stage_tolerance: Stage-1 threshold on the stacked elbow and wrist position error,
+            relative to the reach, > 0.
 
     Returns:
         The :class:`QPIKResult`; ``converged`` is False when ``max_iterations`` ran out
@@ -566,7 +620,14 @@ def solve_ik_qp(
     Jlog, log6, act_inv = pin.Jlog6, pin.log6, pin.SE3.toActionMatrixInverse
     jacobians, multiply, matmul = pin.computeJointJacobians, np.multiply, np.matmul
     clip = _clip
+    frame_jacobian = pin.getFrameJacobian
+    aug_b, aug_6, aug_wrist, box_wrist = aug[:, 7], aug[6, :7], aug[:, 4:7], box[:, 4:]
+    reach2 = arm.reach[1] * arm.reach[1]
 
+    stage = bool(staged_start)
+    stage_tol2 = _check_positive(stage_tolerance, "stage_tolerance") ** 2
+    stage_cap = min(30, max_iterations // 2)
+    E_des = W_des = None
     iterations = qp_iterations = qp_solves = 0
     while True:
         jacobians(model, data, q)
@@ -586,25 +647,48 @@ def solve_ik_qp(
         if (lin_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
                 or iterations >= max_iterations:
             break
-        # Pose rows Jlog6(dM) J_local = Jlog6(dM) Ad(oMtool^-1) J_world and the swivel row
-        # r d(phi)/dq = F . J_world[:, :4] (zero for the wrist joints), both through the
-        # WORLD joint Jacobian data.J in one product.
-        matmul(Jlog(dM), act_inv(oMtool), out=G6)
-        G[6] = _swivel_wrench(p_E, p_W, g_e, g_w)
-        matmul(G, data.J, out=A)
-        A_tail.fill(0.0)
-        b_phi = r * e_phi
-        res2 = (wp2 * (v0 * v0 + v1 * v1 + v2 * v2) + wr2 * (wx * wx + wy * wy + wz * wz)
-                + ws2 * b_phi * b_phi)  # |W e|^2
-        # Solve for x = dq / s with s = |W e|: the QP then has O(1) data whatever the
-        # error, so proxsuite's absolute tolerance acts as a relative one on the step and
-        # the iteration converges to 1e-10 and beyond. The b column holds e / s before
-        # the weighting, so M[7, :7] = A^T W e / s is the QP's linear term.
-        s = math.sqrt(res2)
-        inv_s = 1.0 / s
-        multiply(e6, inv_s, out=b_pose)
-        aug[6, 7] = b_phi * inv_s
-        aug *= w_col
+        if stage:
+            # Homotopy, stage 1: joints 1-4 alone bring the elbow and wrist centres to
+            # their targets (the wrist centre fixed in the tool frame carried to T_des, the
+            # elbow on its circle (Eqs 1-6) at the desired swivel), joints 5-7 held.
+            if E_des is None:
+                W_des = oMdes.act(oMtool.actInv(np.array(p_W))).tolist()
+                E_des = _elbow_target(S, W_des, arm.upper_arm_length, arm.forearm_length, a,
+                                      phi_des)
+            fx, fy, fz = p_E[0] - E_des[0], p_E[1] - E_des[1], p_E[2] - E_des[2]
+            hx, hy, hz = p_W[0] - W_des[0], p_W[1] - W_des[1], p_W[2] - W_des[2]
+            res2 = wp2 * (fx * fx + fy * fy + fz * fz + hx * hx + hy * hy + hz * hz)
+            stage = res2 > stage_tol2 * wp2 * reach2 and iterations < stage_cap
+        if stage:
+            s = math.sqrt(res2)
+            inv_s = 1.0 / s
+            aug[:3, :7] = frame_jacobian(model, data, ide, _LWA)[:3]
+            aug[3:6, :7] = frame_jacobian(model, data, idw, _LWA)[:3]
+            aug_b[:] = (fx * inv_s, fy * inv_s, fz * inv_s, hx * inv_s, hy * inv_s, hz * inv_s,
+                        0.0)
+            aug_6.fill(0.0)
+            aug_wrist.fill(0.0)
+            aug *= w_p
+        else:
+            # Pose rows Jlog6(dM) J_local = Jlog6(dM) Ad(oMtool^-1) J_world and the swivel row
+            # r d(phi)/dq = F . J_world[:, :4] (zero for the wrist joints), both through the
+            # WORLD joint Jacobian data.J in one product.
+            matmul(Jlog(dM), act_inv(oMtool), out=G6)
+            G[6] = _swivel_wrench(p_E, p_W, g_e, g_w)
+            matmul(G, data.J, out=A)
+            A_tail.fill(0.0)
+            b_phi = r * e_phi
+            res2 = (wp2 * (v0 * v0 + v1 * v1 + v2 * v2) + wr2 * (wx * wx + wy * wy + wz * wz)
+                    + ws2 * b_phi * b_phi)  # |W e|^2
+            # Solve for x = dq / s with s = |W e|: the QP then has O(1) data whatever the
+            # error, so proxsuite's absolute tolerance acts as a relative one on the step and
+            # the iteration converges to 1e-10 and beyond. The b column holds e / s before
+            # the weighting, so M[7, :7] = A^T W e / s is the QP's linear term.
+            s = math.sqrt(res2)
+            inv_s = 1.0 / s
+            multiply(e6, inv_s, out=b_pose)
+            aug[6, 7] = b_phi * inv_s
+            aug *= w_col
         matmul(aug_t, aug, out=M)
         m_diag += lam0 + lam1 * res2
         # Box: max(lower - q, -step) <= dq <= min(upper - q, step) (q is inside the
@@ -612,6 +696,8 @@ def solve_ik_qp(
         np.subtract(limits, q, out=box)
         clip(box, -step, step, out=box)
         box *= inv_s
+        if stage:
+            box_wrist.fill(0.0)
         fast = ws._fast
         if fast is not None:  # the fast path of ws.solve_qp: update and solve the QP
             update, qp_solve, info, x = fast
