@@ -239,6 +239,24 @@ def perturbed_starts(arm: exo_ctrl.Arm, q: FloatArray, rng: np.random.Generator)
     return np.clip(q0, arm.lower, arm.upper)
 
 
+def fixed_seeds(arm: exo_ctrl.Arm) -> FloatArray:
+    """Start configurations of the multi-start figure, (5, 7) [rad], fixed per arm.
+
+    The mid-range (neutral) pose first, then the same with joint 1 and with joint 2
+    moved by +-1/4 of its range. They depend on the joint limits only, never on the
+    target: a multi-start of a local method, reported beside the single neutral start.
+    """
+    mid = arm.neutral()
+    quarter = 0.25 * (arm.upper - arm.lower)
+    seeds = [mid]
+    for j in (0, 1):
+        for sign in (1.0, -1.0):
+            q = mid.copy()
+            q[j] += sign * quarter[j]
+            seeds.append(q)
+    return np.stack(seeds)
+
+
 @dataclass
 class QPRun:
     """QP IK results for a list of starts."""
@@ -319,7 +337,7 @@ def build_report(args: argparse.Namespace, arm: exo_ctrl.Arm, sets: dict, timing
         "median_swivel_error_rad": _stats(cf_all["ds"])["median"],
     }
     by_set = {}
-    qp_conv, qp_its, qp_diff, nconv, nstart = [], [], [], [], []
+    qp_conv, qp_its, qp_diff, nconv, nstart, mconv = [], [], [], [], [], []
     for name, s in sets.items():
         cf, pert, neut = s["cf"], s["qp"], s["neutral"]
         status = cf.status
@@ -354,6 +372,9 @@ def build_report(args: argparse.Namespace, arm: exo_ctrl.Arm, sets: dict, timing
                 ~neut.converged & s["neutral_at_limit"])),
             "neutral_median_iterations": float(np.median(neut.iterations[neut.converged]))
             if neut.converged.any() else None,
+            "multistart_seeds": int(len(fixed_seeds(arm))),
+            "multistart_converged_fraction": float(np.mean(s["multistart"]))
+            if len(s["multistart"]) else None,
         }
         if cf.recovered is not None:
             entry["recovered_fraction"] = float(np.mean(cf.recovered))
@@ -362,11 +383,13 @@ def build_report(args: argparse.Namespace, arm: exo_ctrl.Arm, sets: dict, timing
         qp_its.append(pert.iterations[pert.converged])
         qp_diff.append(diff[pert.converged])
         nconv.append(neut.converged)
+        mconv.append(s["multistart"])
         nstart.append(len(neut.converged))
     conv = np.concatenate(qp_conv)
     its = np.concatenate(qp_its)
     diffs = np.concatenate(qp_diff)
     ncv = np.concatenate(nconv)
+    mcv = np.concatenate(mconv)
     out["closed_form"]["unreachable"] = sum(e["unreachable"] for e in by_set.values())
     out["closed_form"]["infeasible_limits"] = sum(e["infeasible_limits"]
                                                   for e in by_set.values())
@@ -379,6 +402,8 @@ def build_report(args: argparse.Namespace, arm: exo_ctrl.Arm, sets: dict, timing
         "max_joint_difference_rad": float(np.max(diffs)) if diffs.size else None,
         "neutral_starts": int(ncv.size),
         "neutral_start_converged_fraction": float(np.mean(ncv)) if ncv.size else None,
+        "multistart_seeds": int(len(fixed_seeds(arm))),
+        "multistart_converged_fraction": float(np.mean(mcv)) if mcv.size else None,
     }
     out["by_set"] = by_set
     out["timing"] = timing
@@ -426,6 +451,8 @@ def format_table(rep: dict) -> str:
              ">= 95 %"),
             (name, "  of the failures, ending with a joint on a limit",
              f"{e['neutral_failures_ending_at_a_joint_limit']}", ""),
+            (name, f"QP converged from {e['multistart_seeds']} fixed seeds (multi-start)",
+             _fmt(e["multistart_converged_fraction"], ".2%"), "(not the goal's figure)"),
         ]
     rows += [
         ("qp", "converged from perturbed starts (all)", _fmt(qp["converged_fraction"], ".4%"),
@@ -434,6 +461,8 @@ def format_table(rep: dict) -> str:
          f"{_fmt(qp['median_iterations'], '.1f')} / {qp['max_iterations']}", "median <= 20"),
         ("qp", "converged from the neutral pose (all)",
          _fmt(qp["neutral_start_converged_fraction"], ".2%"), ">= 95 %"),
+        ("qp", f"converged from {qp['multistart_seeds']} fixed seeds (multi-start, all)",
+         _fmt(qp["multistart_converged_fraction"], ".2%"), ""),
         ("timing", "closed form, solve_ik one pose [us]",
          _fmt(tm["closed_form_us_per_pose"], ".1f"), ""),
         ("timing", "closed form, solve_ik_batch per pose [us]",
@@ -587,6 +616,15 @@ def main(argv: list[str] | None = None) -> int:
         sub = idx[:n_neutral]
         neutral = run_qp(arm, T[sub], phi[sub], np.broadcast_to(arm.neutral(), (n_neutral, 7)),
                          ws, f"QP IK {name} from neutral", progress)
+        # Multi-start from the fixed seeds: the next seed only where the previous failed.
+        multi = neutral.converged.copy()
+        for seed in fixed_seeds(arm)[1:]:
+            todo = np.nonzero(~multi)[0]
+            if not todo.size:
+                break
+            again = run_qp(arm, T[sub[todo]], phi[sub[todo]],
+                           np.broadcast_to(seed, (len(todo), 7)), ws, "", False)
+            multi[todo] = again.converged
         # Per-call cost without iterations: start at the exact solution (0 QPs).
         m = min(len(idx), 500)
         if m:
@@ -598,6 +636,7 @@ def main(argv: list[str] | None = None) -> int:
             "qp_branch_difference": branch_difference(pert.q, cf.branches[idx],
                                                       cf.in_limits[idx]),
             "qp_start_difference": np.abs(wrapped(pert.q - q_start_ref)).max(axis=1),
+            "multistart": multi,
             "neutral_at_limit": np.any((neutral.q <= arm.lower + 1e-9)
                                        | (neutral.q >= arm.upper - 1e-9), axis=1),
         }

@@ -429,3 +429,24 @@ def test_bad_stage_tolerance_raises(arm, rng):
     qs, T, phi = _targets(arm, rng, 1)
     with pytest.raises(InvalidInputError, match="stage_tolerance"):
         solve_ik_qp(arm, T[0], phi[0], arm.neutral(), stage_tolerance=0.0)
+
+
+def test_validate_ik_multistart_seeds_are_fixed_and_in_limits(arm, left_arm):
+    """validate_ik's multi-start seeds depend on the limits only: neutral first, all in limits."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "validate_ik.py"
+    spec = importlib.util.spec_from_file_location("validate_ik_seeds", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["validate_ik_seeds"] = mod
+    spec.loader.exec_module(mod)
+    for a in (arm, left_arm):
+        seeds = mod.fixed_seeds(a)
+        assert seeds.shape == (5, 7)
+        np.testing.assert_array_equal(seeds[0], a.neutral())
+        assert np.all(a.within_limits(seeds))
+        np.testing.assert_array_equal(seeds, mod.fixed_seeds(a))
+        moved = np.abs(seeds[1:] - a.neutral()) > 0
+        assert moved[:, :2].sum() == 4 and not moved[:, 2:].any()

@@ -628,6 +628,9 @@ def solve_ik_qp(
     stage_tol2 = _check_positive(stage_tolerance, "stage_tolerance") ** 2
     stage_cap = min(30, max_iterations // 2)
     E_des = W_des = None
+    fast = ws._fast  # proxsuite's bound update / solve, its info and solution (or None)
+    if fast is not None:
+        update, qp_solve, info, x_view = fast
     iterations = qp_iterations = qp_solves = 0
     while True:
         jacobians(model, data, q)
@@ -698,17 +701,21 @@ def solve_ik_qp(
         box *= inv_s
         if stage:
             box_wrist.fill(0.0)
-        fast = ws._fast
         if fast is not None:  # the fast path of ws.solve_qp: update and solve the QP
-            update, qp_solve, info, x = fast
             update(H=H, g=g, l_box=box_lo, u_box=box_hi)
             qp_solve()
             qp_iterations += info.iter
             qp_solves += 1
             if info.status != _SOLVED:
                 x = ws._retry(H, g, box_lo, box_hi)
+                fast = ws._fast
+                update, qp_solve, info, x_view = fast
+            else:
+                x = x_view
         else:
             x = ws.solve_qp(H, g, box_lo, box_hi)
+            fast = ws._fast
+            update, qp_solve, info, x_view = fast
         x *= s  # in place: the warm start option then starts from the previous dq
         q += x
         clip(q, lower, upper, out=q)  # against QP round-off
