@@ -29,9 +29,14 @@ The proxsuite ``dense.QP`` is allocated and initialised once per
 :class:`QPIKWorkspace` and then only updated. Its default initial guess is the QP's
 equality-constrained (here: unconstrained) minimiser; proxsuite's warm start from the
 previous result is available (``initial_guess="warm_start"``) but measured worse on
-1,000 perturbed UL-EXO7 starts: 1.7 instead of 0.35 proxsuite iterations per QP, about
-16 % more time per IK iteration, 99.4 % instead of 100 % converged (the previous step is
-no guess for the next one; see scripts/benchmarks/bench_qp.py).
+400 perturbed UL-EXO7 starts (scripts/benchmarks/bench_qp.py): 1.4 instead of 0.27
+proxsuite iterations per QP and about 48 instead of 39 us per IK iteration (the previous
+step is no guess for the next one).
+
+Per iteration the Python side makes about 30 numpy / Pinocchio calls, all into buffers
+allocated once per workspace: one product aug^T aug (aug = [W J | W e / s]) gives the
+Hessian and the scaled linear term, the pose and swivel rows come from one product with
+the WORLD joint Jacobian, and the 3-vectors of the swivel row are floats.
 
 From a far start, the first QPs solve a reduced problem (homotopy, ``staged_start``):
 joints 1-4 bring the elbow and wrist centres to their targets (both follow from the
