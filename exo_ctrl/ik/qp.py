@@ -640,21 +640,8 @@ def solve_ik_qp(
     while True:
         jacobians(model, data, q)
         oMtool = _frame_placement(model, data, tool_id)
-        dM = oMdes.actInv(oMtool)
-        e6 = log6(dM).vector
         p_E = _frame_placement(model, data, ide).translation.tolist()
         p_W = _frame_placement(model, data, idw).translation.tolist()
-        phi, r, g_e, g_w = _swivel_and_gradients(S, p_E, p_W, a)
-        e_phi = (phi - phi_des + math.pi) % _TWO_PI - math.pi  # wrapped to [-pi, pi)
-        v0, v1, v2, wx, wy, wz = e6.tolist()
-        # |log6(dM).linear| bounds the position error |p_tool - p_des| from above (the
-        # translation is V(w) v with |V(w)| <= 1), so it serves in the stopping test; the
-        # exact position error is computed once, after the loop.
-        lin_err = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        rot_err = math.sqrt(wx * wx + wy * wy + wz * wz)
-        if (lin_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
-                or iterations >= max_iterations:
-            break
         if stage:
             # Homotopy, stage 1: joints 1-4 alone bring the elbow and wrist centres to
             # their targets (the wrist centre fixed in the tool frame carried to T_des, the
@@ -667,6 +654,20 @@ def solve_ik_qp(
             hx, hy, hz = p_W[0] - W_des[0], p_W[1] - W_des[1], p_W[2] - W_des[2]
             res2 = wp2 * (fx * fx + fy * fy + fz * fz + hx * hx + hy * hy + hz * hz)
             stage = res2 > stage_tol2 * wp2 * reach2 and iterations < stage_cap
+        if not stage:  # (in stage 1, iterations < stage_cap < max_iterations: no stop)
+            dM = oMdes.actInv(oMtool)
+            e6 = log6(dM).vector
+            phi, r, g_e, g_w = _swivel_and_gradients(S, p_E, p_W, a)
+            e_phi = (phi - phi_des + math.pi) % _TWO_PI - math.pi  # wrapped to [-pi, pi)
+            v0, v1, v2, wx, wy, wz = e6.tolist()
+            # |log6(dM).linear| bounds the position error |p_tool - p_des| from above (the
+            # translation is V(w) v with |V(w)| <= 1), so it serves in the stopping test;
+            # the exact position error is computed once, after the loop.
+            lin_err = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            rot_err = math.sqrt(wx * wx + wy * wy + wz * wz)
+            if (lin_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
+                    or iterations >= max_iterations:
+                break
         if stage:
             s = math.sqrt(res2)
             inv_s = 1.0 / s
