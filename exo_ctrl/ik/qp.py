@@ -29,9 +29,21 @@ The proxsuite ``dense.QP`` is allocated and initialised once per
 :class:`QPIKWorkspace` and then only updated. Its default initial guess is the QP's
 equality-constrained (here: unconstrained) minimiser; proxsuite's warm start from the
 previous result is available (``initial_guess="warm_start"``) but measured worse on
-1,000 perturbed UL-EXO7 starts: 1.7 instead of 0.35 proxsuite iterations per QP, about
-16 % more time per IK iteration, 99.4 % instead of 100 % converged (the previous step is
-no guess for the next one; see scripts/benchmarks/bench_qp.py).
+400 perturbed UL-EXO7 starts (scripts/benchmarks/bench_qp.py): 1.4 instead of 0.27
+proxsuite iterations per QP and about 48 instead of 39 us per IK iteration (the previous
+step is no guess for the next one).
+
+Per iteration the Python side makes about 30 numpy / Pinocchio calls, all into buffers
+allocated once per workspace: one product aug^T aug (aug = [W J | W e / s]) gives the
+Hessian and the scaled linear term, the pose and swivel rows come from one product with
+the WORLD joint Jacobian, and the 3-vectors of the swivel row are floats.
+
+From a far start, the first QPs solve a reduced problem (homotopy, ``staged_start``):
+joints 1-4 bring the elbow and wrist centres to their targets (both follow from the
+target pose and swivel through the swivel geometry, Eqs 1-6), the wrist joints held;
+then the full task. Position targets for the two centres are better conditioned than the
+pose error for picking the shoulder's branch: from the mid-range pose of the UL-EXO7 this
+raised the converged fraction on random targets from 70 % to 80 %.
 
 This module shares nothing with the closed-form IK beyond :class:`~exo_ctrl.arm.Arm`
 and the swivel convention of :mod:`exo_ctrl.swivel` (Eqs 1-6): it is the independent
@@ -61,6 +73,11 @@ _LOCAL = pin.ReferenceFrame.LOCAL
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _frame_placement = pin.updateFramePlacement
 _TWO_PI = 2.0 * math.pi
+try:  # the clip ufunc behind np.clip, without np.clip's Python wrapper (about 2 us a call)
+    from numpy._core.umath import clip as _clip
+except ImportError:  # numpy < 2
+    _clip = np.clip
+_POSE_TOL = 1e-6  # rotation orthonormality and last-row tolerance of a target pose
 
 
 def _wrap(angle: float) -> float:
@@ -157,8 +174,9 @@ def _swivel_and_gradients(
 
 
 def _swivel_wrench(p_elbow: Sequence[float], p_wrist: Sequence[float],
-                   g_elbow: Sequence[float], g_wrist: Sequence[float]) -> FloatArray:
-    """The 6-vector F with F . J_world[:, j] = g_E . v_E,j + g_W . v_W,j for j < 4.
+                   g_elbow: Sequence[float], g_wrist: Sequence[float],
+                   ) -> tuple[float, float, float, float, float, float]:
+    """The 6-vector F (6 floats) with F . J_world[:, j] = g_E . v_E,j + g_W . v_W,j, j < 4.
 
     A point p on the body of joint j has the world velocity v_j + w_j x p for a column
     (v_j, w_j) of the WORLD joint Jacobian, so g . (v + w x p) = (g, p x g) . (v, w).
@@ -169,12 +187,46 @@ def _swivel_wrench(p_elbow: Sequence[float], p_wrist: Sequence[float],
     wx, wy, wz = p_wrist
     ax, ay, az = g_elbow
     bx, by, bz = g_wrist
-    return np.array((
+    return (
         ax + bx, ay + by, az + bz,
         ey * az - ez * ay + wy * bz - wz * by,
         ez * ax - ex * az + wz * bx - wx * bz,
         ex * ay - ey * ax + wx * by - wy * bx,
-    ))
+    )
+
+
+def _elbow_target(p_shoulder: Sequence[float], p_wrist: Sequence[float], U: float, L: float,
+                  down: Sequence[float], phi: float) -> list[float]:
+    """The elbow position on its circle (Eqs 1-6) at swivel ``phi`` [m], 3 floats.
+
+    Scalar form of :func:`exo_ctrl.swivel.elbow_circle` ``(...).elbow(phi)`` for the
+    solver's homotopy start (no numpy calls; checked against it in the tests): the
+    circle's centre S + U cos(w) n and radius U sin(w), cos(w) = (U^2 + D^2 - L^2) / (2 U D)
+    clamped to [-1, 1] (an unreachable wrist gets the nearest, zero-radius circle).
+    """
+    sx, sy, sz = p_shoulder
+    dx, dy, dz = p_wrist[0] - sx, p_wrist[1] - sy, p_wrist[2] - sz
+    D = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if D < 1e-12:  # wrist on the shoulder: no axis, no circle
+        return [sx, sy, sz]
+    nx, ny, nz = dx / D, dy / D, dz / D
+    ax, ay, az = down
+    c = ax * nx + ay * ny + az * nz
+    bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
+    beta = math.sqrt(bx * bx + by * by + bz * bz)
+    if beta < _EPS_PARALLEL:
+        ax, ay, az = _fallback_reference(np.array(down, dtype=float)).tolist()
+        c = ax * nx + ay * ny + az * nz
+        bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
+        beta = math.sqrt(bx * bx + by * by + bz * bz)
+    ux, uy, uz = bx / beta, by / beta, bz / beta
+    vx, vy, vz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
+    cos_w = min(1.0, max(-1.0, (U * U + D * D - L * L) / (2.0 * U * D)))
+    radius = U * math.sqrt(1.0 - cos_w * cos_w)
+    h = U * cos_w
+    cp, sp = radius * math.cos(phi), radius * math.sin(phi)
+    return [sx + h * nx + cp * ux + sp * vx, sy + h * ny + cp * uy + sp * vy,
+            sz + h * nz + cp * uz + sp * vz]
 
 
 def swivel_jacobian(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None,
@@ -279,6 +331,30 @@ class QPIKWorkspace:
         self.qp_solves = 0
         self.qp_retries = 0  # QPs solved again in a fresh workspace after a failure
         self._new_qp()
+        # Buffers of solve_ik_qp, allocated once: aug = [W J | W e / s] (7, 8), M = aug^T aug
+        # (8, 8, symmetric) with its views H = M[:7, :7] (passed transposed: an F-ordered
+        # view proxsuite reads without conversion), the linear term A^T W e / s = M[7, :7]
+        # (a contiguous row) and H's diagonal; the matrix G (7, 6) with A = G J_world
+        # (pose rows Jlog6 Ad(oMtool^-1), swivel row F), the box (lower and upper row of
+        # the scaled step).
+        aug = np.zeros((7, 8))
+        M = np.zeros((8, 8))
+        G = np.zeros((7, 6))
+        self._buffers = (aug, aug.T, M, M[:7, :7].T, M[7, :7], M.reshape(-1)[0:63:9], G, G[:6],
+                         aug[:, :7], aug[6, 4:7], aug[:6, 7], np.empty((2, 7)))
+        self._limits = np.stack([arm.lower, arm.upper])  # (2, 7)
+        self._shoulder = arm.p_world_shoulder.tolist()
+        self._down = arm.down.tolist()
+        self._weight_key: tuple[float, float, float] | None = None
+        self._weight_col = np.empty((7, 1))
+
+    def _weights(self, w_p: float, w_r: float, w_s: float) -> FloatArray:
+        """The task weights W as a column (7, 1): w_p x3, w_r x3, w_s (cached)."""
+        key = (w_p, w_r, w_s)
+        if key != self._weight_key:
+            self._weight_col[:, 0] = (w_p, w_p, w_p, w_r, w_r, w_r, w_s)
+            self._weight_key = key
+        return self._weight_col
 
     def _new_qp(self) -> None:
         self.qp = proxsuite.proxqp.dense.QP(7, 0, 0, True)
@@ -290,6 +366,16 @@ class QPIKWorkspace:
         settings.default_rho = self.rho
         settings.verbose = False
         self.initialised = False
+        self._fast: tuple | None = None
+
+    def _bind(self) -> None:
+        """Mark the QP initialised and keep its update and solve methods, its info and its
+        solution vector (views of proxsuite's own storage, which update and solve reuse)
+        for the fast path of solve_ik_qp."""
+        qp = self.qp
+        results = qp.results
+        self._fast = (qp.update, qp.solve, results.info, results.x)
+        self.initialised = True
 
     def solve_qp(self, H: FloatArray, g: FloatArray, l_box: FloatArray,
                  u_box: FloatArray) -> FloatArray:
@@ -310,30 +396,37 @@ class QPIKWorkspace:
             qp.update(H=H, g=g, l_box=l_box, u_box=u_box)
         else:
             qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
-            self.initialised = True
+            self._bind()
+        qp.solve()
+        results = qp.results
+        info = results.info
+        self.qp_iterations += info.iter
+        self.qp_solves += 1
+        if info.status == _SOLVED:
+            return results.x
+        return self._retry(H, g, l_box, u_box)
+
+    def _retry(self, H: FloatArray, g: FloatArray, l_box: FloatArray,
+               u_box: FloatArray) -> FloatArray:
+        """Solve the QP once more in a fresh proxsuite workspace after a failure."""
+        # A warm start can leave proxsuite's penalty parameters where it crawls:
+        # solve the same QP once more in a fresh workspace before giving up.
+        self._new_qp()
+        qp = self.qp
+        qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
+        self._bind()
         qp.solve()
         info = qp.results.info
         self.qp_iterations += info.iter
-        self.qp_solves += 1
-        if info.status != _SOLVED:
-            # A warm start can leave proxsuite's penalty parameters where it crawls:
-            # solve the same QP once more in a fresh workspace before giving up.
-            self._new_qp()
-            qp = self.qp
-            qp.init(H, g, None, None, None, None, None, l_box, u_box, rho=self.rho)
-            self.initialised = True
-            qp.solve()
-            info = qp.results.info
-            self.qp_iterations += info.iter
-            self.qp_retries += 1
-            status = info.status
-            if status != _SOLVED:
-                self._new_qp()  # the next QP must not start from a failed result
-                raise SolverError(
-                    f"proxsuite did not solve the IK step QP: status {status.name} after "
-                    f"{info.iter} iterations (primal residual {info.pri_res:.3g}, dual "
-                    f"residual {info.dua_res:.3g}, tolerance {self.eps_abs:.3g})",
-                    status=status)
+        self.qp_retries += 1
+        status = info.status
+        if status != _SOLVED:
+            self._new_qp()  # the next QP must not start from a failed result
+            raise SolverError(
+                f"proxsuite did not solve the IK step QP: status {status.name} after "
+                f"{info.iter} iterations (primal residual {info.pri_res:.3g}, dual "
+                f"residual {info.dua_res:.3g}, tolerance {self.eps_abs:.3g})",
+                status=status)
         return qp.results.x
 
 
@@ -345,6 +438,58 @@ def _default_workspace(arm: Arm) -> QPIKWorkspace:
     if ws is None:
         ws = local.qp_ik_workspace = QPIKWorkspace(arm)
     return ws
+
+
+
+def _pose(value: object) -> FloatArray:
+    """A desired pose (4, 4), checked as _validate.poses does (cheaply for a float64 array)."""
+    if type(value) is np.ndarray and value.shape == (4, 4) and value.dtype == np.float64:
+        (r00, r01, r02, p0), (r10, r11, r12, p1), (r20, r21, r22, p2), last = value.tolist()
+        if math.isfinite(r00 + r01 + r02 + p0 + r10 + r11 + r12 + p1 + r20 + r21 + r22 + p2
+                         + sum(last)):
+            ortho = max(abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0),
+                        abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
+                        abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0),
+                        abs(r00 * r01 + r10 * r11 + r20 * r21),
+                        abs(r00 * r02 + r10 * r12 + r20 * r22),
+                        abs(r01 * r02 + r11 * r12 + r21 * r22))
+            det = (r00 * (r11 * r22 - r12 * r21) - r01 * (r10 * r22 - r12 * r20)
+                   + r02 * (r10 * r21 - r11 * r20))
+            l0, l1, l2, l3 = last
+            if ortho <= _POSE_TOL and det >= 0.0 and max(abs(l0), abs(l1), abs(l2),
+                                                         abs(l3 - 1.0)) <= _POSE_TOL:
+                return value
+    T, batched = _validate.poses(value, "T_world_tool", tol=_POSE_TOL)  # raises if bad
+    if batched:
+        raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T.shape}",
+                                name="T_world_tool", value=value)
+    return T[0]
+
+
+def _angle(value: object) -> float:
+    """The desired swivel angle as a finite float [rad]."""
+    if type(value) is float or isinstance(value, np.floating):
+        x = float(value)
+        if math.isfinite(x):
+            return x
+    arr = _validate.as_float_array(value, "swivel")
+    if arr.shape != ():
+        raise InvalidInputError(f"swivel must be a scalar angle [rad], got shape "
+                                f"{arr.shape}", name="swivel", value=value)
+    _validate.check_finite(arr, "swivel")
+    return float(arr)
+
+
+def _joint_vector(value: object) -> FloatArray:
+    """A copy of the start configuration q0, a finite (7,) vector [rad]."""
+    if type(value) is np.ndarray and value.shape == (7,) and value.dtype == np.float64 \
+            and math.isfinite(value.dot(value)):
+        return value.copy()
+    qs, batched = _validate.joint_vectors(value, 7, "q0")
+    if batched:
+        raise InvalidInputError(f"q0 must have shape (7,), got {np.shape(value)}", name="q0",
+                                value=value)
+    return qs[0].copy()
 
 
 def _check_positive(value: float, name: str) -> float:
@@ -374,6 +519,8 @@ def solve_ik_qp(
     adaptive_damping: float = 1e-2,
     max_step: float = 0.5,
     workspace: QPIKWorkspace | None = None,
+    staged_start: bool = True,
+    stage_tolerance: float = 1e-3,
 ) -> QPIKResult:
     """Tool pose and swivel angle to joint positions, by a sequence of proxsuite QPs.
 
@@ -406,6 +553,17 @@ def solve_ik_qp(
         max_step: Step bound per joint and iteration [rad], > 0.
         workspace: The QP workspace to (re)use (its proxsuite QP is only updated, never
             rebuilt); None uses one cached per arm and thread.
+        staged_start: Homotopy start (stage 1): while the elbow and wrist centres are
+            farther than ``stage_tolerance`` x reach from their targets, the QPs move
+            joints 1-4 only (joints 5-7 held by the box) to bring them there: the wrist
+            centre to its place in the target tool frame, the elbow to its circle point at
+            the desired swivel (Eqs 1-6). At most min(30, max_iterations // 2) such QPs,
+            counted in ``iterations``; then the full task. Measured on the UL-EXO7 (seed 0
+            of scripts/validate_ik.py): 80.2 % instead of 70.2 % of random targets converge
+            from the neutral pose; from perturbed starts 100 % (median 7 iterations)
+            instead of 99.97 % (median 5).
+        stage_tolerance: Stage-1 threshold on the stacked elbow and wrist position error,
+            relative to the reach, > 0.
 
     Returns:
         The :class:`QPIKResult`; ``converged`` is False when ``max_iterations`` ran out
@@ -416,20 +574,9 @@ def solve_ik_qp(
             ``q0`` not a finite (7,) vector, or a bad option value.
         SolverError: proxsuite did not solve a step QP (its status is attached).
     """
-    T_des, batched = _validate.poses(T_world_tool, "T_world_tool")
-    if batched:
-        raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T_des.shape}",
-                                name="T_world_tool", value=T_world_tool)
-    phi_des = _validate.as_float_array(swivel, "swivel")
-    if phi_des.shape != ():
-        raise InvalidInputError(f"swivel must be a scalar angle [rad], got shape "
-                                f"{phi_des.shape}", name="swivel", value=swivel)
-    _validate.check_finite(phi_des, "swivel")
-    phi_des = float(phi_des)
-    qs, qb = _validate.joint_vectors(q0, 7, "q0")
-    if qb:
-        raise InvalidInputError(f"q0 must have shape (7,), got {np.shape(q0)}", name="q0",
-                                value=q0)
+    T_des = _pose(T_world_tool)
+    phi_des = _angle(swivel)
+    q = _joint_vector(q0)
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) \
             or max_iterations < 1:
         raise InvalidInputError(f"max_iterations must be an integer >= 1, got "
@@ -452,7 +599,6 @@ def solve_ik_qp(
                                 value=workspace)
 
     lower, upper = arm.lower, arm.upper
-    q = qs[0].copy()
     outside = (q < lower) | (q > upper)
     if np.any(outside):
         i = int(np.argmax(outside))
@@ -462,71 +608,129 @@ def solve_ik_qp(
             "projected onto the limits", stacklevel=2)
         q = np.clip(q, lower, upper)
 
-    oMdes = pin.SE3(T_des[0])
-    w_row = np.array([w_p, w_p, w_p, w_r, w_r, w_r, w_s / arm.reach[1]])
-    w_col = w_row[:, None]
+    oMdes = pin.SE3(T_des)
     model, data = arm.model, ws.data
     tool_id = arm.tool_frame_id
     ide, idw = arm.frame_ids["elbow_center"], arm.frame_ids["wrist_center"]
-    A = np.zeros((7, 7))  # rows: weighted pose (6) and swivel (1) Jacobians
-    b = np.empty(7)
-    w6 = w_row[:6].copy()
-    w_swivel = float(w_row[6])
-    wp2, wr2 = w_p * w_p, w_r * w_r
-    solve = ws.solve_qp
-    limits = np.stack([lower, upper])  # (2, 7)
-    box = np.empty((2, 7))  # rows: lower and upper bound of the step
+    w_swivel = w_s / arm.reach[1]
+    wp2, wr2, ws2 = w_p * w_p, w_r * w_r, w_swivel * w_swivel
+    # Preallocated per-workspace buffers (see QPIKWorkspace.__init__): aug = [A | b] with
+    # A = W J (7, 7) and b = W e / s (7,), so that one product M = aug^T aug gives the
+    # Hessian A^T A (M[:7, :7]) and the scaled linear term A^T W e / s (M[7, :7]).
+    aug, aug_t, M, H, g, m_diag, G, G6, A, A_tail, b_pose, box = ws._buffers
+    w_col = ws._weights(w_p, w_r, w_swivel)
     box_lo, box_hi = box[0], box[1]
-    S, a = arm.p_world_shoulder.tolist(), arm.down.tolist()
-    Jlog, log6, frame_jacobian, jacobians = pin.Jlog6, pin.log6, pin.getFrameJacobian, \
-        pin.computeJointJacobians
+    limits = ws._limits
+    S, a = ws._shoulder, ws._down
+    Jlog, log6, act_inv = pin.Jlog6, pin.log6, pin.SE3.toActionMatrixInverse
+    jacobians, multiply, matmul = pin.computeJointJacobians, np.multiply, np.matmul
+    clip = _clip
+    frame_jacobian = pin.getFrameJacobian
+    aug_b, aug_6, aug_wrist, box_wrist = aug[:, 7], aug[6, :7], aug[:, 4:7], box[:, 4:]
+    reach2 = arm.reach[1] * arm.reach[1]
 
-    iterations = 0
+    stage = bool(staged_start)
+    stage_tol2 = _check_positive(stage_tolerance, "stage_tolerance") ** 2
+    stage_cap = min(30, max_iterations // 2)
+    E_des = W_des = None
+    fast = ws._fast  # proxsuite's bound update / solve, its info and solution (or None)
+    if fast is not None:
+        update, qp_solve, info, x_view = fast
+    iterations = qp_iterations = qp_solves = 0
     while True:
         jacobians(model, data, q)
-        dM = oMdes.actInv(_frame_placement(model, data, tool_id))
-        e6 = log6(dM).vector
+        oMtool = _frame_placement(model, data, tool_id)
         p_E = _frame_placement(model, data, ide).translation.tolist()
         p_W = _frame_placement(model, data, idw).translation.tolist()
-        phi, r, g_e, g_w = _swivel_and_gradients(S, p_E, p_W, a)
-        e_phi = _wrap(phi - phi_des)
-        ex, ey, ez = dM.translation.tolist()
-        pos_err = math.sqrt(ex * ex + ey * ey + ez * ez)
-        e0, e1, e2, wx, wy, wz = e6.tolist()
-        rot_err = math.sqrt(wx * wx + wy * wy + wz * wz)
-        if (pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
-                or iterations >= max_iterations:
-            break
-        np.matmul(Jlog(dM), frame_jacobian(model, data, tool_id, _LOCAL), out=A[:6])
-        # The swivel row r d(phi)/dq: scaled by the elbow's distance r from the
-        # shoulder-wrist axis (the residual is the elbow's arc length r (phi - phi_des)
-        # [m]), it stays bounded as the arm stretches, where phi is undefined.
-        np.matmul(_swivel_wrench(p_E, p_W, g_e, g_w), data.J[:, :4], out=A[6, :4])
-        A *= w_col
-        b_phi = w_swivel * r * e_phi
-        res2 = (wp2 * (e0 * e0 + e1 * e1 + e2 * e2) + wr2 * (wx * wx + wy * wy + wz * wz)
-                + b_phi * b_phi)  # |W e|^2
-        # Solve for x = dq / s with s = |W e|: the QP then has O(1) data whatever the
-        # error, so proxsuite's absolute tolerance acts as a relative one on the step and
-        # the iteration converges to 1e-10 and beyond. Box: max(lower - q, -step) <= dq
-        # <= min(upper - q, step) (q is inside the limits, so lower - q <= 0 <= upper - q).
-        s = math.sqrt(res2)
-        inv_s = 1.0 / s
-        np.multiply(e6, w6 * inv_s, out=b[:6])
-        b[6] = b_phi * inv_s
-        At = A.T
-        H = At @ A
-        H.flat[::8] += lam0 + lam1 * res2
+        if stage:
+            # Homotopy, stage 1: joints 1-4 alone bring the elbow and wrist centres to
+            # their targets (the wrist centre fixed in the tool frame carried to T_des, the
+            # elbow on its circle (Eqs 1-6) at the desired swivel), joints 5-7 held.
+            if E_des is None:
+                W_des = oMdes.act(oMtool.actInv(np.array(p_W))).tolist()
+                E_des = _elbow_target(S, W_des, arm.upper_arm_length, arm.forearm_length, a,
+                                      phi_des)
+            fx, fy, fz = p_E[0] - E_des[0], p_E[1] - E_des[1], p_E[2] - E_des[2]
+            hx, hy, hz = p_W[0] - W_des[0], p_W[1] - W_des[1], p_W[2] - W_des[2]
+            res2 = wp2 * (fx * fx + fy * fy + fz * fz + hx * hx + hy * hy + hz * hz)
+            stage = res2 > stage_tol2 * wp2 * reach2 and iterations < stage_cap
+        if not stage:  # (in stage 1, iterations < stage_cap < max_iterations: no stop)
+            dM = oMdes.actInv(oMtool)
+            e6 = log6(dM).vector
+            phi, r, g_e, g_w = _swivel_and_gradients(S, p_E, p_W, a)
+            e_phi = (phi - phi_des + math.pi) % _TWO_PI - math.pi  # wrapped to [-pi, pi)
+            v0, v1, v2, wx, wy, wz = e6.tolist()
+            # |log6(dM).linear| bounds the position error |p_tool - p_des| from above (the
+            # translation is V(w) v with |V(w)| <= 1), so it serves in the stopping test;
+            # the exact position error is computed once, after the loop.
+            lin_err = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            rot_err = math.sqrt(wx * wx + wy * wy + wz * wz)
+            if (lin_err <= tol and rot_err <= tol and abs(e_phi) <= tol) \
+                    or iterations >= max_iterations:
+                break
+        if stage:
+            s = math.sqrt(res2)
+            inv_s = 1.0 / s
+            aug[:3, :7] = frame_jacobian(model, data, ide, _LWA)[:3]
+            aug[3:6, :7] = frame_jacobian(model, data, idw, _LWA)[:3]
+            aug_b[:] = (fx * inv_s, fy * inv_s, fz * inv_s, hx * inv_s, hy * inv_s, hz * inv_s,
+                        0.0)
+            aug_6.fill(0.0)
+            aug_wrist.fill(0.0)
+            aug *= w_p
+        else:
+            # Pose rows Jlog6(dM) J_local = Jlog6(dM) Ad(oMtool^-1) J_world and the swivel row
+            # r d(phi)/dq = F . J_world[:, :4] (zero for the wrist joints), both through the
+            # WORLD joint Jacobian data.J in one product.
+            matmul(Jlog(dM), act_inv(oMtool), out=G6)
+            G[6] = _swivel_wrench(p_E, p_W, g_e, g_w)
+            matmul(G, data.J, out=A)
+            A_tail.fill(0.0)
+            b_phi = r * e_phi
+            res2 = (wp2 * (v0 * v0 + v1 * v1 + v2 * v2) + wr2 * (wx * wx + wy * wy + wz * wz)
+                    + ws2 * b_phi * b_phi)  # |W e|^2
+            # Solve for x = dq / s with s = |W e|: the QP then has O(1) data whatever the
+            # error, so proxsuite's absolute tolerance acts as a relative one on the step and
+            # the iteration converges to 1e-10 and beyond. The b column holds e / s before
+            # the weighting, so M[7, :7] = A^T W e / s is the QP's linear term.
+            s = math.sqrt(res2)
+            inv_s = 1.0 / s
+            multiply(e6, inv_s, out=b_pose)
+            aug[6, 7] = b_phi * inv_s
+            aug *= w_col
+        matmul(aug_t, aug, out=M)
+        m_diag += lam0 + lam1 * res2
+        # Box: max(lower - q, -step) <= dq <= min(upper - q, step) (q is inside the
+        # limits, so lower - q <= 0 <= upper - q), divided by s.
         np.subtract(limits, q, out=box)
-        np.maximum(box, -step, out=box)
-        np.minimum(box, step, out=box)
+        clip(box, -step, step, out=box)
         box *= inv_s
-        x = solve(H, At @ b, box_lo, box_hi)
-        x *= s
+        if stage:
+            box_wrist.fill(0.0)
+        if fast is not None:  # the fast path of ws.solve_qp: update and solve the QP
+            update(H=H, g=g, l_box=box_lo, u_box=box_hi)
+            qp_solve()
+            qp_iterations += info.iter
+            qp_solves += 1
+            if info.status != _SOLVED:
+                x = ws._retry(H, g, box_lo, box_hi)
+                fast = ws._fast
+                update, qp_solve, info, x_view = fast
+            else:
+                x = x_view
+        else:
+            x = ws.solve_qp(H, g, box_lo, box_hi)
+            fast = ws._fast
+            update, qp_solve, info, x_view = fast
+        x *= s  # in place: the warm start option then starts from the previous dq
         q += x
-        np.minimum(np.maximum(q, lower, out=q), upper, out=q)  # against QP round-off
+        clip(q, lower, upper, out=q)  # against QP round-off
         iterations += 1
 
+    ws.qp_iterations += qp_iterations
+    ws.qp_solves += qp_solves
+    ex, ey, ez = dM.translation.tolist()
+    pos_err = math.sqrt(ex * ex + ey * ey + ez * ez)
     converged = pos_err <= tol and rot_err <= tol and abs(e_phi) <= tol
     return QPIKResult(q=q, converged=bool(converged), iterations=iterations,
                       position_error=pos_err, rotation_error=rot_err, swivel_error=abs(e_phi))
