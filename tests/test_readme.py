@@ -28,3 +28,19 @@ def test_readme_commands_match_ci():
     ci = (README.parent / ".ci" / "run").read_text()
     assert 'pip install -e ".[dev]"' in README.read_text()
     assert "python -m pytest -q" in README.read_text() and "python -m pytest -q" in ci
+
+
+def test_library_tour_blocks_run(tmp_path, monkeypatch):
+    """Every Python block of the Library tour runs and prints what its '# prints:' comments say."""
+    text = README.read_text()
+    section = text.split("## Library tour", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    assert len(blocks) >= 3
+    monkeypatch.chdir(tmp_path)
+    for code in blocks:
+        expected = re.findall(r"# prints: (.+)$", code, flags=re.M)
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            exec(compile(code, "README library tour", "exec"), {})
+        assert out.getvalue().split("\n")[:len(expected)] == [e.strip() for e in expected]
+    assert (tmp_path / "pose.html").stat().st_size > 100_000
