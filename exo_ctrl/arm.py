@@ -25,6 +25,7 @@ import pinocchio as pin
 from exo_ctrl import _validate
 from exo_ctrl.exceptions import (
     FrameNotFound,
+    JointLimitError,
     JointNotFound,
     ModelError,
     NotSRSError,
@@ -164,6 +165,24 @@ class Arm:
         """Whether each configuration is inside the position limits (shape () or (N,))."""
         qa = np.asarray(q, dtype=np.float64)
         return np.all((qa >= self.lower - tol) & (qa <= self.upper + tol), axis=-1)
+
+    def check_limits(self, q: npt.ArrayLike, tol: float = 0.0) -> None:
+        """Raise if a configuration is outside the position limits.
+
+        Args:
+            q: Joint positions [rad], shape (7,) or (N, 7).
+            tol: Allowed excess [rad].
+
+        Raises:
+            JointLimitError: The first joint (of the first offending row) outside its
+                limits, with its value and limits.
+            InvalidInputError: ``q`` has the wrong shape or is not finite.
+        """
+        qs, _ = _validate.joint_vectors(q, 7)
+        bad = (qs < self.lower - tol) | (qs > self.upper + tol)
+        if np.any(bad):
+            row, j = (int(i) for i in np.argwhere(bad)[0])
+            raise JointLimitError(self.joint_names[j], qs[row, j], self.lower[j], self.upper[j])
 
     def random_configurations(self, n: int, rng: np.random.Generator) -> FloatArray:
         """``n`` configurations drawn uniformly inside the joint limits, shape (n, 7)."""

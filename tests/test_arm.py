@@ -247,3 +247,19 @@ def test_helpers_on_arm(arm, rng):
         arm.frame_id("nose")
     assert arm.create_data() is not arm.create_data()
     assert arm.default_data() is arm.default_data()
+
+
+def test_check_limits_raises_with_the_joint(arm):
+    """check_limits passes inside the limits and names the first joint outside them."""
+    arm.check_limits(arm.neutral())
+    arm.check_limits(arm.random_configurations(5, np.random.default_rng(0)))
+    q = arm.neutral()
+    q[3] = arm.upper[3] + 0.2
+    with pytest.raises(exo_ctrl.JointLimitError) as info:
+        arm.check_limits(np.stack([arm.neutral(), q]))
+    err = info.value
+    assert err.joint == "elbow_flexion" and err.value == pytest.approx(q[3])
+    assert (err.lower, err.upper) == (arm.lower[3], arm.upper[3])
+    arm.check_limits(q, tol=0.25)
+    with pytest.raises(exo_ctrl.InvalidInputError):
+        arm.check_limits(np.zeros(5))
