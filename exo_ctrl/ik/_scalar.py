@@ -10,6 +10,7 @@ Subproblems 1 and 2 (Eqs 9-19) are specialised to the fixed points of the arm
 from __future__ import annotations
 
 import math
+from math import atan2, cos, sin, sqrt
 
 from exo_ctrl.exceptions import ModelError
 
@@ -144,7 +145,7 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
     Wz = T20 * t0 + T21 * t1 + T22 * t2 + T23
     dx, dy, dz = Wx - S0, Wy - S1, Wz - S2
     D2 = dx * dx + dy * dy + dz * dz
-    D = math.sqrt(D2)
+    D = sqrt(D2)
     in_reach = abs(D - 0.5 * (rmin + rmax)) <= 0.5 * (rmax - rmin) + _REACH_TOL
     if D < _EPS_LENGTH:
         n0_, n1_, n2_ = a0, a1, a2
@@ -153,27 +154,27 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
     two_ur = 2.0 * U * r_w
     cal = (U * U + r_w * r_w + h * h - D2) / two_ur
     cal = 1.0 if cal > 1.0 else (-1.0 if cal < -1.0 else cal)
-    sal_abs = math.sqrt(max(D2 - D2min, 0.0) * max(D2max - D2, 0.0)) / two_ur
+    sal_abs = sqrt(max(D2 - D2min, 0.0) * max(D2max - D2, 0.0)) / two_ur
     if sal_abs > 1.0:
         sal_abs = 1.0
     base_flags = _ELBOW_FOLD if sal_abs <= 1e-12 else 0
     # target frame (Eqs 1-2, 6)
     an = n0_ * a0 + n1_ * a1 + n2_ * a2
     u0, u1, u2 = a0 - an * n0_, a1 - an * n1_, a2 - an * n2_
-    un = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    un = sqrt(u0 * u0 + u1 * u1 + u2 * u2)
     if un < _EPS_PARALLEL:
         bn = n0_ * b0 + n1_ * b1 + n2_ * b2
         u0, u1, u2 = b0 - bn * n0_, b1 - bn * n1_, b2 - bn * n2_
-        un = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        un = sqrt(u0 * u0 + u1 * u1 + u2 * u2)
         base_flags |= _ALONG_DOWN
     u0, u1, u2 = u0 / un, u1 / un, u2 / un
     v0, v1, v2 = n1_ * u2 - n2_ * u1, n2_ * u0 - n0_ * u2, n0_ * u1 - n1_ * u0
-    cp, sp = math.cos(phi), math.sin(phi)
+    cp, sp = cos(phi), sin(phi)
     m0_, m1_, m2_ = cp * u0 + sp * v0, cp * u1 + sp * v1, cp * u2 + sp * v2
     k0_, k1_, k2_ = m1_ * n2_ - m2_ * n1_, m2_ * n0_ - m0_ * n2_, m0_ * n1_ - m1_ * n0_
     cosO = (U * U + D2 - (r_w * r_w + h * h)) / (2.0 * U * max(D, 1e-300))
     cosO = 1.0 if cosO > 1.0 else (-1.0 if cosO < -1.0 else cosO)
-    sinO = math.sqrt(1.0 - cosO * cosO)
+    sinO = sqrt(1.0 - cosO * cosO)
     Pe = (S0 + U * (cosO * n0_ + sinO * m0_), S1 + U * (cosO * n1_ + sinO * m1_),
           S2 + U * (cosO * n2_ + sinO * m2_))
     # per pose: target frame against the shoulder X-set (w1, w2, cr12, V2)
@@ -212,17 +213,17 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
         fl = base_flags
         # zero-side frame F0 in the elbow basis (y, z, w4)
         nb = r_w * sal
-        D0 = math.sqrt(rU * rU + nb * nb + h * h)
+        D0 = sqrt(rU * rU + nb * nb + h * h)
         na, nb, nc = rU / D0, nb / D0, h / D0
         kb, kc = U * h, -U * r_w * sal
-        nk = math.sqrt(kb * kb + kc * kc)
+        nk = sqrt(kb * kb + kc * kc)
         if nk <= 1e-12 * U * max(r_w, abs(h)):
             kb, kc = 0.0, es
             fl |= _STRETCHED
         else:
             kb, kc = kb / nk, kc / nk
         ma, mb, mc = nb * kc - nc * kb, -na * kc, na * kb
-        th4 = math.atan2(sal, cal) - alpha0
+        th4 = atan2(sal, cal) - alpha0
         ct4 = cal * ca0 + sal * sa0
         st4 = sal * ca0 - cal * sa0
         # ---- shoulder: X . R123 Y = (n.X)(n0.Y) + (m.X)(m0.Y) + (kt.X)(k0.Y)
@@ -245,7 +246,7 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
             fl_sh = 0
             if g2 > _ROOT_TOL:
                 sh_ok = True
-                ga = math.sqrt(g2)
+                ga = sqrt(g2)
             else:
                 sh_ok = g2 >= -_ROOT_TOL
                 ga = 0.0
@@ -259,14 +260,14 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
                 th1 = q_def[0]
                 th2 = _theta_j_singular(vec, 0, th1, _world(
                     (np_, mp_, kp_), (n0_, n1_, n2_), (m0_, m1_, m2_), (k0_, k1_, k2_)))
-                c1, s1 = math.cos(th1), math.sin(th1)
+                c1, s1 = cos(th1), sin(th1)
                 sh12 = ((th1, th2, c1, s1), (th1, th2, c1, s1))
             else:
                 sh12 = []
                 for gs in (ga, -ga):
-                    th2 = math.atan2(al * K1 + gs * K2, al * K3w + gs * K5)
-                    th1 = math.atan2(be * dc + gs * dV, be * (w2d - w12 * w1d) + gs * dc)
-                    sh12.append((th1, th2, math.cos(th1), math.sin(th1)))
+                    th2 = atan2(al * K1 + gs * K2, al * K3w + gs * K5)
+                    th1 = atan2(be * dc + gs * dV, be * (w2d - w12 * w1d) + gs * dc)
+                    sh12.append((th1, th2, cos(th1), sin(th1)))
         fl |= fl_sh
         # theta3 needs (w2, cr12, w1) . R123 Y for Y = w2 x w3, w2, w3
         a230 = nw2 * n23 + mw2 * m23 + kw2 * k23
@@ -281,7 +282,7 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
         sh_sol = []
         for th1, th2, c1, s1 in sh12:
             u1_ = (1.0 - c1) * w12
-            th3 = math.atan2(c1 * a230 + s1 * a231 + u1_ * a232,
+            th3 = atan2(c1 * a230 + s1 * a231 + u1_ * a232,
                              (c1 * a20 + s1 * a21 + u1_ * a22)
                              - (c1 * a30 + s1 * a31 + u1_ * a32) * w32)
             d = th1 - mid0
@@ -319,7 +320,7 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
         g2 = (dcw * dcw + dVw * dVw) / (cn56 * cn56) - be * be
         if g2 > _ROOT_TOL:
             wr_ok = True
-            ga = math.sqrt(g2)
+            ga = sqrt(g2)
         else:
             wr_ok = g2 >= -_ROOT_TOL
             ga = 0.0
@@ -344,11 +345,11 @@ def branches(k: tuple, T: list, phi: float, q_def: list | tuple
                 th6 = _theta_j_singular(vec, 4, th5, _dw_world(
                     vec, (na, nb, nc), (ma, mb, mc), (0.0, kb, kc), ct4, st4, (g70, g71, g72)))
             else:
-                th6 = math.atan2(al * L1 + gs * L2, al * L3w + gs * L5)
-                th5 = math.atan2(be * dcw + gs * dVw, be * (w6d - w56 * w5d) + gs * dcw)
-            c5, s5 = math.cos(th5), math.sin(th5)
+                th6 = atan2(al * L1 + gs * L2, al * L3w + gs * L5)
+                th5 = atan2(be * dcw + gs * dVw, be * (w6d - w56 * w5d) + gs * dcw)
+            c5, s5 = cos(th5), sin(th5)
             u5_ = (1.0 - c5) * w56
-            th7 = math.atan2(c5 * b670 + s5 * b671 + u5_ * b672,
+            th7 = atan2(c5 * b670 + s5 * b671 + u5_ * b672,
                              (c5 * b60 + s5 * b61 + u5_ * b62)
                              - (c5 * w6d + s5 * dcw + u5_ * w5d) * w76)
             d = th5 - mid4
@@ -402,9 +403,9 @@ def _theta_j_singular(vec: dict, i: int, theta_i: float, d: tuple) -> float:
     w = vec["w"]
     wi, wj = w[i], w[i + 1]
     p = vec["p"] if i == 0 else w[6]
-    cb = _rot(wi, math.cos(theta_i), -math.sin(theta_i), d)
+    cb = _rot(wi, cos(theta_i), -sin(theta_i), d)
     wjp = _dot(wj, p)
-    return math.atan2(_dot(wj, _cross(p, cb)), _dot(p, cb) - wjp * _dot(wj, cb))
+    return atan2(_dot(wj, _cross(p, cb)), _dot(p, cb) - wjp * _dot(wj, cb))
 
 
 def _rot(w: tuple, ct: float, st: float, x: tuple) -> tuple[float, float, float]:

@@ -237,7 +237,7 @@ class IKConstants:
     mid: FloatArray
     joint_names: tuple[str, ...]
     natural_index: int = 0  # branch of the mid-range configuration (see natural_branch)
-    scalar_limits: tuple = field(default=(), repr=False)  # (lower, upper) as float tuples
+    scalar_limits: tuple = field(default=(), repr=False)  # (lower, upper, lower - tol, upper + tol)
 
 
 _CACHE: weakref.WeakKeyDictionary[Arm, IKConstants] = weakref.WeakKeyDictionary()
@@ -333,7 +333,9 @@ def _build_constants(arm: Arm) -> IKConstants:
         reach=(math.sqrt(D2_min), math.sqrt(D2_max)), p_sh=p_sh, p_wr=w[6].copy(), R_st=R_st,
         p_tool_wrist=p_tool_wrist, a=a, b=b, lower=lower, upper=upper, mid=mid,
         joint_names=tuple(arm.joint_names),
-        scalar_limits=(tuple(float(x) for x in lower), tuple(float(x) for x in upper)))
+        scalar_limits=(tuple(float(x) for x in lower), tuple(float(x) for x in upper),
+                       tuple(float(x) - LIMIT_TOLERANCE for x in lower),
+                       tuple(float(x) + LIMIT_TOLERANCE for x in upper)))
     for name in ("S", "w", "E0", "W0", "y", "z", "p_sh", "p_wr", "R_st", "p_tool_wrist", "a",
                  "b", "lower", "upper", "mid"):
         getattr(consts, name).setflags(write=False)
@@ -624,48 +626,102 @@ def _duplicate(i: int, f: int) -> bool:
     return bool(i & 1 and f & _W_FOLD)
 
 
+_ALL_VALID = [True] * 8
+_NO_FLAGS = [0] * 8
+
+
 def _make_solution_scalar(arm: Arm, c: IKConstants, q: list, valid: list, flags: list,
                           D: float, in_reach: bool, W: tuple, Pe: tuple, qr: list | None,
                           respect_limits: bool) -> IKSolution:
     if not in_reach:
         raise UnreachableError(D, arm.reach)
-    lo, hi = c.scalar_limits
+    lo, hi, lot, hit = c.scalar_limits
     l0, l1, l2, l3, l4, l5, l6 = lo
     h0, h1, h2, h3, h4, h5, h6 = hi
     tol = LIMIT_TOLERANCE
-    nat = c.natural_index
-    keep_q: list = []
-    keep_i: list = []
-    keep_w: list = []
-    keep_f: list = []
-    for i in range(8):
-        if not valid[i]:
-            continue
-        fi = flags[i]
-        if fi and _duplicate(i, fi):
-            continue
-        qi = q[i]
-        x0, x1, x2, x3, x4, x5, x6 = qi
-        if (l0 <= x0 <= h0 and l1 <= x1 <= h1 and l2 <= x2 <= h2 and l3 <= x3 <= h3
-                and l4 <= x4 <= h4 and l5 <= x5 <= h5 and l6 <= x6 <= h6):
-            inside = True
-        elif (l0 - tol <= x0 <= h0 + tol and l1 - tol <= x1 <= h1 + tol
-              and l2 - tol <= x2 <= h2 + tol and l3 - tol <= x3 <= h3 + tol
-              and l4 - tol <= x4 <= h4 + tol and l5 - tol <= x5 <= h5 + tol
-              and l6 - tol <= x6 <= h6 + tol):
-            inside = True
-            qi = [min(max(qi[j], lo[j]), hi[j]) for j in range(7)]
-        else:
-            inside = False
-        keep_q.append(qi)
-        keep_i.append(i)
-        keep_w.append(inside)
-        keep_f.append(fi)
+    # Limits per shared part (the rows of _scalar.branches are built from them): the
+    # shoulder (theta1-3) of rows 0, 2, 4, 6 (i >> 1), the wrist (theta5-7) of rows
+    # 0-3 (i & 3), theta4 of rows 0, 2; a row is within the limits when its three parts are.
+    r0, r1, r2, r3, r4, _, r6, _ = q
+    a = r0
+    s0 = l0 <= a[0] <= h0 and l1 <= a[1] <= h1 and l2 <= a[2] <= h2
+    a = r2
+    s1 = l0 <= a[0] <= h0 and l1 <= a[1] <= h1 and l2 <= a[2] <= h2
+    a = r4
+    s2 = l0 <= a[0] <= h0 and l1 <= a[1] <= h1 and l2 <= a[2] <= h2
+    a = r6
+    s3 = l0 <= a[0] <= h0 and l1 <= a[1] <= h1 and l2 <= a[2] <= h2
+    a = r0
+    w0 = l4 <= a[4] <= h4 and l5 <= a[5] <= h5 and l6 <= a[6] <= h6
+    a = r1
+    w1 = l4 <= a[4] <= h4 and l5 <= a[5] <= h5 and l6 <= a[6] <= h6
+    a = r2
+    w2 = l4 <= a[4] <= h4 and l5 <= a[5] <= h5 and l6 <= a[6] <= h6
+    a = r3
+    w3 = l4 <= a[4] <= h4 and l5 <= a[5] <= h5 and l6 <= a[6] <= h6
+    e0 = l3 <= r0[3] <= h3
+    e1 = l3 <= r2[3] <= h3
+    strict = (s0 and w0 and e0, s0 and w1 and e0, s1 and w2 and e1, s1 and w3 and e1,
+              s2 and w0 and e0, s2 and w1 and e0, s3 and w2 and e1, s3 and w3 and e1)
+    if all(strict):
+        near = strict
+    else:
+        # within LIMIT_TOLERANCE (then clipped onto the limits)
+        m0, m1, m2, m3, m4, m5, m6 = lot
+        n0, n1, n2, n3, n4, n5, n6 = hit
+        a = r0
+        s0 = s0 or m0 <= a[0] <= n0 and m1 <= a[1] <= n1 and m2 <= a[2] <= n2
+        a = r2
+        s1 = s1 or m0 <= a[0] <= n0 and m1 <= a[1] <= n1 and m2 <= a[2] <= n2
+        a = r4
+        s2 = s2 or m0 <= a[0] <= n0 and m1 <= a[1] <= n1 and m2 <= a[2] <= n2
+        a = r6
+        s3 = s3 or m0 <= a[0] <= n0 and m1 <= a[1] <= n1 and m2 <= a[2] <= n2
+        a = r0
+        w0 = w0 or m4 <= a[4] <= n4 and m5 <= a[5] <= n5 and m6 <= a[6] <= n6
+        a = r1
+        w1 = w1 or m4 <= a[4] <= n4 and m5 <= a[5] <= n5 and m6 <= a[6] <= n6
+        a = r2
+        w2 = w2 or m4 <= a[4] <= n4 and m5 <= a[5] <= n5 and m6 <= a[6] <= n6
+        a = r3
+        w3 = w3 or m4 <= a[4] <= n4 and m5 <= a[5] <= n5 and m6 <= a[6] <= n6
+        e0 = e0 or m3 <= r0[3] <= n3
+        e1 = e1 or m3 <= r2[3] <= n3
+        near = (s0 and w0 and e0, s0 and w1 and e0, s1 and w2 and e1, s1 and w3 and e1,
+                s2 and w0 and e0, s2 and w1 and e0, s3 and w2 and e1, s3 and w3 and e1)
+    if valid == _ALL_VALID and flags == _NO_FLAGS:
+        keep_i: list | range = range(8)
+        keep_q = q
+        keep_f: list | tuple = _NO_FLAGS
+        keep_w = near
+        if near is not strict:
+            for i in range(8):
+                if near[i] and not strict[i]:
+                    qi = q[i]
+                    q[i] = [min(max(qi[j], lo[j]), hi[j]) for j in range(7)]
+    else:
+        keep_q = []
+        keep_i = []
+        keep_w = []
+        keep_f = []
+        for i in range(8):
+            if not valid[i]:
+                continue
+            fi = flags[i]
+            if fi and _duplicate(i, fi):
+                continue
+            qi = q[i]
+            if near[i] and not strict[i]:
+                qi = [min(max(qi[j], lo[j]), hi[j]) for j in range(7)]
+            keep_q.append(qi)
+            keep_i.append(i)
+            keep_w.append(near[i])
+            keep_f.append(fi)
     if not keep_q:
         raise OrientationUnreachableError(
             D, arm.reach, "the wrist centre is in reach, but no shoulder and wrist rotation "
             "of this arm reproduces the tool orientation at this swivel angle")
-    keep_l = [BRANCHES[i] for i in keep_i]
+    keep_l = BRANCHES if len(keep_q) == 8 else tuple([BRANCHES[i] for i in keep_i])
     if respect_limits:
         sel = [t for t, ok in enumerate(keep_w) if ok]
         if not sel:
@@ -683,17 +739,23 @@ def _make_solution_scalar(arm: Arm, c: IKConstants, q: list, valid: list, flags:
         sel = list(range(len(keep_q)))
     best = -1
     if qr is None:
+        nat = c.natural_index
         for t, ti in enumerate(sel):
             if keep_i[ti] == nat:
                 best = t
                 break
     if best < 0:
-        ref = q[nat] if qr is None else qr
-        dists = [_wrapped_sq(keep_q[ti], ref) for ti in sel]
-        best = dists.index(min(dists))
+        ref = q[c.natural_index] if qr is None else qr
+        if len(sel) == 1:
+            best = 0
+        else:
+            dists = [_wrapped_sq(keep_q[ti], ref) for ti in sel]
+            best = dists.index(min(dists))
     qv = np.array(keep_q[sel[best]])
     qv.setflags(write=False)
-    return IKSolution._trusted(
+    self = object.__new__(IKSolution)
+    self.__dict__.update(
         q=qv, branches=tuple([keep_l[t] for t in sel]), index=best,
-        all_branches=tuple(keep_l), within_limits=tuple(keep_w), flags=tuple(keep_f),
+        all_branches=keep_l, within_limits=tuple(keep_w), flags=tuple(keep_f),
         distance=D, _rows=tuple(keep_q), _selected=tuple(sel), _points=(W, Pe))
+    return self
