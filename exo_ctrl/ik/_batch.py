@@ -443,28 +443,37 @@ def select(c: Components, lower: FloatArray, upper: FloatArray, tol: float,
     ns, ne, nw = natural >> 2, (natural >> 1) & 1, natural & 1
     ar = np.arange(N)
 
-    def dist_to(ref: FloatArray, rows: npt.NDArray[np.intp] | slice) -> FloatArray:
-        d1 = (_sq_wrapped(th[0][:, :, rows] - ref[:, 0])
-              + _sq_wrapped(th[1][:, :, rows] - ref[:, 1])
-              + _sq_wrapped(th[2][:, :, rows] - ref[:, 2]))
-        d4 = _sq_wrapped(th[3][:, rows] - ref[:, 3])
-        d5 = (_sq_wrapped(th[4][:, :, rows] - ref[:, 4])
-              + _sq_wrapped(th[5][:, :, rows] - ref[:, 5])
-              + _sq_wrapped(th[6][:, :, rows] - ref[:, 6]))
+    def dist_to(ref: tuple, rows: npt.NDArray[np.intp] | slice) -> FloatArray:
+        """Squared wrapped distance (8, M) of every branch to ref (7 arrays (M,))."""
+        d1 = (_sq_wrapped(th[0][:, :, rows] - ref[0])
+              + _sq_wrapped(th[1][:, :, rows] - ref[1])
+              + _sq_wrapped(th[2][:, :, rows] - ref[2]))
+        d4 = _sq_wrapped(th[3][:, rows] - ref[3])
+        d5 = (_sq_wrapped(th[4][:, :, rows] - ref[4])
+              + _sq_wrapped(th[5][:, :, rows] - ref[5])
+              + _sq_wrapped(th[6][:, :, rows] - ref[6]))
         return (d1[:, :, None, :] + d4[None, :, None, :] + d5.transpose(1, 0, 2)[None]).reshape(
             8, -1)
 
     if q_ref is None:
-        idx = np.full(N, natural, dtype=np.intp)
-        other = np.flatnonzero(~cand[natural])
-        if len(other):
-            ref = np.stack([th[0][ns, ne, other], th[1][ns, ne, other], th[2][ns, ne, other],
-                            th[3][ne, other], th[4][nw, ne, other], th[5][nw, ne, other],
-                            th[6][nw, ne, other]], axis=-1)
-            dist = np.where(cand[:, other], dist_to(ref, other), np.inf)
-            idx[other] = np.argmin(dist, axis=0)
+        nat_ok = cand[natural]
+        other = np.flatnonzero(~nat_ok)
+        if 8 * len(other) > N:
+            # many rows without the natural branch: the distances of every row (no gathers)
+            ref = (th[0][ns, ne], th[1][ns, ne], th[2][ns, ne], th[3][ne], th[4][nw, ne],
+                   th[5][nw, ne], th[6][nw, ne])
+            dist = np.where(cand, dist_to(ref, slice(None)), np.inf)
+            idx = np.where(nat_ok, natural, np.argmin(dist, axis=0))
+        else:
+            idx = np.full(N, natural, dtype=np.intp)
+            if len(other):
+                ref = (th[0][ns, ne, other], th[1][ns, ne, other], th[2][ns, ne, other],
+                       th[3][ne, other], th[4][nw, ne, other], th[5][nw, ne, other],
+                       th[6][nw, ne, other])
+                dist = np.where(cand[:, other], dist_to(ref, other), np.inf)
+                idx[other] = np.argmin(dist, axis=0)
     else:
-        dist = np.where(cand, dist_to(q_ref, slice(None)), np.inf)
+        dist = np.where(cand, dist_to(tuple(q_ref.T), slice(None)), np.inf)
         idx = np.argmin(dist, axis=0)
     s, e, w = idx >> 2, (idx >> 1) & 1, idx & 1
     q = np.stack([th[0][s, e, ar], th[1][s, e, ar], th[2][s, e, ar], th[3][e, ar],
