@@ -495,35 +495,50 @@ def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
     return out, status
 
 
+_INF = math.inf
+
+
 def _fast_pose(T_world_tool: object) -> list | None:
-    """T as nested float lists if it is a finite rigid (4, 4) float array, else None."""
-    if type(T_world_tool) is not np.ndarray or T_world_tool.shape != (4, 4):
+    """T as nested float lists if it is a finite rigid (4, 4) float64 array, else None.
+
+    The checks of ``_validate.poses`` on floats: every comparison is written so that a
+    NaN or an infinity fails it (a non-finite rotation entry makes its column's norm
+    non-finite), so one pass checks finiteness, orthonormality and the last row.
+    """
+    if (type(T_world_tool) is not np.ndarray or T_world_tool.shape != (4, 4)
+            or T_world_tool.dtype.char != "d"):
         return None
     rows = T_world_tool.tolist()
     r0, r1, r2, r3 = rows
-    try:
-        if not math.isfinite(sum(r0) + sum(r1) + sum(r2) + sum(r3)):
-            return None
-    except (TypeError, OverflowError):
-        return None
-    a0, a1, a2 = r0[0], r1[0], r2[0]
-    b0, b1, b2 = r0[1], r1[1], r2[1]
-    c0, c1, c2 = r0[2], r1[2], r2[2]
+    a0, b0, c0, t0 = r0
+    a1, b1, c1, t1 = r1
+    a2, b2, c2, t2 = r2
     tol = 1e-6
-    if (abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) > tol or abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) > tol
-            or abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0) > tol
-            or abs(a0 * b0 + a1 * b1 + a2 * b2) > tol or abs(a0 * c0 + a1 * c1 + a2 * c2) > tol
-            or abs(b0 * c0 + b1 * c1 + b2 * c2) > tol
-            or (a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1 + (a0 * b1 - a1 * b0) * c2 < 0.0
-            or abs(r3[0]) > tol or abs(r3[1]) > tol or abs(r3[2]) > tol
-            or abs(r3[3] - 1.0) > tol):
-        return None
-    return rows
+    if (abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) <= tol
+            and abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) <= tol
+            and abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0) <= tol
+            and abs(a0 * b0 + a1 * b1 + a2 * b2) <= tol and abs(a0 * c0 + a1 * c1 + a2 * c2) <= tol
+            and abs(b0 * c0 + b1 * c1 + b2 * c2) <= tol
+            and ((a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1
+                 + (a0 * b1 - a1 * b0) * c2) >= 0.0
+            and -_INF < t0 < _INF and -_INF < t1 < _INF and -_INF < t2 < _INF
+            and abs(r3[0]) <= tol and abs(r3[1]) <= tol and abs(r3[2]) <= tol
+            and abs(r3[3] - 1.0) <= tol):
+        return rows
+    return None
+
+
+_LAST: list = [None, None]  # [weakref to the last arm, its (IKConstants, flat constants)]
 
 
 def _scalar_constants(arm: Arm) -> tuple[IKConstants, tuple]:
+    last = _LAST[0]
+    if last is not None and last() is arm:
+        return _LAST[1]
     c = ik_constants(arm)
-    return c, _scalar_constants_of(c)
+    ck = (c, _scalar_constants_of(c))
+    _LAST[0], _LAST[1] = weakref.ref(arm), ck
+    return ck
 
 
 def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
@@ -566,13 +581,18 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
                                     name="T_world_tool", value=T_world_tool)
         T, _ = _validate.poses(T, "T_world_tool")
         rows = T[0].tolist()
-    try:
-        phi = float(swivel)
-    except (TypeError, ValueError) as err:
-        raise InvalidInputError(f"swivel must be a number [rad], got {swivel!r}",
-                                name="swivel", value=swivel) from err
-    if not math.isfinite(phi) or isinstance(swivel, (np.ndarray, list, tuple)) and \
-            np.ndim(swivel) != 0:
+    if type(swivel) is float:
+        phi = swivel
+        bad = not -_INF < phi < _INF
+    else:
+        try:
+            phi = float(swivel)
+        except (TypeError, ValueError) as err:
+            raise InvalidInputError(f"swivel must be a number [rad], got {swivel!r}",
+                                    name="swivel", value=swivel) from err
+        bad = not math.isfinite(phi) or isinstance(swivel, (np.ndarray, list, tuple)) and \
+            np.ndim(swivel) != 0
+    if bad:
         raise InvalidInputError(f"swivel must be a finite number [rad], got {swivel!r}",
                                 name="swivel", value=swivel)
     if q_ref is None:
