@@ -494,11 +494,11 @@ def poses_ok(T: FloatArray, tol: float = 1e-6) -> bool:
     """
     if not np.isfinite(T).all():
         return False
-    R = T[:, :3, :3]
-    c0, c1, c2 = R[:, :, 0], R[:, :, 1], R[:, :, 2]
+    # columns of R as contiguous (3, N) rows: the same products, on unit-stride data
+    c0, c1, c2 = np.ascontiguousarray(T[:, :3, :3].transpose(2, 1, 0))
 
     def dot(a: FloatArray, b: FloatArray) -> FloatArray:
-        return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+        return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
     bad = np.abs(dot(c0, c0) - 1.0) > tol
     bad |= np.abs(dot(c1, c1) - 1.0) > tol
@@ -506,13 +506,13 @@ def poses_ok(T: FloatArray, tol: float = 1e-6) -> bool:
     bad |= np.abs(dot(c0, c1)) > tol
     bad |= np.abs(dot(c0, c2)) > tol
     bad |= np.abs(dot(c1, c2)) > tol
-    det = (c0[:, 0] * (c1[:, 1] * c2[:, 2] - c1[:, 2] * c2[:, 1])
-           - c0[:, 1] * (c1[:, 0] * c2[:, 2] - c1[:, 2] * c2[:, 0])
-           + c0[:, 2] * (c1[:, 0] * c2[:, 1] - c1[:, 1] * c2[:, 0]))
+    det = (c0[0] * (c1[1] * c2[2] - c1[2] * c2[1])
+           - c0[1] * (c1[0] * c2[2] - c1[2] * c2[0])
+           + c0[2] * (c1[0] * c2[1] - c1[1] * c2[0]))
     bad |= det < 0.0
-    last = T[:, 3, :]
-    bad |= (np.abs(last[:, 0]) > tol) | (np.abs(last[:, 1]) > tol) | (np.abs(last[:, 2]) > tol)
-    bad |= np.abs(last[:, 3] - 1.0) > tol
+    l0, l1, l2, l3 = np.ascontiguousarray(T[:, 3, :].T)
+    bad |= (np.abs(l0) > tol) | (np.abs(l1) > tol) | (np.abs(l2) > tol)
+    bad |= np.abs(l3 - 1.0) > tol
     return not bool(bad.any())
 
 
