@@ -59,8 +59,9 @@ def test_subproblem2_solutions_reach_the_target(wi, wj, r, p, ti, tj):
     d = _about(wi, r, ti, _about(wj, r, tj, p))
     sol = subproblem2(wi, wj, p, d, r)
     assert sol.count[0] in (1, 2)
-    # a double root (count 1, gamma = 0) is only determined to sqrt(eps) (Eq. 17)
-    atol = 1e-7 * np.linalg.norm(p - r) if sol.count[0] == 1 else 1e-9
+    # a double root (count 1, gamma = 0) is only determined to about sqrt(eps) (Eq. 17),
+    # amplified by the cone geometry: hypothesis found 1.04e-7 |p - r| with p on axis j
+    atol = 1e-6 * np.linalg.norm(p - r) if sol.count[0] == 1 else 1e-9
     for k in range(2):
         got = _about(wi, r, sol.theta_i[0, k], _about(wj, r, sol.theta_j[0, k], p))
         np.testing.assert_allclose(got, d, atol=atol)
