@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,13 +112,25 @@ def _frame(S: FloatArray, W: FloatArray, a: FloatArray) -> tuple[FloatArray, ...
     return n, u, v, D, flags
 
 
-def _swivel_scalar(S: FloatArray, E: FloatArray, W: FloatArray,
-                   a: FloatArray) -> tuple[float, int]:
-    """Scalar swivel angle and flags in plain floats (the control-loop path of Eq. 6 inverted)."""
-    sx, sy, sz = float(S[0]), float(S[1]), float(S[2])
-    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
-    dx, dy, dz = float(W[0]) - sx, float(W[1]) - sy, float(W[2]) - sz
-    wx, wy, wz = float(E[0]) - sx, float(E[1]) - sy, float(E[2]) - sz
+def frame_floats(p_shoulder: Sequence[float], p_wrist: Sequence[float],
+                 down: Sequence[float]) -> tuple[float, ...]:
+    """The circle frame of Eqs 1-2 on plain floats, for per-cycle and per-iteration callers.
+
+    The same definitions, fallbacks and flags as :func:`swivel_frame`, without numpy calls
+    (numpy's per-call cost would dominate a 3-vector). Inputs are not validated.
+
+    Args:
+        p_shoulder: S [m], 3 floats.  p_wrist: W [m], 3 floats.
+        down: The unit reference vector a of Eq. 2, 3 floats.
+
+    Returns:
+        (nx, ny, nz, ux, uy, uz, vx, vy, vz, D, an, bn, flags): n, u, v; D = |W - S| [m];
+        an = a'.n and bn = |a' - (a'.n) n| for the reference a' actually used (``down``, or
+        the fallback when n is along it); the :class:`SwivelFlag` bits as an int.
+    """
+    sx, sy, sz = p_shoulder
+    ax, ay, az = down
+    dx, dy, dz = p_wrist[0] - sx, p_wrist[1] - sy, p_wrist[2] - sz
     flags = 0
     D = math.sqrt(dx * dx + dy * dy + dz * dz)
     if D < _EPS_LENGTH:
@@ -126,18 +139,27 @@ def _swivel_scalar(S: FloatArray, E: FloatArray, W: FloatArray,
     else:
         nx, ny, nz = dx / D, dy / D, dz / D
     an = ax * nx + ay * ny + az * nz
-    ux, uy, uz = ax - an * nx, ay - an * ny, az - an * nz
-    un = math.sqrt(ux * ux + uy * uy + uz * uz)
-    if un < _EPS_PARALLEL:
-        b = _fallback_reference(np.asarray(a, dtype=np.float64))
-        bn = float(b[0]) * nx + float(b[1]) * ny + float(b[2]) * nz
-        ux, uy, uz = float(b[0]) - bn * nx, float(b[1]) - bn * ny, float(b[2]) - bn * nz
-        un = math.sqrt(ux * ux + uy * uy + uz * uz)
-        flags |= SwivelFlag.AXIS_ALONG_DOWN
-    ux, uy, uz = ux / un, uy / un, uz / un
     if abs(an) > ILL_CONDITIONED_COS:
         flags |= SwivelFlag.ILL_CONDITIONED
+    ux, uy, uz = ax - an * nx, ay - an * ny, az - an * nz
+    bn = math.sqrt(ux * ux + uy * uy + uz * uz)
+    if bn < _EPS_PARALLEL:
+        bx, by, bz = _fallback_reference(np.array((ax, ay, az), dtype=np.float64)).tolist()
+        an = bx * nx + by * ny + bz * nz
+        ux, uy, uz = bx - an * nx, by - an * ny, bz - an * nz
+        bn = math.sqrt(ux * ux + uy * uy + uz * uz)
+        flags |= SwivelFlag.AXIS_ALONG_DOWN
+    ux, uy, uz = ux / bn, uy / bn, uz / bn
     vx, vy, vz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
+    return nx, ny, nz, ux, uy, uz, vx, vy, vz, D, an, bn, flags
+
+
+def _swivel_scalar(S: FloatArray, E: FloatArray, W: FloatArray,
+                   a: FloatArray) -> tuple[float, int]:
+    """Scalar swivel angle and flags in plain floats (the control-loop path of Eq. 6 inverted)."""
+    nx, ny, nz, ux, uy, uz, vx, vy, vz, _D, _an, _bn, flags = frame_floats(
+        S.tolist(), W.tolist(), a.tolist())
+    wx, wy, wz = float(E[0]) - float(S[0]), float(E[1]) - float(S[1]), float(E[2]) - float(S[2])
     x = wx * ux + wy * uy + wz * uz
     y = wx * vx + wy * vy + wz * vz
     if math.hypot(x, y) <= 1e-12 * max(1.0, math.sqrt(wx * wx + wy * wy + wz * wz)):

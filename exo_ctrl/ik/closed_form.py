@@ -74,6 +74,7 @@ from exo_ctrl.exceptions import (
     UnreachableError,
 )
 from exo_ctrl.ik import _batch, _scalar
+from exo_ctrl.swivel import _fallback_reference
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -250,13 +251,6 @@ def _scalar_constants_of(c: IKConstants) -> tuple:
     if k is None:
         k = _FLAT[c] = _scalar.build(c)
     return k
-
-
-def _fallback_reference(a: FloatArray) -> FloatArray:
-    e = np.zeros(3)
-    e[int(np.argmin(np.abs(a)))] = 1.0
-    b = e - np.dot(e, a) * a
-    return b / np.linalg.norm(b)
 
 
 def ik_constants(arm: Arm) -> IKConstants:

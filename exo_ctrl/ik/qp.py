@@ -65,7 +65,7 @@ import proxsuite
 from exo_ctrl import _validate
 from exo_ctrl.arm import Arm
 from exo_ctrl.exceptions import InvalidInputError, SolverError
-from exo_ctrl.swivel import _EPS_PARALLEL, _fallback_reference
+from exo_ctrl.swivel import frame_floats
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -144,26 +144,12 @@ def _swivel_and_gradients(
     sx, sy, sz = p_shoulder
     ex, ey, ez = p_elbow
     wx, wy, wz = ex - sx, ey - sy, ez - sz
-    px, py, pz = p_wrist
-    dx, dy, dz = px - sx, py - sy, pz - sz
-    D = math.sqrt(dx * dx + dy * dy + dz * dz)
-    nx, ny, nz = dx / D, dy / D, dz / D
-    ax, ay, az = down
-    c = ax * nx + ay * ny + az * nz
-    bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
-    beta = math.sqrt(bx * bx + by * by + bz * bz)
-    if beta < _EPS_PARALLEL:
-        ax, ay, az = _fallback_reference(np.array(down, dtype=float)).tolist()
-        c = ax * nx + ay * ny + az * nz
-        bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
-        beta = math.sqrt(bx * bx + by * by + bz * bz)
-    ux, uy, uz = bx / beta, by / beta, bz / beta
-    vx, vy, vz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
+    nx, ny, nz, ux, uy, uz, vx, vy, vz, D, c, beta, _ = frame_floats(p_shoulder, p_wrist, down)
     x = wx * ux + wy * uy + wz * uz
     y = wx * vx + wy * vy + wz * vz
     z = wx * nx + wy * ny + wz * nz
     r2 = x * x + y * y
-    if r2 < 1e-24:  # elbow on the shoulder-wrist axis: phi undefined, no gradient
+    if r2 < 1e-24 or D < 1e-12:  # elbow on the axis or wrist on the shoulder: no gradient
         return 0.0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     r = math.sqrt(r2)
     # r d(phi)/dE = t / r and r d(phi)/dW = (-z t / r + r (a.n) / |b| v) / |d|.
@@ -205,22 +191,9 @@ def _elbow_target(p_shoulder: Sequence[float], p_wrist: Sequence[float], U: floa
     clamped to [-1, 1] (an unreachable wrist gets the nearest, zero-radius circle).
     """
     sx, sy, sz = p_shoulder
-    dx, dy, dz = p_wrist[0] - sx, p_wrist[1] - sy, p_wrist[2] - sz
-    D = math.sqrt(dx * dx + dy * dy + dz * dz)
+    nx, ny, nz, ux, uy, uz, vx, vy, vz, D, _, _, _ = frame_floats(p_shoulder, p_wrist, down)
     if D < 1e-12:  # wrist on the shoulder: no axis, no circle
         return [sx, sy, sz]
-    nx, ny, nz = dx / D, dy / D, dz / D
-    ax, ay, az = down
-    c = ax * nx + ay * ny + az * nz
-    bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
-    beta = math.sqrt(bx * bx + by * by + bz * bz)
-    if beta < _EPS_PARALLEL:
-        ax, ay, az = _fallback_reference(np.array(down, dtype=float)).tolist()
-        c = ax * nx + ay * ny + az * nz
-        bx, by, bz = ax - c * nx, ay - c * ny, az - c * nz
-        beta = math.sqrt(bx * bx + by * by + bz * bz)
-    ux, uy, uz = bx / beta, by / beta, bz / beta
-    vx, vy, vz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
     cos_w = min(1.0, max(-1.0, (U * U + D * D - L * L) / (2.0 * U * D)))
     radius = U * math.sqrt(1.0 - cos_w * cos_w)
     h = U * cos_w
