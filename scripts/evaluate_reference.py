@@ -287,7 +287,7 @@ def _plots(sw: dict, ex: dict, xr: dict, out: Path) -> list[Path]:
     return [path]
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=10000, help="number of geometries")
     parser.add_argument("--grid", type=int, default=36, help="numeric search grid points")
@@ -314,6 +314,17 @@ def main(argv: list[str] | None = None) -> int:
         for p in _plots(sw, ex, xr, args.plots):
             print(f"wrote {p}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the script; a project error (bad file, bad pose, ...) exits 2 with its message."""
+    from exo_ctrl.exceptions import ExoCtrlError
+
+    try:
+        return _main(argv)
+    except ExoCtrlError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

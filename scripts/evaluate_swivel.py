@@ -238,7 +238,7 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
     return pa, arm, out, model
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None) -> int:
     """Run the evaluation; print the table; write JSON and plots when asked."""
     args = build_parser().parse_args(argv)
     t0 = time.perf_counter()
@@ -468,6 +468,17 @@ def _plots(args: argparse.Namespace, series: dict[str, Any], phi_const: float) -
         fig.tight_layout()
         fig.savefig(args.plots / f"{args.participant}_{args.side}_{task}_swivel.png", dpi=120)
         plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the script; a project error (bad file, bad pose, ...) exits 2 with its message."""
+    from exo_ctrl.exceptions import ExoCtrlError
+
+    try:
+        return _main(argv)
+    except ExoCtrlError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -73,7 +73,7 @@ def _plot(arm: exo_ctrl.Arm, T: np.ndarray, result: exo_ctrl.SwivelIntervals, ph
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--q", type=float, nargs=7, metavar="RAD",
                         help="configuration [rad] whose tool pose is used")
@@ -113,6 +113,17 @@ def main(argv: list[str] | None = None) -> int:
         _plot(arm, T, result, phi0, args.samples, args.plots / "feasible_swivel.png")
         print(f"wrote {args.plots / 'feasible_swivel.png'}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the script; a project error (bad file, bad pose, ...) exits 2 with its message."""
+    from exo_ctrl.exceptions import ExoCtrlError
+
+    try:
+        return _main(argv)
+    except ExoCtrlError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

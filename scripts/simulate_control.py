@@ -686,7 +686,7 @@ def write_plots(directory: Path, swivel_runs: list, curves: dict, traces: dict) 
     return paths
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
                         help="short runs and few cases (a smoke test; the goals may not all be "
@@ -743,6 +743,17 @@ def main(argv: list[str] | None = None) -> int:
         for p in write_plots(args.plots, swivel_runs, curves, traces):
             print(f"wrote {p}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the script; a project error (bad file, bad pose, ...) exits 2 with its message."""
+    from exo_ctrl.exceptions import ExoCtrlError
+
+    try:
+        return _main(argv)
+    except ExoCtrlError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -557,7 +557,7 @@ def _nearest_branch(q: FloatArray, branches: FloatArray, valid: FloatArray) -> F
     return branches[np.arange(len(q)), idx]
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--samples", type=int, default=10000,
@@ -670,6 +670,17 @@ def main(argv: list[str] | None = None) -> int:
         for p in make_plots(args.plots, sets):
             print(f"wrote {p}")
     return 0 if rep["passed"] else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the script; a project error (bad file, bad pose, ...) exits 2 with its message."""
+    from exo_ctrl.exceptions import ExoCtrlError
+
+    try:
+        return _main(argv)
+    except ExoCtrlError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "evaluate_swivel.py"
 
@@ -50,12 +49,10 @@ def test_main_calibrate_on_other_trials(data_dir, capsys):
     assert "whole trial 1" in capsys.readouterr().out
 
 
-def test_main_unknown_participant_fails_cleanly(data_dir):
-    """A participant folder that does not exist raises the library's DataFormatError."""
-    from exo_ctrl.exceptions import DataFormatError
-
-    with pytest.raises(DataFormatError, match="not found"):
-        _module().main(["--data", str(data_dir / "ue_adl"), "--participant", "ADL999"])
+def test_main_unknown_participant_fails_cleanly(data_dir, capsys):
+    """A participant folder that does not exist exits 2 with the DataFormatError's message."""
+    assert _module().main(["--data", str(data_dir / "ue_adl"), "--participant", "ADL999"]) == 2
+    assert "not found" in capsys.readouterr().err
 
 
 def test_main_default_and_earlier_choices(data_dir, tmp_path, capsys):

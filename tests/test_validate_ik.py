@@ -108,8 +108,8 @@ def test_bad_arguments_exit_with_usage_error(validate_ik):
     with pytest.raises(SystemExit) as info:
         validate_ik.main(["--samples", "0"])
     assert info.value.code == 2
-    with pytest.raises(exo_ctrl.URDFError):
-        validate_ik.main(["--samples", "5", "--urdf", "/nonexistent.urdf", "--no-progress"])
+    assert validate_ik.main(["--samples", "5", "--urdf", "/nonexistent.urdf",
+                             "--no-progress"]) == 2
 
 
 def test_workspace_targets_follow_the_documented_distribution(validate_ik, arm, rng):
@@ -141,3 +141,9 @@ def test_rotation_angle_is_accurate_for_tiny_angles(validate_ik):
     for angle in (1e-14, 1e-9, 0.3, 3.0):
         R = pin.exp3(np.array([0.0, angle, 0.0]))
         assert validate_ik.rotation_angle(np.eye(3), R) == pytest.approx(angle, rel=1e-6)
+
+
+def test_a_missing_urdf_prints_the_message(validate_ik, capsys):
+    """A project error (here a missing URDF) prints its one-line message on stderr."""
+    assert validate_ik.main(["--urdf", "/nonexistent/arm.urdf", "--samples", "10"]) == 2
+    assert "error: URDF file not found: /nonexistent/arm.urdf" in capsys.readouterr().err
