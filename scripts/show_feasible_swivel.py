@@ -117,13 +117,9 @@ def _main(argv: list[str] | None) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the script; a project error (bad file, bad pose, ...) exits 2 with its message."""
-    from exo_ctrl.exceptions import ExoCtrlError
+    from exo_ctrl.cli import run_cli
 
-    try:
-        return _main(argv)
-    except ExoCtrlError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    return run_cli(_main, argv)
 
 
 if __name__ == "__main__":

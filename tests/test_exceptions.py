@@ -40,3 +40,18 @@ def test_messages_carry_the_data():
     assert "j4 by 0.4" in str(err)
     err = exo_ctrl.MarkerMissing(["RLEP"], file="x.csv", available=["RSHO1"])
     assert "RLEP" in str(err) and "x.csv" in str(err) and "RSHO1" in str(err)
+
+
+def test_run_cli_turns_project_errors_into_exit_2(capsys):
+    """run_cli passes a script's status through and maps an ExoCtrlError to 2 with its message."""
+    from exo_ctrl.cli import run_cli
+
+    assert run_cli(lambda argv: 0, []) == 0
+
+    def failing(argv):
+        raise exo_ctrl.UnreachableError(0.9, (0.02, 0.58))
+
+    assert run_cli(failing, []) == 2
+    assert capsys.readouterr().err.startswith("error: wrist centre at 0.9 m")
+    with pytest.raises(ZeroDivisionError):  # other errors are bugs: not hidden
+        run_cli(lambda argv: 1 // 0, [])
