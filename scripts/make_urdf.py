@@ -4,7 +4,8 @@ Every number of the model lives here, once; `exo_ctrl/urdf/README.md` gives the
 source or the reasoning of each. The left arm is the mirror image of the right
 arm in the sagittal (x-z) plane, with joint axes mirrored so that the same joint
 angles give mirror-image poses. A test regenerates both files and compares
-them with the committed ones, so edit this table, run the script, commit both.
+them with the committed ones as numbers with a tolerance (never as float text),
+so edit this table, run the script, commit both.
 
     python scripts/make_urdf.py            # rewrites exo_ctrl/urdf/ul_exo7_*.urdf
     python scripts/make_urdf.py --check    # exit 1 if the files are stale
@@ -333,6 +334,47 @@ def build_urdf(side: str = "right", upper_arm: float = UPPER_ARM, forearm: float
     return "\n".join(out) + "\n"
 
 
+def same_xml(text_a: str, text_b: str, *, atol: float = 1e-12, rtol: float = 1e-9) -> bool:
+    """True when two XML texts have the same elements and attributes, numbers within a tolerance.
+
+    Generated files are compared this way, never as text: the last printed digit of a
+    float may differ between CPUs and numpy versions. Attribute values are split on
+    white space; tokens that parse as floats must agree to ``atol + rtol * |b|``,
+    every other token exactly. Comments are ignored.
+    """
+    import xml.etree.ElementTree as ET
+
+    def tokens_match(a: str, b: str) -> bool:
+        ta, tb = a.split(), b.split()
+        if len(ta) != len(tb):
+            return False
+        for x, y in zip(ta, tb, strict=True):
+            try:
+                fx, fy = float(x), float(y)
+            except ValueError:
+                if x != y:
+                    return False
+                continue
+            if not abs(fx - fy) <= atol + rtol * abs(fy):
+                return False
+        return True
+
+    def same(ea: ET.Element, eb: ET.Element) -> bool:
+        if ea.tag != eb.tag or set(ea.attrib) != set(eb.attrib):
+            return False
+        if not tokens_match((ea.text or ""), (eb.text or "")):
+            return False
+        if not all(tokens_match(ea.attrib[k], eb.attrib[k]) for k in ea.attrib):
+            return False
+        ca, cb = list(ea), list(eb)
+        return len(ca) == len(cb) and all(same(x, y) for x, y in zip(ca, cb, strict=True))
+
+    try:
+        return same(ET.fromstring(text_a), ET.fromstring(text_b))
+    except ET.ParseError:
+        return False
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -345,7 +387,7 @@ def main(argv: list[str] | None = None) -> int:
         path = args.out_dir / f"ul_exo7_{side}.urdf"
         text = build_urdf(side)
         if args.check:
-            if not path.exists() or path.read_text() != text:
+            if not path.exists() or not same_xml(path.read_text(), text):
                 stale.append(str(path))
         else:
             path.write_text(text)

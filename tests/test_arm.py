@@ -42,10 +42,22 @@ def test_embedded_arm_geometry(arm):
 
 
 def test_fixture_files_are_current():
-    """The fixture URDFs are what tests/fixtures/make_fixtures.py writes."""
+    """The fixture URDFs are what tests/fixtures/make_fixtures.py writes (numbers to 1e-12)."""
     mod = _load_script("make_fixtures", FIXTURES / "make_fixtures.py")
-    assert (FIXTURES / "srs_other.urdf").read_text() == mod.build()
-    assert (FIXTURES / "non_srs.urdf").read_text() == mod.build(shoulder_miss=0.02)
+    same_xml = _load_script("make_urdf", ROOT / "scripts" / "make_urdf.py").same_xml
+    assert same_xml((FIXTURES / "srs_other.urdf").read_text(), mod.build())
+    assert same_xml((FIXTURES / "non_srs.urdf").read_text(), mod.build(shoulder_miss=0.02))
+
+
+def test_same_xml_compares_numbers_not_text():
+    """same_xml accepts a last-digit difference and rejects a real one or a changed name."""
+    same_xml = _load_script("make_urdf", ROOT / "scripts" / "make_urdf.py").same_xml
+    a = '<robot name="r"><joint name="j"><origin xyz="0.1 0.30000000000000004 0"/></joint></robot>'
+    assert same_xml(a, a.replace("0.30000000000000004", "0.3"))
+    assert not same_xml(a, a.replace("0.30000000000000004", "0.3001"))
+    assert not same_xml(a, a.replace('name="j"', 'name="k"'))
+    assert not same_xml(a, a.replace("<origin", "<axis"))
+    assert not same_xml(a, "<robot")
 
 
 def test_other_arm_geometry_matches_its_design(other_arm):

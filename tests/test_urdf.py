@@ -37,8 +37,9 @@ def make_urdf():
 
 @pytest.mark.parametrize("side", ["right", "left"])
 def test_committed_urdf_matches_generator(make_urdf, side):
-    """The committed URDF files are exactly what scripts/make_urdf.py generates."""
-    assert (URDF_DIR / f"ul_exo7_{side}.urdf").read_text() == make_urdf.build_urdf(side)
+    """The committed URDF files are what scripts/make_urdf.py generates (numbers to 1e-12)."""
+    text = (URDF_DIR / f"ul_exo7_{side}.urdf").read_text()
+    assert make_urdf.same_xml(text, make_urdf.build_urdf(side))
 
 
 def test_generator_check_mode(make_urdf, tmp_path):
