@@ -39,7 +39,14 @@ from exo_ctrl.dynamics import (
     mechanical_energy,
     nonlinear_effects,
 )
+from exo_ctrl.estimation.dataset import (
+    Person,
+    SwivelDataset,
+    SwivelInputs,
+    load_swivel_dataset,
+)
 from exo_ctrl.estimation.estimator import SwivelEstimator
+from exo_ctrl.estimation.interface import SwivelModel, load_model
 from exo_ctrl.estimation.orientation import (
     OrientationOffset,
     WristRange,
@@ -57,8 +64,10 @@ from exo_ctrl.estimation.reference import (
     reference_swivel_numeric,
     reference_swivel_scalar,
 )
+from exo_ctrl.estimation.registry import CONTENDERS, load_estimator, make_contender
 from exo_ctrl.exceptions import (
     DataFormatError,
+    EstimatorNotFound,
     ExoCtrlError,
     FrameNotFound,
     InvalidInputError,
@@ -141,6 +150,16 @@ from exo_ctrl.viz import ArmViewer, arm_geometry, page_commands
 __version__ = "0.1.0"
 
 __all__ = [
+    "make_contender",
+    "load_estimator",
+    "load_model",
+    "load_swivel_dataset",
+    "EstimatorNotFound",
+    "SwivelModel",
+    "SwivelInputs",
+    "SwivelDataset",
+    "Person",
+    "CONTENDERS",
     "Arm",
     "ArmTrajectory",
     "ArmViewer",

@@ -291,36 +291,66 @@ class ReferenceSwivel:
 
 @dataclass(frozen=True)
 class EstimatorSwivel:
-    """phi_fin = phi_ref + delta_phi (Eq. 24) from a fitted swivel estimator.
+    """The swivel target from a fitted estimator, per control cycle.
 
-    Works with any estimator offering ``predict_one(p_shoulder, p_wrist, p_chest,
-    theta5, theta6, theta7) -> phi`` (exo_ctrl.estimation's SwivelEstimator). The wrist
+    Takes either a :class:`~exo_ctrl.estimation.interface.SwivelModel` (every contender
+    of the benchmark and ``exo_ctrl.load_estimator(...)``, adapted to the wearer with
+    ``.adapt(person, calibration)``), called as ``predict_one(p_shoulder, p_wrist,
+    R_world_hand, p_chest, theta_wrist)``, or the paper's
+    :class:`~exo_ctrl.estimation.estimator.SwivelEstimator`, called as
+    ``predict_one(p_shoulder, p_wrist, p_chest, theta5, theta6, theta7)``. The wrist
     angles passed are the exoskeleton's measured joints 5-7 (the wearer's wrist is
-    strapped to them).
+    strapped to them); the hand frame is the tool frame turned by ``R_tool_hand``.
 
     Attributes:
         estimator: The fitted estimator.
         p_world_chest: Chest marker Pch [m], world, (3,) (torso restrained, as in the paper).
+        R_tool_hand: Hand axes in the tool frame, (3, 3) (:meth:`for_arm` takes the arm's;
+            identity for the embedded UL-EXO7, whose tool frame is aligned with the hand
+            frame of :mod:`exo_ctrl.mocap.anatomy` at the zero pose).
     """
 
     estimator: Any
-    p_world_chest: tuple[float, float, float]
+    p_world_chest: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    R_tool_hand: tuple[tuple[float, float, float], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
+                                                           (0.0, 0.0, 1.0))
 
     def __post_init__(self) -> None:
         if not callable(getattr(self.estimator, "predict_one", None)):
-            raise InvalidInputError("estimator must have predict_one(p_shoulder, p_wrist, "
-                                    "p_chest, theta5, theta6, theta7)", name="estimator",
-                                    value=self.estimator)
+            raise InvalidInputError("estimator must have predict_one (a SwivelModel or a "
+                                    "SwivelEstimator)", name="estimator", value=self.estimator)
         p = np.asarray(self.p_world_chest, dtype=np.float64)
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise InvalidInputError(f"p_world_chest must be a finite (3,) point [m], got "
                                     f"{self.p_world_chest!r}", name="p_world_chest",
                                     value=self.p_world_chest)
         object.__setattr__(self, "p_world_chest", tuple(p.tolist()))
+        R = np.asarray(self.R_tool_hand, dtype=np.float64)
+        if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-6):
+            raise InvalidInputError("R_tool_hand must be a (3, 3) rotation", name="R_tool_hand",
+                                    value=self.R_tool_hand)
+        object.__setattr__(self, "R_tool_hand", tuple(tuple(r) for r in R.tolist()))
+        from exo_ctrl.estimation.interface import SwivelModel
+
+        object.__setattr__(self, "_model", isinstance(self.estimator, SwivelModel))
+        object.__setattr__(self, "_R", R)
+
+    @classmethod
+    def for_arm(cls, arm: Arm, estimator: Any,
+                p_world_chest: npt.ArrayLike = (0.0, 0.0, 0.0)) -> EstimatorSwivel:
+        """The source with the arm's tool-to-hand rotation (tool zero pose^T)."""
+        R0 = np.asarray(arm.T_world_tool0)[:3, :3]
+        return cls(estimator, tuple(np.asarray(p_world_chest, dtype=np.float64).tolist()),
+                   tuple(tuple(r) for r in R0.T.tolist()))
 
     def __call__(self, ctx: SwivelContext) -> float:
-        """phi_fin [rad] for the measured centres and wrist joints."""
+        """The estimate [rad] for the measured centres, hand frame and wrist joints."""
         q = ctx.q
+        if self._model:  # type: ignore[attr-defined]
+            R_hand = ctx.T_world_tool[:3, :3] @ self._R  # type: ignore[attr-defined]
+            return float(self.estimator.predict_one(
+                ctx.p_world_shoulder, ctx.p_world_wrist, R_hand, self.p_world_chest,
+                (float(q[4]), float(q[5]), float(q[6]))))
         return float(self.estimator.predict_one(
             tuple(ctx.p_world_shoulder.tolist()), tuple(ctx.p_world_wrist.tolist()),
             self.p_world_chest, float(q[4]), float(q[5]), float(q[6])))

@@ -71,6 +71,12 @@ class FrameNotFound(NameNotFound):
     kind = "frame"
 
 
+class EstimatorNotFound(NameNotFound):
+    """A swivel-estimator name that is neither shipped, nor a benchmark contender, nor a file."""
+
+    kind = "estimator"
+
+
 class NotSRSError(ModelError):
     """The chain is not shoulder-revolute-spherical: axes that should intersect do not.
 
