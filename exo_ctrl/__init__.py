@@ -73,6 +73,7 @@ from exo_ctrl.exceptions import (
     InvalidInputError,
     JointLimitError,
     JointNotFound,
+    LeakError,
     MarkerMissing,
     ModelError,
     NameNotFound,
@@ -150,6 +151,7 @@ from exo_ctrl.viz import ArmViewer, arm_geometry, page_commands
 __version__ = "0.1.0"
 
 __all__ = [
+    "LeakError",
     "make_contender",
     "load_estimator",
     "load_model",

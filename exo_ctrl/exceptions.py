@@ -29,6 +29,10 @@ class InvalidInputError(ExoCtrlError, ValueError):
         self.value = value
 
 
+class LeakError(InvalidInputError):
+    """A leave-one-out fold's fitting set holds frames of the participant it scores."""
+
+
 # --- models -----------------------------------------------------------------
 
 

@@ -28,13 +28,9 @@ import numpy.typing as npt
 from exo_ctrl.estimation.dataset import PROTOCOLS, SwivelDataset
 from exo_ctrl.estimation.estimator import wrap_angle
 from exo_ctrl.estimation.interface import SwivelModel
-from exo_ctrl.exceptions import InvalidInputError
+from exo_ctrl.exceptions import InvalidInputError, LeakError
 
 FloatArray = npt.NDArray[np.float64]
-
-
-class LeakError(InvalidInputError):
-    """A fold's fitting set contains frames of the participant it scores."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -68,10 +68,53 @@ def pose_features_one(p_shoulder: Sequence[float], p_wrist: Sequence[float],
     Args:
         p_shoulder, p_wrist: (3,) [m].  R_hand: (3, 3) hand axes.  reach: U + L [m].
     """
-    sx, sy, sz = p_shoulder
-    wx, wy, wz = p_wrist
+    sx, sy, sz = _floats(p_shoulder)
+    wx, wy, wz = _floats(p_wrist)
     ax, ay, az = (wx - sx) / reach, (wy - sy) / reach, (wz - sz) / reach
-    r0, r1, r2 = R_hand
-    return [ax, ay, az, math.sqrt(ax * ax + ay * ay + az * az), float(r0[0]), float(r0[1]),
-            float(r0[2]), float(r1[0]), float(r1[1]), float(r1[2]), float(r2[0]), float(r2[1]),
-            float(r2[2])]
+    r = _floats(R_hand)
+    return [ax, ay, az, math.sqrt(ax * ax + ay * ay + az * az), *r]
+
+
+def _floats(a: Sequence[float] | Sequence[Sequence[float]] | FloatArray) -> list[float]:
+    """Plain floats (row-major) of a short vector or matrix (numpy scalars are slow)."""
+    if isinstance(a, np.ndarray):
+        return a.ravel().tolist()
+    out: list[float] = []
+    for v in a:
+        if isinstance(v, (int, float)):
+            out.append(float(v))
+        else:
+            out.extend(float(x) for x in v)
+    return out
+
+
+#: The circle-frame hand features: R_hand expressed in the elbow circle's frame (n, u, v).
+CIRCLE_FEATURES = tuple(f"C{i}{j}" for i in range(3) for j in range(3))
+N_CIRCLE_FEATURES = len(CIRCLE_FEATURES)
+
+
+def circle_hand_features(p_shoulder: FloatArray, p_wrist: FloatArray, R_hand: FloatArray,
+                         down: Sequence[float] = (0.0, 0.0, -1.0)) -> FloatArray:
+    """The hand axes in the elbow circle's frame, [n u v]^T R_hand row-major, (N, 9).
+
+    Invariant to turning the whole arm about the vertical: how the hand is turned
+    relative to the shoulder-wrist line (Eqs 1-2's frame) and the lowest-elbow direction.
+    """
+    from exo_ctrl.swivel import swivel_frame
+
+    n, u, v, _flags = swivel_frame(p_shoulder, p_wrist, down)
+    B = np.stack([n, u, v], axis=1)  # rows n, u, v
+    return np.einsum("nij,njk->nik", B, np.asarray(R_hand, dtype=np.float64)).reshape(-1, 9)
+
+
+def circle_hand_features_one(p_shoulder: Sequence[float], p_wrist: Sequence[float],
+                             R_hand: Sequence[Sequence[float]] | FloatArray,
+                             down: Sequence[float] = (0.0, 0.0, -1.0)) -> list[float]:
+    """:func:`circle_hand_features` of one frame as plain floats."""
+    from exo_ctrl.swivel import frame_floats
+
+    f = frame_floats(_floats(p_shoulder), _floats(p_wrist), down)
+    rows = (f[0:3], f[3:6], f[6:9])
+    r = _floats(R_hand)
+    cols = ((r[0], r[3], r[6]), (r[1], r[4], r[7]), (r[2], r[5], r[8]))
+    return [b[0] * c[0] + b[1] * c[1] + b[2] * c[2] for b in rows for c in cols]

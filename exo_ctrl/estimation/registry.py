@@ -13,10 +13,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 from exo_ctrl.estimation.contenders import (
+    CalibrationSwitch,
     GradientBoosting,
     GravityCriterion,
     PaperModel,
     PersonConstant,
+    PersonLinear,
     PersonOffset,
     PopulationConstant,
     PoseRegression,
@@ -45,6 +47,13 @@ CONTENDERS: dict[str, Callable[[], SwivelModel]] = {
     "gravity+offset": lambda: PersonOffset(GravityCriterion()),
     "gravity+gbm+offset": lambda: PersonOffset(Residual(GravityCriterion(),
                                                         GradientBoosting())),
+    "person_linear": lambda: PersonLinear(PopulationConstant()),
+    "zanchettin+linear": lambda: PersonLinear(PoseRegression(1, ridge=1.0)),
+    "gbm+linear": lambda: PersonLinear(GradientBoosting()),
+    "gravity+gbm+linear": lambda: PersonLinear(Residual(GravityCriterion(),
+                                                        GradientBoosting())),
+    "person_linear|gbm": lambda: CalibrationSwitch(PersonLinear(PopulationConstant()),
+                                                   GradientBoosting()),
 }
 
 

@@ -24,7 +24,7 @@ from exo_ctrl.estimation.dataset import SwivelDataset, SwivelInputs
 from exo_ctrl.estimation.estimator import SwivelEstimator, default_head_target
 from exo_ctrl.estimation.interface import FloatArray, SwivelModel, register
 from exo_ctrl.estimation.reference import HEAD_Y_RANGE, HEAD_Z_RANGE
-from exo_ctrl.exceptions import InvalidInputError, ParameterFileError
+from exo_ctrl.exceptions import InvalidInputError, ParameterFileError, SolverError
 
 VARIANTS = ("ref", "fin")
 ELBOW_SIDE = "away"
@@ -38,10 +38,12 @@ def _fit(data: SwivelDataset, variant: str, U: float, L: float) -> SwivelEstimat
     try:
         est, _rep = SwivelEstimator.fit(data.p_shoulder, data.p_elbow, data.p_wrist,
                                         data.p_chest, th, **kw)
-    except InvalidInputError as err:
-        if th is None or "region" not in str(err) and "move" not in str(err):
+    except (InvalidInputError, SolverError) as err:
+        if th is None or (isinstance(err, InvalidInputError) and "region" not in str(err)
+                          and "move" not in str(err)):
             raise
-        # too few frames on one side of phi_ref: no delta_phi (phi_fin = phi_ref)
+        # too few frames on one side of phi_ref, or no residual to fit: no delta_phi
+        # (phi_fin = phi_ref)
         est, _rep = SwivelEstimator.fit(data.p_shoulder, data.p_elbow, data.p_wrist,
                                         data.p_chest, None, **kw)
     return est

@@ -38,21 +38,27 @@ try:  # the compiled evaluator; the numpy one below gives the same numbers
     import numba
 
     @numba.njit(cache=True, nogil=True)
-    def _eval_rows(X: FloatArray, feature: IntArray, threshold: FloatArray, left: IntArray,
-                   right: IntArray, value: FloatArray, roots: IntArray) -> FloatArray:
+    def _eval_one(x: FloatArray, nodes_i: IntArray, nodes_f: FloatArray,
+                  roots: IntArray) -> float:
+        s = 0.0
+        for r in roots:
+            k = r
+            while nodes_i[k, 0] >= 0:
+                k = nodes_i[k, 1] if x[nodes_i[k, 0]] <= nodes_f[k, 0] else nodes_i[k, 2]
+            s += nodes_f[k, 1]
+        return s
+
+    @numba.njit(cache=True, nogil=True)
+    def _eval_rows(X: FloatArray, nodes_i: IntArray, nodes_f: FloatArray,
+                   roots: IntArray) -> FloatArray:
         out = np.zeros(X.shape[0])
         for i in range(X.shape[0]):
-            s = 0.0
-            for r in roots:
-                k = r
-                while feature[k] >= 0:
-                    k = left[k] if X[i, feature[k]] <= threshold[k] else right[k]
-                s += value[k]
-            out[i] = s
+            out[i] = _eval_one(X[i], nodes_i, nodes_f, roots)
         return out
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - numba is a dependency
+    _eval_one = None
     _eval_rows = None
     HAVE_NUMBA = False
 
@@ -96,6 +102,12 @@ class TreeEnsemble:
             raise ParameterFileError(f"{where}.roots: entries must be nodes in 0..{n - 1}")
         for name in ("feature", "threshold", "left", "right", "value", "roots"):
             getattr(self, name).setflags(write=False)
+        # packed copies for the compiled kernel (fewer arguments: a cheaper call)
+        object.__setattr__(self, "_nodes_i", np.ascontiguousarray(
+            np.stack([self.feature, self.left, self.right], axis=1)))
+        object.__setattr__(self, "_nodes_f", np.ascontiguousarray(
+            np.stack([self.threshold, self.value], axis=1)))
+        object.__setattr__(self, "_roots", np.ascontiguousarray(self.roots))
 
     @classmethod
     def from_lightgbm(cls, booster: Any) -> TreeEnsemble:
@@ -136,9 +148,14 @@ class TreeEnsemble:
         """Sum of the trees' leaf values for each row of X, (N,)."""
         X = np.ascontiguousarray(X, dtype=np.float64)
         if _eval_rows is not None:
-            return _eval_rows(X, self.feature, self.threshold, self.left, self.right,
-                              self.value, self.roots)
+            return _eval_rows(X, self._nodes_i, self._nodes_f, self._roots)  # type: ignore
         return self.predict_numpy(X)
+
+    def predict_row(self, x: FloatArray) -> float:
+        """The sum for one feature vector x, (n_features,) (the control-cycle path)."""
+        if _eval_one is not None:
+            return float(_eval_one(x, self._nodes_i, self._nodes_f, self._roots))  # type: ignore
+        return float(self.predict_numpy(x[None, :])[0])
 
     def predict_numpy(self, X: FloatArray) -> FloatArray:
         """The same sum with numpy only (the reference for the compiled kernel)."""
@@ -241,7 +258,7 @@ class GradientBoosting(SwivelModel):
         p = self._person()
         f = pose_features_one(p_shoulder, p_wrist, R_hand,
                               p.upper_arm_length + p.forearm_length)
-        return wrap_one(self.centre + float(self._trees().predict(np.array([f]))[0]))
+        return wrap_one(self.centre + self._trees().predict_row(np.array(f)))
 
     def params(self) -> dict[str, Any]:
         """Settings, centre and the flat trees."""
