@@ -7,10 +7,18 @@ swivel (human joint angles), fit the head target Po (Eq. 39) and delta_phi
 |phi_measured - phi_fin| per task on the other frames, beside two baselines: the
 participant's mean swivel as a constant, and phi_ref with the unfitted default Po.
 
-Calibration: by default the first fifth of every recording (the paper's protocol),
-scoring the remaining four fifths; with --calibrate-on-trials N, the whole trial N of
-every task, scoring the other trials. Frames with marker gaps or an ill-conditioned
-swivel (|n . down| > 0.95) are not scored and are counted.
+Calibration (--protocol): first-fifth (default, the paper's) calibrates on the first
+fifth of every recording and scores the remaining four fifths; trial1 calibrates on the
+whole trial 1 of every task and scores the other trials (--calibrate-on-trials N: trial
+N); zero-shot scores the same frames as trial1 but gives the chosen --estimator nothing
+of this person (the paper's columns and the constant still use trial 1). Frames with
+marker gaps or an ill-conditioned swivel (|n . down| > 0.95) are not scored and are
+counted.
+
+--estimator NAME|PATH (default paper) adds the column "estimate": a shipped model
+(exo_ctrl.load_estimator: "default", "paper") or a model JSON file, adapted to this
+participant (U, L, height and weight, and the calibration frames unless zero-shot).
+A shipped model fitted on this participant is flagged as in-sample.
 
 Defaults (each with the earlier choice behind a flag): Po searched in the
 anthropometric head region (--po-region head; a Po on its edge is reported), the
@@ -112,9 +120,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="folder laid out like shared/data/ue_adl (default: %(default)s)")
     p.add_argument("--participant", required=True, help="participant id, e.g. ADL001")
     p.add_argument("--side", choices=("right", "left"), default="right")
+    p.add_argument("--protocol", choices=("first-fifth", "trial1", "zero-shot"),
+                   default=None, help="calibration protocol (default first-fifth; see above)")
     p.add_argument("--calibrate-on-trials", type=int, default=None, metavar="N",
                    help="calibrate on whole trial N of every task and score the others "
-                        "(default: the first fifth of every recording, the paper's protocol)")
+                        "(--protocol trial1 is N = 1)")
+    p.add_argument("--estimator", default="paper", metavar="NAME|PATH",
+                   help="estimator of the 'estimate' column: a shipped name (default, paper) "
+                        "or a model JSON file (default: %(default)s)")
     p.add_argument("--tasks", default="".join(TASKS),
                    help="task letters to load (F forward reach, A reach across, D drinking, "
                         "C comb hair; default %(default)s)")
@@ -241,8 +254,19 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
 def _main(argv: list[str] | None) -> int:
     """Run the evaluation; print the table; write JSON and plots when asked."""
     args = build_parser().parse_args(argv)
+    if args.protocol is not None and args.calibrate_on_trials is not None:
+        raise InvalidInputError("give --protocol or --calibrate-on-trials, not both",
+                                name="protocol")
+    if args.protocol in ("trial1", "zero-shot"):
+        args.calibrate_on_trials = 1
+    if args.protocol is None:
+        args.protocol = "first-fifth" if args.calibrate_on_trials is None else "trial1"
+    from exo_ctrl import load_estimator
+
+    chosen = load_estimator(args.estimator)
     t0 = time.perf_counter()
     pa, arm, trials, model = _load(args)
+    est_scores = _estimate_errors(args, chosen)
 
     cat = np.concatenate
     cal = [t.calib & t.usable for t in trials]
@@ -316,6 +340,9 @@ def _main(argv: list[str] | None) -> int:
             e = cat(errs[k])
             all_err[k].append(e)
             res[f"{name}_mae_deg"], res[f"{name}_sd_deg"] = _mae_sd(e)
+        e_est = est_scores.get(task, np.zeros(0))
+        res["estimate_mae_deg"], res["estimate_sd_deg"] = _mae_sd(e_est)
+        res["estimate_frames"] = int(e_est.size)
         res["frames"] = int(cat(errs["ref"]).size)
         res["excluded_ill_conditioned"] = n_ill
         res["excluded_gaps"] = n_gap
@@ -326,6 +353,9 @@ def _main(argv: list[str] | None) -> int:
     for k, name in (("const", "constant"), ("ref0", "phi_ref_default_po"), ("ref", "phi_ref"),
                     ("fin", "phi_fin")):
         overall[f"{name}_mae_deg"], overall[f"{name}_sd_deg"] = _mae_sd(cat(all_err[k]))
+    e_all = cat([*est_scores.values(), np.zeros(0)])
+    overall["estimate_mae_deg"], overall["estimate_sd_deg"] = _mae_sd(e_all)
+    overall["estimate_frames"] = int(e_all.size)
     overall["frames"] = int(cat(all_err["ref"]).size)
     overall["excluded_ill_conditioned"] = sum(r["excluded_ill_conditioned"]
                                               for r in per_task.values())
@@ -335,6 +365,8 @@ def _main(argv: list[str] | None) -> int:
 
     protocol = ("first 1/5 of every recording (paper, Eq. 39)" if args.calibrate_on_trials is None
                 else f"whole trial {args.calibrate_on_trials} of every task")
+    if args.protocol == "zero-shot":
+        protocol += " (zero-shot: nothing of it given to the estimate)"
     po = est.head_target
     o = rep.orientation
     print(f"\n{args.participant} {args.side} arm - calibration: {protocol}")
@@ -368,7 +400,7 @@ def _main(argv: list[str] | None) -> int:
     ext_col = args.exclude_extended_deg > 0
     head = (f"{'task':<14}{'frames':>7}{'ill':>6}{'gaps':>6}" + (f"{'ext':>6}" if ext_col else "")
             + f"   {'constant':<12}"
-            f"{'ref (Po0)':<12}{'phi_ref':<12}{'phi_fin':<12}")
+            f"{'ref (Po0)':<12}{'phi_ref':<12}{'phi_fin':<12}{'estimate':<12}")
     print("\nmean ± sd of |phi_measured - estimate| [deg] on the scored frames")
     print(head)
     print("-" * len(head))
@@ -378,10 +410,16 @@ def _main(argv: list[str] | None) -> int:
               + f"   {_fmt(r['constant_mae_deg'], r['constant_sd_deg'])} "
               f"{_fmt(r['phi_ref_default_po_mae_deg'], r['phi_ref_default_po_sd_deg'])} "
               f"{_fmt(r['phi_ref_mae_deg'], r['phi_ref_sd_deg'])} "
-              f"{_fmt(r['phi_fin_mae_deg'], r['phi_fin_sd_deg'])}")
+              f"{_fmt(r['phi_fin_mae_deg'], r['phi_fin_sd_deg'])} "
+              f"{_fmt(r['estimate_mae_deg'], r['estimate_sd_deg'])}")
     print(f"{'paper':<14}{'':>7}{'':>6}{'':>6}" + ("      " if ext_col else "")
           + f"   {'':<12}{'':<12}{PAPER_PHI_REF_DEG:5.2f}"
           f"{'':7}{PAPER_DELTA_PHI_DEG:5.2f}   (Kim & Rosen 2015, 10 subjects, own tasks)")
+    in_sample = args.participant in str(chosen.provenance.get("data", ""))
+    print(f"estimate = {args.estimator} ({chosen.kind}"
+          + (f", {chosen.provenance['contender']}" if "contender" in chosen.provenance else "")
+          + ")" + (f" [IN-SAMPLE: {args.participant} is in its fitting data]" if in_sample
+                   else ""))
     print(f"\nconstant = participant's mean swivel on the calibration frames "
           f"({math.degrees(phi_const):.1f} deg); ref (Po0) = phi_ref with the default "
           f"Po = ({default_head_target().y}, {default_head_target().z}) m; {elapsed:.1f} s")
@@ -389,7 +427,10 @@ def _main(argv: list[str] | None) -> int:
     result = {
         "participant": args.participant, "side": args.side,
         "protocol": "first_fifth" if args.calibrate_on_trials is None
-        else f"calibrate_on_trial_{args.calibrate_on_trials}",
+        else ("zero_shot" if args.protocol == "zero-shot"
+              else f"calibrate_on_trial_{args.calibrate_on_trials}"),
+        "estimator": {"name": args.estimator, "kind": chosen.kind,
+                      "provenance": chosen.provenance, "in_sample": in_sample},
         "per_task": per_task, "overall": overall,
         "baseline": {"constant_mae_deg": overall["constant_mae_deg"],
                      "constant_swivel_deg": math.degrees(phi_const),
@@ -422,6 +463,34 @@ def _main(argv: list[str] | None) -> int:
     if args.plots is not None:
         _plots(args, series, phi_const)
     return 0
+
+
+def _estimate_errors(args: argparse.Namespace, chosen: Any) -> dict[str, np.ndarray]:
+    """|phi - estimate| [rad] per task letter on the scored frames, for the chosen estimator.
+
+    The frames are those of :func:`exo_ctrl.load_swivel_dataset` (valid markers, IK solved,
+    well-conditioned), the same as the script's scored frames unless
+    --exclude-extended-deg leaves more out of the others.
+    """
+    from exo_ctrl import load_swivel_dataset
+
+    ds = load_swivel_dataset(args.data, [args.participant], args.side)
+    keep = np.isin(ds.task, [t for t in args.tasks if t in TASKS])
+    if args.trials is not None:
+        keep &= np.isin(ds.trial, [int(x) for x in args.trials.split(",")])
+    ds = ds.subset(keep)
+    if ds.n == 0:
+        return {}
+    if args.calibrate_on_trials is None:
+        calib = ds.calibration_mask("first-fifth")
+    else:
+        calib = ds.trial == args.calibrate_on_trials
+    person = ds.persons[args.participant]
+    given = None if args.protocol == "zero-shot" or not calib.any() else ds.subset(calib)
+    adapted = chosen.adapt(person, given)
+    sc = ds.subset(~calib)
+    err = np.abs(wrap_angle(sc.phi - adapted.predict(sc.inputs())))
+    return {t: err[sc.task == t] for t in TASKS if np.any(sc.task == t)}
 
 
 def _plots(args: argparse.Namespace, series: dict[str, Any], phi_const: float) -> None:

@@ -89,3 +89,41 @@ def test_main_without_both_regions_fits_phi_ref_only(data_dir, tmp_path, capsys)
     assert "has 0 samples" in r["fit"]["delta_phi_note"]
     assert r["overall"]["phi_fin_mae_deg"] == r["overall"]["phi_ref_mae_deg"]
     assert "delta_phi not fitted" in capsys.readouterr().out
+
+
+def test_main_with_the_default_estimator_and_protocols(data_dir, tmp_path, capsys):
+    """--estimator default --protocol trial1 / zero-shot on one task, trials 1-2: the estimate
+    column and its JSON figures; zero-shot scores the same frames as trial1."""
+    mod = _module()
+    out = {}
+    for proto in ("trial1", "zero-shot"):
+        path = tmp_path / f"{proto}.json"
+        assert mod.main(["--data", str(data_dir / "ue_adl"), "--participant", "ADL003",
+                         "--trials", "1,2", "--tasks", "A", "--protocol", proto,
+                         "--estimator", "default", "--json", str(path)]) == 0
+        out[proto] = json.loads(path.read_text())
+    text = capsys.readouterr().out
+    assert "estimate" in text and "IN-SAMPLE" in text
+    t1, zs = out["trial1"], out["zero-shot"]
+    assert zs["protocol"] == "zero_shot" and t1["protocol"] == "calibrate_on_trial_1"
+    for r in (t1, zs):
+        assert r["overall"]["estimate_mae_deg"] >= 0
+        assert r["per_task"]["reach_across"]["estimate_mae_deg"] >= 0
+        assert r["estimator"]["kind"] == exo_ctrl_kind()
+    assert t1["overall"]["estimate_frames"] == zs["overall"]["estimate_frames"] > 0
+    assert t1["overall"]["estimate_frames"] == t1["overall"]["frames"]
+    assert t1["baseline"]["constant_mae_deg"] == zs["baseline"]["constant_mae_deg"]
+
+
+def exo_ctrl_kind() -> str:
+    """The kind of the shipped default."""
+    import exo_ctrl
+
+    return exo_ctrl.load_estimator("default").kind
+
+
+def test_main_rejects_an_unknown_estimator(data_dir, capsys):
+    """An estimator that is neither shipped nor a file exits 2 naming the shipped ones."""
+    assert _module().main(["--data", str(data_dir / "ue_adl"), "--participant", "ADL001",
+                           "--estimator", "oracle"]) == 2
+    assert "default" in capsys.readouterr().err
