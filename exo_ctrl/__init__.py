@@ -58,6 +58,7 @@ from exo_ctrl.estimation.reference import (
     reference_swivel_scalar,
 )
 from exo_ctrl.exceptions import (
+    BodyFrameMissing,
     DataFormatError,
     ExoCtrlError,
     FrameNotFound,
@@ -168,6 +169,7 @@ __all__ = [
     "JointCenters",
     "JointLimitError",
     "JointNotFound",
+    "BodyFrameMissing",
     "MarkerMissing",
     "MarkerSet",
     "MinimumJerkPose",

@@ -188,6 +188,27 @@ class MarkerMissing(DataFormatError):
         super().__init__(f"marker(s) {', '.join(self.names)} missing{where}{avail}", file=file)
 
 
+class BodyFrameMissing(MarkerMissing):
+    """The body frame cannot be built: its markers are absent, or missing for too long.
+
+    Attributes (besides :class:`MarkerMissing`'s ``names``, ``file``, ``available``):
+        fraction: Fraction of the recording's frames without a body frame (1.0 when a
+            marker is absent from the file).
+        allowed: The largest fraction allowed.
+    """
+
+    def __init__(self, names: Sequence[str], file: str | None = None, fraction: float = 1.0,
+                 allowed: float = 0.0, available: Sequence[str] = ()) -> None:
+        super().__init__(names, file, available)
+        self.fraction = float(fraction)
+        self.allowed = float(allowed)
+        where = f" in {file}" if file else ""
+        self.args = (f"body frame (sternum STRN and acromion clusters RSHO1-4, LSHO1-4) "
+                     f"undefined in {100 * self.fraction:.1f} % of the frames{where} (at most "
+                     f"{100 * self.allowed:.0f} % allowed): marker(s) {', '.join(self.names)} "
+                     "missing there",)
+
+
 class ParameterFileError(DataFormatError):
     """A saved parameter file (fitted estimator, calibration) is invalid."""
 

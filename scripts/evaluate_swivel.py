@@ -12,11 +12,18 @@ scoring the remaining four fifths; with --calibrate-on-trials N, the whole trial
 every task, scoring the other trials. Frames with marker gaps or an ill-conditioned
 swivel (|n . down| > 0.95) are not scored and are counted.
 
+Frames. Everything about the person is expressed in the participant's body frame
+(exo_ctrl.mocap.body_frame: sternum and both acromion clusters; --frame body, the
+default), so the figures are the same whichever way the person faces in the lab;
+the swivel keeps gravity as its reference (world down expressed in the body
+frame). --frame lab is the earlier lab-fixed frame (the person facing lab +Y).
+
 Defaults (each with the earlier choice behind a flag): Po searched in the
 anthropometric head region (--po-region head; a Po on its edge is reported), the
 delta_phi weights bounded by ||W|| <= 1 with lambda >= 0 (--norm-rule at_most), and
-a lab-fixed upright chest frame (--chest-frame lab; tilt and level build it per frame
-from the two acromion clusters).
+the chest frame of Eq. 38 = the body frame (--chest-frame body; lab: upright and fixed
+in the frame of --frame, the earlier default; tilt and level: per frame from the two
+acromion clusters and gravity).
 
     python scripts/evaluate_swivel.py --data ../shared/data/ue_adl --participant ADL001
     python scripts/evaluate_swivel.py --data ../shared/data/ue_adl --participant ADL002 \\
@@ -51,9 +58,11 @@ from exo_ctrl.estimation.reference import (  # noqa: E402
     DEFAULT_Z_RANGE,
     HEAD_Y_RANGE,
     HEAD_Z_RANGE,
+    R_WORLD_CHEST_UPRIGHT,
     chest_rotation_from_shoulders,
 )
 from exo_ctrl.exceptions import InvalidInputError  # noqa: E402
+from exo_ctrl.mocap.body_frame import median_direction  # noqa: E402
 from exo_ctrl.mocap.gaps import DEFAULT_MAX_GAP_FRAMES  # noqa: E402
 from exo_ctrl.mocap.human_arm import human_joint_angles, to_arm_frame  # noqa: E402
 from exo_ctrl.mocap.ue_adl import TASKS, load_participant_arm  # noqa: E402
@@ -139,11 +148,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--region-joint", choices=("5", "6", "7", "best"), default="5",
                    help="wrist joint whose deviation from neutral picks the sigmoid region "
                         "(default 5, the paper's Fig. 12; best: the best-agreeing joint)")
-    p.add_argument("--chest-frame", choices=("lab", "tilt", "level"), default="lab",
-                   help="chest orientation T_sh^ch(t) of Eq. 38: lab-fixed upright (default), "
-                        "or per frame from the two acromion clusters (x = left-to-right "
-                        "shoulder line; tilt: up made normal to it; level: the line made "
-                        "horizontal, only the trunk's turn about the vertical)")
+    p.add_argument("--frame", choices=("body", "lab"), default="body",
+                   help="frame the person is expressed in: the body frame from STRN and the "
+                        "acromion clusters (default; the same results whichever way the "
+                        "person faces) or the lab-fixed one (person facing lab +Y)")
+    p.add_argument("--chest-frame", choices=("body", "lab", "tilt", "level"), default="body",
+                   help="chest orientation T_sh^ch(t) of Eq. 38: the body frame (default), "
+                        "upright and fixed in the frame of --frame (lab; the earlier "
+                        "default), or per frame from the two acromion clusters (x = "
+                        "left-to-right shoulder line; tilt: gravity's up made normal to it; "
+                        "level: the line made horizontal)")
     p.add_argument("--po-region", choices=("head", "wide"), default="head",
                    help="search region of Po (Eq. 39): head: y -0.20..-0.05, z 0.15..0.40 m "
                         "(default; where a head centre is relative to a sternum marker: the "
@@ -172,13 +186,31 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
     arm = load_arm(side=args.side, upper_arm_length=U, forearm_length=L)
     out = []
     inlim, per_joint, elbow, handp, handa, clamped, n_solved = [], [], [], [], [], 0, 0
+    forward = []
+    human_q = []
     for lt in tqdm(pa.trials, desc="human IK", unit="file"):
-        fr = to_arm_frame(lt.arm, arm)
+        fr = to_arm_frame(lt.arm, arm, frame=args.frame)
         h = human_joint_angles(arm, fr, respect_limits=False)
         T = fr.valid.shape[0]
         gap = ~(fr.valid & h.solved)
+        if lt.arm.body is not None and lt.arm.body.valid.any():
+            forward.append(lt.arm.body.R_lab_body[lt.arm.body.valid][:, :, 0])
+        # the estimator takes a constant down (0, 0, -1): turn each frame about the shoulder
+        # so that gravity is that down (no swivel quantity changes; identity in a lab frame)
+        G = fr.levelling()
+        S0 = np.asarray(arm.p_world_shoulder)
+
+        def level(p: np.ndarray, G: np.ndarray = G, S0: np.ndarray = S0) -> np.ndarray:
+            return np.einsum("nij,nj->ni", G, p - S0) + S0
+
         R_chest = None
-        if args.chest_frame != "lab":
+        if args.chest_frame == "body":
+            if fr.R_world_body is None:
+                raise SystemExit(f"--chest-frame body needs the body frame (STRN, RSHO1-4, "
+                                 f"LSHO1-4); {lt.trial.label} has none")
+            R_chest = np.einsum("nij,njk,kl->nil", G, fr.R_world_body, R_WORLD_CHEST_UPRIGHT)
+            gap |= ~np.all(np.isfinite(R_chest), axis=(1, 2))
+        elif args.chest_frame != "lab":
             if fr.p_world_right_acromion is None:
                 raise SystemExit(f"--chest-frame {args.chest_frame} needs both acromion "
                                  f"clusters (RSHO1-4, LSHO1-4); {lt.trial.label} lacks one")
@@ -187,7 +219,7 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
                    & np.all(np.isfinite(fr.p_world_left_acromion), axis=1))
             if okr.any():
                 R_chest[okr] = chest_rotation_from_shoulders(
-                    fr.p_world_right_acromion[okr], fr.p_world_left_acromion[okr],
+                    level(fr.p_world_right_acromion)[okr], level(fr.p_world_left_acromion)[okr],
                     -np.asarray(arm.down), mode=args.chest_frame)
             gap |= ~okr
         ill = fr.ill_conditioned & ~gap
@@ -204,9 +236,10 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
         else:
             calib = np.full(T, lt.trial.number == args.calibrate_on_trials)
         out.append(TrialData(lt.trial.label, lt.trial.task, lt.trial.number, lt.arm.time,
-                             fr.p_world_shoulder, fr.p_world_elbow, fr.p_world_wrist,
-                             fr.p_world_chest, R_chest, h.q[:, 4:7], fr.swivel, usable, gap,
-                             ill, ext, calib, ~calib))
+                             level(fr.p_world_shoulder), level(fr.p_world_elbow),
+                             level(fr.p_world_wrist), level(fr.p_world_chest), R_chest,
+                             h.q[:, 4:7], fr.swivel, usable, gap, ill, ext, calib, ~calib))
+        human_q.append(h.q[usable & ~calib])
         ok = h.solved
         n_solved += int(ok.sum())
         inlim.append(h.within_limits[ok])
@@ -234,6 +267,17 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
         "hand_angle_residual_max_deg": float(np.degrees(cat(handa).max())) if n_solved else None,
         "marker_gap_frames_filled": int(sum(lt.gaps.n_filled for lt in pa.trials)),
         "marker_gap_frames_left": int(sum(lt.gaps.n_unfilled for lt in pa.trials)),
+    }
+    fw = median_direction(cat(forward)).tolist() if forward else None
+    hq = cat(human_q) if human_q else np.zeros((0, 7))
+    inside = (hq >= arm.lower) & (hq <= arm.upper)
+    model["body_frame"] = {"forward_world": fw, "frame": args.frame}
+    model["human_angles"] = {
+        "frames": int(hq.shape[0]),
+        "p001_deg": np.degrees(np.percentile(hq, 0.1, axis=0)).tolist() if hq.size else None,
+        "p999_deg": np.degrees(np.percentile(hq, 99.9, axis=0)).tolist() if hq.size else None,
+        "within_limits_fraction": float(inside.all(axis=1).mean()) if hq.size else None,
+        "within_limits_fraction_per_joint": inside.mean(axis=0).tolist() if hq.size else None,
     }
     return pa, arm, out, model
 
@@ -403,6 +447,7 @@ def _main(argv: list[str] | None) -> int:
                 "delta_phi_note": delta_phi_note or None,
                 "po_region": args.po_region, "po_search_y_m": list(y_rng),
                 "po_search_z_m": list(z_rng), "chest_frame": args.chest_frame,
+                "frame": args.frame,
                 "exclude_extended_deg": args.exclude_extended_deg,
                 "phi_ref_calibration_mae_deg": math.degrees(rep.phi_ref_mae),
                 "phi_fin_calibration_mae_deg": math.degrees(rep.phi_fin_mae),
@@ -412,6 +457,8 @@ def _main(argv: list[str] | None) -> int:
                     "n_clipped_above": o.n_clipped_above,
                     "rule_agreement": o.rule_agreement}},
         "model": model,
+        "body_frame": model["body_frame"],
+        "human_angles": model["human_angles"],
         "elapsed_s": elapsed,
     }
     if args.json is not None:

@@ -19,7 +19,8 @@ if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
-DATA_DIR = ROOT.parent / "shared" / "data"
+# EXO_CTRL_DATA points at the shared recordings when the checkout is not beside them
+DATA_DIR = Path(os.environ.get("EXO_CTRL_DATA", ROOT.parent / "shared" / "data"))
 
 
 @pytest.fixture(scope="session")

@@ -56,14 +56,16 @@ def test_main_unknown_participant_fails_cleanly(data_dir, capsys):
 
 
 def test_main_default_and_earlier_choices(data_dir, tmp_path, capsys):
-    """Defaults: head region, ||W|| <= 1, lab chest; the earlier choices and a marker chest
-    frame are selectable, recorded in the JSON, and Po stays inside its search region."""
+    """Defaults: head region, ||W|| <= 1, body frame and body chest; the earlier choices
+    (lab frame, lab chest) and a marker chest frame are selectable, recorded in the JSON,
+    and Po stays inside its search region."""
     mod = _module()
     base = ["--data", str(data_dir / "ue_adl"), "--participant", "ADL001", "--trials", "2"]
     out = tmp_path / "d.json"
     assert mod.main([*base, "--json", str(out)]) == 0
     fit = json.loads(out.read_text())["fit"]
-    assert (fit["po_region"], fit["norm_rule"], fit["chest_frame"]) == ("head", "at_most", "lab")
+    assert (fit["po_region"], fit["norm_rule"], fit["chest_frame"], fit["frame"]) == (
+        "head", "at_most", "body", "body")
     po = json.loads(out.read_text())["params"]["head_target"]
     assert fit["po_search_y_m"][0] <= po["y"] <= fit["po_search_y_m"][1]
     assert fit["po_search_z_m"][0] <= po["z"] <= fit["po_search_z_m"][1]
@@ -77,6 +79,10 @@ def test_main_default_and_earlier_choices(data_dir, tmp_path, capsys):
     assert (r["fit"]["po_region"], r["fit"]["chest_frame"]) == ("wide", "tilt")
     assert r["fit"]["po_search_y_m"] == [-0.30, 0.10]
     assert "chest frame tilt" in capsys.readouterr().out
+    out3 = tmp_path / "l.json"
+    assert mod.main([*base, "--frame", "lab", "--chest-frame", "lab", "--json", str(out3)]) == 0
+    r = json.loads(out3.read_text())
+    assert (r["fit"]["frame"], r["fit"]["chest_frame"]) == ("lab", "lab")
 
 
 def test_main_without_both_regions_fits_phi_ref_only(data_dir, tmp_path, capsys):

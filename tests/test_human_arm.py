@@ -43,7 +43,7 @@ def test_human_joint_angles_reproduce_known_postures(arm, rng):
     q = arm.random_configurations(300, rng)
     q[:, 3] = np.clip(q[:, 3], 0.3, 2.4)  # keep away from the stretched arm
     traj = _as_lab_recording(arm, q, np.array([0.2, -0.3, 0.4]))
-    fr = to_arm_frame(traj, arm)
+    fr = to_arm_frame(traj, arm, frame="lab")
     np.testing.assert_allclose(fr.swivel, swivel_angle(arm, q), atol=1e-9)
     np.testing.assert_allclose(fr.T_world_tool, forward_kinematics(arm, q), atol=1e-9)
     h = human_joint_angles(arm, fr)
@@ -64,7 +64,7 @@ def test_wrist_beyond_reach_is_clamped(arm, rng):
         traj.p_wrist - S, axis=1))[:, None]
     far = ArmTrajectory(traj.time, S, traj.p_elbow, W, traj.R_lab_hand, traj.p_chest,
                         traj.valid, {}, "right", "far")
-    h = human_joint_angles(arm, to_arm_frame(far, arm))
+    h = human_joint_angles(arm, to_arm_frame(far, arm, frame="lab"))
     assert h.clamped.all() and h.solved.all()
     np.testing.assert_allclose(h.wrist_residual, 0.02 * arm.reach[1], rtol=1e-4)
 
@@ -77,7 +77,7 @@ def test_gap_frames_are_not_solved(arm, rng):
     valid[3] = False
     t2 = ArmTrajectory(traj.time, traj.p_shoulder, traj.p_elbow, traj.p_wrist, traj.R_lab_hand,
                        traj.p_chest, valid, {}, "right", "gap")
-    h = human_joint_angles(arm, to_arm_frame(t2, arm))
+    h = human_joint_angles(arm, to_arm_frame(t2, arm, frame="lab"))
     assert not h.solved[3] and np.isnan(h.q[3]).all() and h.solved[valid].all()
 
 
@@ -100,14 +100,14 @@ def test_acromion_centroids_follow_the_lab_to_arm_transform(arm, rng):
     """Acromion centroids are carried like the chest marker; absent ones stay None."""
     q = arm.random_configurations(20, rng)
     base = _as_lab_recording(arm, q, np.array([0.2, -0.3, 0.4]))
-    fr0 = to_arm_frame(base, arm)
+    fr0 = to_arm_frame(base, arm, frame="lab")
     assert fr0.p_world_right_acromion is None and fr0.p_world_left_acromion is None
     p_r = rng.normal(0.0, 0.2, (20, 3))
     p_l = rng.normal(0.0, 0.2, (20, 3))
     traj = ArmTrajectory(base.time, base.p_shoulder, base.p_elbow, base.p_wrist,
                          base.R_lab_hand, base.p_chest, base.valid, {}, arm.side, "synthetic",
                          p_r, p_l)
-    fr = to_arm_frame(traj, arm)
+    fr = to_arm_frame(traj, arm, frame="lab")
     S0 = np.asarray(arm.p_world_shoulder)
     for p_lab, p_world in ((p_r, fr.p_world_right_acromion), (p_l, fr.p_world_left_acromion)):
         back = (p_world - S0) @ R_ARM_LAB + base.p_shoulder  # R_ARM_LAB^-1 = R_ARM_LAB^T

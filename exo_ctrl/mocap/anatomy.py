@@ -21,16 +21,18 @@ the side letter (``RUAR1``, ``LSPR``).
   participants (medial, posterior, down [m]: ADL001 right 0.025, 0.030, 0.050, left
   0.013, 0.036, 0.057; ADL002 right 0.031, -0.001, 0.052, left 0.029, 0.030, 0.050),
   in line with the usual 3-5 cm placement of the humeral head centre below the
-  acromion; it assumes the static trial faces lab +Y like the motion trials.
+  acromion. It is applied in the static trial's body frame
+  (:mod:`exo_ctrl.mocap.body_frame`: medial, posterior, down along the trunk), or in
+  the lab axes (X lateral, Y forward) when the static trial lacks the body markers.
 - Hand frame: axes aligned with the arm model's tool frame at its zero pose
   (arm hanging, palm forward; x palmar, z from the hand towards the wrist,
   y = z x x), origin at W. Built in the static trial from W, the finger base FB
   and the styloids (y along -(SPR - SPU) for the right arm, +(SPR - SPU) for the
   left, made normal to z), and carried by the hand cluster.
-- Chest marker: STRN (the paper's Pch, Eq. 38). The trunk's orientation is not marked
-  on the trunk itself; the centroids of the two acromion clusters (RSHO1-4, LSHO1-4)
-  are kept (when both are in the file) so that a chest frame can be built from the
-  shoulder line (:func:`~exo_ctrl.estimation.reference.chest_rotation_from_shoulders`).
+- Chest marker: STRN (the paper's Pch, Eq. 38). The body frame
+  (:mod:`exo_ctrl.mocap.body_frame`: STRN and both acromion clusters, calibrated on the
+  static trial) is built in every frame when the recording has its markers; the
+  centroids of the two acromion clusters (RSHO1-4, LSHO1-4) are also kept.
 """
 
 from __future__ import annotations
@@ -42,6 +44,13 @@ import numpy as np
 import numpy.typing as npt
 
 from exo_ctrl.exceptions import InvalidInputError, MarkerMissing, SolverError
+from exo_ctrl.mocap.body_frame import (
+    BODY_MARKERS,
+    BodyCalibration,
+    BodyFrame,
+    body_frame,
+    calibrate_body,
+)
 from exo_ctrl.mocap.markers import MarkerSet
 from exo_ctrl.mocap.rigid import RigidFit, register_cluster
 from exo_ctrl.mocap.score import ScoreResult, carry_center, score_center
@@ -53,8 +62,10 @@ CLUSTERS = ("SHO", "UAR", "LAR", "HAN")
 LANDMARK_CLUSTER = {"GTH": "UAR", "LEP": "UAR", "MEP": "UAR", "SPR": "LAR", "SPU": "LAR"}
 HAND_LANDMARKS = ("FB",)
 CHEST_MARKER = "STRN"
-#: Static-trial vector from the greater tubercle to the glenohumeral centre, lab frame [m],
-#: for the right arm (x lateral = lab +X; the left arm mirrors x).
+#: Static-trial vector from the greater tubercle to the glenohumeral centre [m], right arm,
+#: as (lateral, forward, up) = 0.025 m medial, 0.025 m posterior, 0.05 m down (the left arm
+#: mirrors the lateral part). Applied along the static trial's body axes (lateral = -y,
+#: forward = x, up = z for the right arm), or the lab's X, Y, Z without a body frame.
 GTH_TO_GH_OFFSET = (-0.025, -0.025, -0.05)
 #: A SCoRE centre farther than this from the static GTH is rejected as implausible [m].
 MAX_SCORE_GTH_DISTANCE = 0.10
@@ -101,6 +112,9 @@ class StaticCalibration:
         landmarks: Landmark name (GTH, LEP, MEP, SPR, SPU, FB) -> static position [m], (3,).
         R_static_hand: Hand frame axes in the static lab frame (columns x, y, z), (3, 3).
         source: The static file.
+        body: The body-frame calibration (None when the static trial lacks STRN or an
+            acromion cluster).
+        R_static_body: Mean body frame axes in the static lab frame, (3, 3), or None.
     """
 
     side: str
@@ -108,6 +122,8 @@ class StaticCalibration:
     landmarks: dict[str, FloatArray]
     R_static_hand: FloatArray
     source: str = ""
+    body: BodyCalibration | None = None
+    R_static_body: FloatArray | None = None
 
     @property
     def p_static_elbow(self) -> FloatArray:
@@ -171,7 +187,14 @@ def static_calibration(static: MarkerSet, side: str = "right") -> StaticCalibrat
         landmarks[name] = _static_mean(static, [p + name])[0]
     W = 0.5 * (landmarks["SPR"] + landmarks["SPU"])
     R = hand_axes(W, landmarks["FB"], landmarks["SPR"], landmarks["SPU"], side)
-    return StaticCalibration(side, clusters, landmarks, R, static.source)
+    body, R_body = None, None
+    if all(n in static for n in BODY_MARKERS):
+        body = calibrate_body(static)
+        bf = body_frame(static, body, max_missing_fraction=1.0)
+        if np.any(bf.valid):
+            Um, _, Vt = np.linalg.svd(bf.R_lab_body[bf.valid].mean(axis=0))
+            R_body = Um @ np.diag([1.0, 1.0, np.linalg.det(Um @ Vt)]) @ Vt
+    return StaticCalibration(side, clusters, landmarks, R, static.source, body, R_body)
 
 
 @dataclass(frozen=True, eq=False)
@@ -208,9 +231,13 @@ class ShoulderCentre:
 
 def gth_fallback(calib: StaticCalibration, note: str = "") -> ShoulderCentre:
     """The documented fallback centre: static GTH + :data:`GTH_TO_GH_OFFSET` (mirrored for left)."""
-    off = np.array(GTH_TO_GH_OFFSET)
+    lat, fwd, up = GTH_TO_GH_OFFSET
     if calib.side == "left":
-        off[0] = -off[0]
+        lat = -lat
+    if calib.R_static_body is not None:  # body axes: x forward, y left, z up
+        off = calib.R_static_body @ np.array([fwd, -lat, up])
+    else:  # the lab axes of the UE-ADL recordings: X right, Y forward, Z up
+        off = np.array([lat, fwd, up])
     c = calib.landmarks["GTH"] + off
     return ShoulderCentre("gth_offset", c, c, float("nan"), float("nan"), 0, note)
 
@@ -266,6 +293,8 @@ class ArmTrajectory:
         p_right_acromion, p_left_acromion: Centroids of the RSHO1-4 and LSHO1-4 clusters
             [m], (T, 3) (NaN where a marker is missing), or None when either cluster is
             absent from the file. Not part of ``valid``.
+        body: The body frame in every frame (:mod:`exo_ctrl.mocap.body_frame`), or None
+            when the static calibration has none. Not part of ``valid``.
     """
 
     time: FloatArray
@@ -280,6 +309,7 @@ class ArmTrajectory:
     source: str = ""
     p_right_acromion: FloatArray | None = None
     p_left_acromion: FloatArray | None = None
+    body: BodyFrame | None = None
 
     @property
     def n_frames(self) -> int:
@@ -295,7 +325,8 @@ class ArmTrajectory:
                              None if self.p_right_acromion is None
                              else self.p_right_acromion[index],
                              None if self.p_left_acromion is None
-                             else self.p_left_acromion[index])
+                             else self.p_left_acromion[index],
+                             None if self.body is None else self.body.frames(index))
 
 
 def reconstruct_arm(trial: MarkerSet, calib: StaticCalibration,
@@ -313,6 +344,8 @@ def reconstruct_arm(trial: MarkerSet, calib: StaticCalibration,
 
     Raises:
         MarkerMissing: A cluster marker or the chest marker is absent from the file.
+        BodyFrameMissing: The calibration has a body frame but the trial's body-frame
+            markers are absent or missing in too many frames.
     """
     side = calib.side
     needed = [n for c in CLUSTERS for n in cluster_names(side, c)] + [CHEST_MARKER]
@@ -336,9 +369,10 @@ def reconstruct_arm(trial: MarkerSet, calib: StaticCalibration,
                         else None)
     if any(a is None for a in acromion):
         acromion = [None, None]
+    body = None if calib.body is None else body_frame(trial, calib.body)
     return ArmTrajectory(np.array(trial.time), S, E, W, R_hand, chest, valid,
                          {c: f.rms for c, f in fits.items()}, side, trial.source,
-                         acromion[0], acromion[1])
+                         acromion[0], acromion[1], body)
 
 
 @dataclass(frozen=True)

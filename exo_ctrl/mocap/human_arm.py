@@ -1,14 +1,17 @@
 """Human joint angles: the measured arm in the arm model's world frame, and closed-form IK.
 
-Frames. The UE-ADL lab frame has Z up, Y forward (the way the participant
-faces) and X to the participant's right. The arm model's world frame has x
-forward, y left, z up, its origin at the model's shoulder centre. A recording is
-brought into it per frame by a translation to the measured glenohumeral centre and
-the fixed rotation :data:`R_ARM_LAB` (x = lab Y, y = -lab X, z = lab Z; a proper
-rotation, so swivel angles and their sign are the same in both frames, and
-"down" is (0, 0, -1) in both). The trunk is not tracked: a participant who turns
-the torso turns the model's shoulder axes with it only through this lab-fixed
-rotation.
+Frames. By default (``frame="body"``) the arm model's world frame (x forward,
+y left, z up, origin at the model's shoulder centre) is the participant's body
+frame (:mod:`exo_ctrl.mocap.body_frame`: sternum and both acromion clusters)
+moved to the measured glenohumeral centre, frame by frame:
+p_world = R_lab_body(t)^T (p_lab - p_lab_shoulder(t)) + p_world_shoulder. The
+exoskeleton's base is thus fixed to the trunk, and every result is the same
+whichever way the person faces in the lab. Gravity enters only as ``down``,
+the lab's down expressed in that frame per frame (:attr:`ArmFrameTrajectory.down`);
+the measured swivel keeps it as its reference (phi = 0 is the physically lowest
+elbow). ``frame="lab"`` is the earlier, explicit option: the fixed rotation
+:data:`R_ARM_LAB` of a lab whose Y is the way the person faces (x = lab Y,
+y = -lab X, z = lab Z).
 
 Wrist target. The tool frame of the arm (UL-EXO7: ``hand``, 0.07 m beyond the
 wrist centre along the hand) is placed so that its wrist centre is the measured
@@ -17,10 +20,11 @@ zero-pose orientation (the hand frame of :mod:`exo_ctrl.mocap.anatomy` is aligne
 with the world axes at the model's zero pose: arm hanging, palm forward).
 
 Joint angles. For each frame the closed-form IK of a subject-scaled arm
-(``load_arm(upper_arm_length=U, forearm_length=L)``) is solved with the measured
-swivel (``swivel_from_points`` with the measured elbow) and the wrist target,
-by default without joint limits (human postures may leave the robot's range;
-the fraction inside the limits is reported).
+(``load_arm(upper_arm_length=U, forearm_length=L)``) is solved with the swivel of
+the measured elbow about the model's own reference ``arm.down`` (the body's -z:
+this only parameterises the elbow position, so the IK reproduces it) and the
+wrist target, by default without joint limits (human postures may leave the
+robot's range; the fraction inside the limits is reported).
 """
 
 from __future__ import annotations
@@ -31,7 +35,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from exo_ctrl.exceptions import BodyFrameMissing, InvalidInputError
 from exo_ctrl.mocap.anatomy import ArmTrajectory
+from exo_ctrl.mocap.body_frame import BODY_MARKERS, LAB_UP
 from exo_ctrl.swivel import ILL_CONDITIONED_COS, swivel_from_points
 
 FloatArray = npt.NDArray[np.float64]
@@ -43,6 +49,8 @@ REACH_MARGIN = 1e-6
 #: (x forward, y left, z up): p_world = R_ARM_LAB @ (p_lab - p_lab_shoulder) + p_world_shoulder.
 R_ARM_LAB = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 R_ARM_LAB.setflags(write=False)
+#: The frames a recording can be expressed in (:func:`to_arm_frame`).
+FRAMES = ("body", "lab")
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,6 +70,13 @@ class ArmFrameTrajectory:
         p_world_right_acromion, p_world_left_acromion: Acromion-cluster centroids [m],
             (N, 3), or None when the recording lacks them (for a chest frame built from
             the shoulder line).
+        down: World (gravity) down in this frame, unit, (N, 3): the swivel's reference.
+            Constant ``arm.down`` with ``frame="lab"``.
+        R_lab_world: Orientation of this frame in the lab per frame, (N, 3, 3) (the body
+            frame's axes, or the fixed ``R_ARM_LAB^T``); NaN in invalid frames.
+        R_world_body: The body frame's axes in this frame, (N, 3, 3) (identity with
+            ``frame="body"``), or None when the recording has no body frame.
+        frame: "body" or "lab".
     """
 
     p_world_shoulder: FloatArray
@@ -76,6 +91,36 @@ class ArmFrameTrajectory:
     valid: npt.NDArray[np.bool_]
     p_world_right_acromion: FloatArray | None = None
     p_world_left_acromion: FloatArray | None = None
+    down: FloatArray | None = None
+    R_lab_world: FloatArray | None = None
+    R_world_body: FloatArray | None = None
+    frame: str = "lab"
+
+    def gravity_down(self) -> FloatArray:
+        """:attr:`down`, or (0, 0, -1) in every frame when it was not given, (N, 3)."""
+        if self.down is not None:
+            return self.down
+        return np.tile([0.0, 0.0, -1.0], (self.valid.shape[0], 1))
+
+    def levelling(self) -> FloatArray:
+        """Per-frame rotations G (N, 3, 3) with G @ down = (0, 0, -1), the smallest such.
+
+        Turning a frame's points about the shoulder by G changes none of the swivel
+        quantities (they are invariant under a common rotation of points and ``down``),
+        and lets code with a constant ``down = (0, 0, -1)`` (the estimators) work in the
+        body frame: positions G (p - S) + S, chest orientation G @ R_world_chest.
+        Invalid frames get the identity.
+        """
+        a = self.gravity_down()
+        b = np.array([0.0, 0.0, -1.0])
+        ok = np.all(np.isfinite(a), axis=1)
+        a = np.where(ok[:, None], a, b)
+        v = np.cross(a, b)
+        c = a @ b
+        K = np.zeros((a.shape[0], 3, 3))
+        K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+        K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+        return np.eye(3) + K + np.einsum("nij,njk->nik", K, K) / (1.0 + c)[:, None, None]
 
 
 def tool_offset(arm: Any) -> tuple[FloatArray, FloatArray]:
@@ -87,28 +132,55 @@ def tool_offset(arm: Any) -> tuple[FloatArray, FloatArray]:
     return R0, p_tool_wrist
 
 
-def to_arm_frame(traj: ArmTrajectory, arm: Any) -> ArmFrameTrajectory:
+def to_arm_frame(traj: ArmTrajectory, arm: Any, frame: str = "body",
+                 up: npt.ArrayLike = LAB_UP) -> ArmFrameTrajectory:
     """Express a reconstructed arm in the arm model's world frame and build the IK targets.
 
     Args:
         traj: Joint centres and hand frame in the lab frame.
         arm: The :class:`~exo_ctrl.arm.Arm` (its shoulder centre, tool offset and ``down``).
+        frame: "body" (default: the participant's body frame at the shoulder centre) or
+            "lab" (the fixed :data:`R_ARM_LAB`, for a lab whose +Y the person faces).
+        up: The lab's up direction (opposite to gravity), (3,).
 
     Returns:
         The :class:`ArmFrameTrajectory`; invalid (gap) frames carry a placeholder pose
-        (the zero-pose tool) and ``valid`` False.
+        (the zero-pose tool) and ``valid`` False. With ``frame="body"`` frames without a
+        body frame are invalid too.
+
+    Raises:
+        InvalidInputError: Unknown ``frame``.
+        BodyFrameMissing: ``frame="body"`` and the trajectory has no body frame.
     """
+    if frame not in FRAMES:
+        raise InvalidInputError(f"frame must be one of {FRAMES}, got {frame!r}", name="frame",
+                                value=frame)
     S0 = np.asarray(arm.p_world_shoulder)
     valid = np.array(traj.valid)
     N = traj.n_frames
+    up_v = np.asarray(up, dtype=np.float64)
+    up_v = up_v / np.linalg.norm(up_v)
+    if frame == "body":
+        if traj.body is None:
+            raise BodyFrameMissing(list(BODY_MARKERS), traj.source or None, 1.0, 0.0)
+        valid &= traj.body.valid
+        R_lab_world = np.where(valid[:, None, None], traj.body.R_lab_body, np.nan)
+        R_world_body = np.repeat(np.eye(3)[None], N, axis=0)
+        down = np.einsum("nji,j->ni", R_lab_world, -up_v)
+    else:
+        R_lab_world = np.repeat(R_ARM_LAB.T[None], N, axis=0)
+        R_world_body = (None if traj.body is None
+                        else np.einsum("ij,njk->nik", R_ARM_LAB, traj.body.R_lab_body))
+        down = np.repeat(np.asarray(arm.down, dtype=np.float64)[None], N, axis=0)
+    Rw = np.where(valid[:, None, None], R_lab_world, np.eye(3))
 
     def world(p_lab: FloatArray) -> FloatArray:
-        p = (p_lab - traj.p_shoulder) @ R_ARM_LAB.T + S0
+        p = np.einsum("nji,nj->ni", Rw, p_lab - traj.p_shoulder) + S0
         return np.where(valid[:, None], p, np.nan)
 
     E, W, C = world(traj.p_elbow), world(traj.p_wrist), world(traj.p_chest)
     S = np.repeat(S0[None], N, axis=0)
-    R_hand = np.einsum("ij,njk->nik", R_ARM_LAB, traj.R_lab_hand)
+    R_hand = np.einsum("nji,njk->nik", Rw, traj.R_lab_hand)
     R0, p_tool_wrist = tool_offset(arm)
     T = np.repeat(np.asarray(arm.T_world_tool0)[None], N, axis=0).copy()
     R_tool = np.einsum("nij,jk->nik", R_hand, R0)
@@ -116,15 +188,22 @@ def to_arm_frame(traj: ArmTrajectory, arm: Any) -> ArmFrameTrajectory:
     T[valid, :3, 3] = W[valid] - np.einsum("nij,j->ni", R_tool[valid], p_tool_wrist)
     phi = np.zeros(N)
     flags = np.zeros(N, dtype=np.int64)
-    if np.any(valid):
-        ph, fl = swivel_from_points(S[valid], E[valid], W[valid], arm.down, return_flags=True)
+    down_lab = -up_v if frame == "body" else np.asarray(arm.down, dtype=np.float64)
+    if np.any(valid):  # the swivel is invariant under a change of frame: measure it in the lab
+        Sl = traj.p_shoulder[valid] if frame == "body" else S[valid]
+        El = traj.p_elbow[valid] if frame == "body" else E[valid]
+        Wl = traj.p_wrist[valid] if frame == "body" else W[valid]
+        ph, fl = swivel_from_points(Sl, El, Wl, down_lab, return_flags=True)
         phi[valid], flags[valid] = ph, fl
     n = np.where(valid[:, None], W - S, 1.0)
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
-    ill = valid & (np.abs(n @ np.asarray(arm.down)) > ILL_CONDITIONED_COS)
+    ill = valid & (np.abs(np.einsum("ij,ij->i", n, np.where(valid[:, None], down, 0.0)))
+                   > ILL_CONDITIONED_COS)
     acr = [None if p is None else world(p)
            for p in (traj.p_right_acromion, traj.p_left_acromion)]
-    return ArmFrameTrajectory(S, E, W, C, R_hand, T, phi, flags, ill, valid, acr[0], acr[1])
+    return ArmFrameTrajectory(S, E, W, C, R_hand, T, phi, flags, ill, valid, acr[0], acr[1],
+                              np.where(valid[:, None], down, np.nan), R_lab_world,
+                              R_world_body, frame)
 
 
 @dataclass(frozen=True, eq=False)
@@ -197,7 +276,10 @@ def human_joint_angles(arm: Any, frames: ArmFrameTrajectory, *,
         clamped[idx] = out
         shift = (D_ok / np.maximum(D, 1e-12) - 1.0)[:, None] * d
         T[:, :3, 3] += np.where(out[:, None], shift, 0.0)
-        qi, st = solve_ik_batch(arm, T, frames.swivel[idx], respect_limits=respect_limits)
+        # the elbow's swivel about the model's own reference (arm.down): it reproduces the
+        # measured elbow whatever the frame's gravity direction
+        phi_model = np.asarray(swivel_from_points(S, frames.p_world_elbow[idx], W, arm.down))
+        qi, st = solve_ik_batch(arm, T, phi_model, respect_limits=respect_limits)
         qi = np.asarray(qi, dtype=np.float64)
         st = np.asarray(st, dtype=np.int64)
         ok = (st == int(IKStatus.OK)) & np.all(np.isfinite(qi), axis=1)
