@@ -9,8 +9,11 @@ participant's mean swivel as a constant, and phi_ref with the unfitted default P
 
 Calibration: by default the first fifth of every recording (the paper's protocol),
 scoring the remaining four fifths; with --calibrate-on-trials N, the whole trial N of
-every task, scoring the other trials. Frames with marker gaps or an ill-conditioned
-swivel (|n . down| > 0.95) are not scored and are counted.
+every task, scoring the other trials. Frames with marker gaps, an ill-conditioned
+swivel (|n . down| > 0.95) or the elbow within 15 deg of straight (no elbow plane: the
+measured swivel is the carrying angle and skin motion there; --score-straight keeps
+them) are not scored and are counted. The human joint angles, their 0.1 / 99.9
+percentiles and the agreement with the dataset authors' own angles are reported too.
 
 Frames. Everything about the person is expressed in the participant's body frame
 (exo_ctrl.mocap.body_frame: sternum and both acromion clusters; --frame body, the
@@ -94,6 +97,7 @@ class TrialData:
     gap: np.ndarray  # marker gap or IK failure
     ill: np.ndarray  # ill-conditioned swivel (and no gap)
     extended: np.ndarray  # elbow nearly straight (only with --exclude-extended-deg)
+    straight: np.ndarray  # elbow within 15 deg of straight: no elbow plane (not scored)
     calib: np.ndarray
     score: np.ndarray
 
@@ -140,6 +144,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also leave out frames whose elbow angle 180 - angle(S, E, W) is below "
                         "DEG (near full extension the swivel is set by the carrying angle; "
                         "default 0: none left out)")
+    p.add_argument("--score-straight", action="store_true",
+                   help="also score (and calibrate on) frames with the elbow within 15 deg of "
+                        "straight, where the markers do not define the elbow plane and so the "
+                        "measured swivel (default: flagged, counted, not scored)")
     p.add_argument("--norm-rule", choices=("equal", "at_most"), default="at_most",
                    help="lambda of Eq. 37: ||W|| <= 1 with lambda >= 0 (default: plain least "
                         "squares when it is inside the bound; on the UE-ADL it always is, and "
@@ -188,6 +196,7 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
     inlim, per_joint, elbow, handp, handa, clamped, n_solved = [], [], [], [], [], 0, 0
     forward = []
     human_q = []
+    forearm = []
     for lt in tqdm(pa.trials, desc="human IK", unit="file"):
         fr = to_arm_frame(lt.arm, arm, frame=args.frame)
         h = human_joint_angles(arm, fr, respect_limits=False)
@@ -229,7 +238,9 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
             cosang = np.sum(a * b, 1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
         flexion = 180.0 - np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
         ext = ~gap & ~ill & (flexion < args.exclude_extended_deg)
-        usable = ~gap & ~ill & ~ext
+        straight = (np.zeros(T, bool) if fr.straight is None or args.score_straight
+                    else fr.straight & ~gap & ~ill & ~ext)
+        usable = ~gap & ~ill & ~ext & ~straight
         if args.calibrate_on_trials is None:
             k = int(round(CALIBRATION_FRACTION * T))
             calib = np.arange(T) < k
@@ -238,8 +249,14 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
         out.append(TrialData(lt.trial.label, lt.trial.task, lt.trial.number, lt.arm.time,
                              level(fr.p_world_shoulder), level(fr.p_world_elbow),
                              level(fr.p_world_wrist), level(fr.p_world_chest), R_chest,
-                             h.q[:, 4:7], fr.swivel, usable, gap, ill, ext, calib, ~calib))
-        human_q.append(h.q[usable & ~calib])
+                             h.q[:, 4:7], fr.swivel, usable, gap, ill, ext, straight, calib,
+                             ~calib))
+        # human angles need no elbow plane from the markers (the flexion axis gives it):
+        # straight frames count here
+        human_ok = ~gap & ~calib
+        human_q.append(h.q[human_ok])
+        if fr.forearm_rotation is not None:
+            forearm.append(fr.forearm_rotation[human_ok])
         ok = h.solved
         n_solved += int(ok.sum())
         inlim.append(h.within_limits[ok])
@@ -278,8 +295,56 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
         "p999_deg": np.degrees(np.percentile(hq, 99.9, axis=0)).tolist() if hq.size else None,
         "within_limits_fraction": float(inside.all(axis=1).mean()) if hq.size else None,
         "within_limits_fraction_per_joint": inside.mean(axis=0).tolist() if hq.size else None,
+        "lower_limits_deg": np.degrees(arm.lower).tolist(),
+        "upper_limits_deg": np.degrees(arm.upper).tolist(),
+        "elbow_plane": "flexion axis" if pa.elbow is not None else "measured elbow",
     }
+    fa = cat(forearm) if forearm else np.zeros(0)
+    fa = np.degrees(fa[np.isfinite(fa)])
+    if fa.size:
+        lo, hi = np.percentile(fa, [0.1, 99.9])
+        model["human_angles"]["forearm_rotation"] = {"p001_deg": float(lo), "p999_deg": float(hi),
+                                                     "span_deg": float(hi - lo)}
+    model["elbow"] = None if pa.elbow is None else {
+        "flexion_axis_rms_deg": pa.elbow.rms_deg, "n_frames": pa.elbow.n_frames,
+        "angle_to_epicondyle_line_deg": pa.elbow.epicondyle_angle_deg,
+        "static_flexion_deg": math.degrees(pa.static_elbow_flexion())}
+    model["validation"] = _validation(pa)
     return pa, arm, out, model
+
+
+def _validation(pa: Any) -> dict[str, Any]:
+    """Our angles against the authors' ``...angles.csv`` (exo_ctrl.mocap.validation)."""
+    from exo_ctrl.exceptions import ExoCtrlError
+    from exo_ctrl.mocap.validation import agreement, align_trial
+
+    ours: dict[str, list[np.ndarray]] = {}
+    theirs: dict[str, list[np.ndarray]] = {}
+    per_trial: dict[str, list[float]] = {}
+    skipped = []
+    speed_r = []
+    for lt in pa.trials:
+        try:
+            al = align_trial(lt.arm, lt.markers, lt.trial.path)
+        except ExoCtrlError as err:
+            skipped.append(f"{lt.trial.label}: {err}")
+            continue
+        speed_r.append(al.speed_r)
+        for k, v in al.ours.items():
+            ours.setdefault(k, []).append(v)
+            theirs.setdefault(k, []).append(al.theirs[k])
+            if np.count_nonzero(np.isfinite(v) & np.isfinite(al.theirs[k])) >= 3:
+                per_trial.setdefault(k, []).append(agreement(v, al.theirs[k]).offset_deg)
+    out: dict[str, Any] = {}
+    for k in ours:
+        a = agreement(np.concatenate(ours[k]), np.concatenate(theirs[k])).to_dict()
+        a["trial_offset_sd_deg"] = float(np.std(per_trial[k])) if per_trial.get(k) else None
+        out[k] = a
+    if "elbow_flexion" in out and pa.elbow is not None:
+        out["elbow_flexion"]["offset_minus_static_flexion_deg"] = (
+            out["elbow_flexion"]["offset_deg"] - math.degrees(pa.static_elbow_flexion()))
+    return {"vs_authors": out, "trials": len(speed_r),
+            "finger_speed_r_min": min(speed_r) if speed_r else None, "skipped": skipped}
 
 
 def _main(argv: list[str] | None) -> int:
@@ -333,9 +398,10 @@ def _main(argv: list[str] | None) -> int:
         if not rows:
             continue
         errs: dict[str, list[np.ndarray]] = {k: [] for k in all_err}
-        n_ill = n_gap = n_ext = 0
+        n_ill = n_gap = n_ext = n_str = 0
         for t in rows:
             m = t.score & t.usable
+            n_str += int((t.score & t.straight).sum())
             n_ill += int((t.score & t.ill).sum())
             n_gap += int((t.score & t.gap).sum())
             n_ext += int((t.score & t.extended).sum())
@@ -364,6 +430,7 @@ def _main(argv: list[str] | None) -> int:
         res["excluded_ill_conditioned"] = n_ill
         res["excluded_gaps"] = n_gap
         res["excluded_extended"] = n_ext
+        res["excluded_straight_elbow"] = n_str
         per_task[TASK_KEYS[task]] = res
 
     overall: dict[str, Any] = {}
@@ -375,6 +442,8 @@ def _main(argv: list[str] | None) -> int:
                                               for r in per_task.values())
     overall["excluded_gaps"] = sum(r["excluded_gaps"] for r in per_task.values())
     overall["excluded_extended"] = sum(r["excluded_extended"] for r in per_task.values())
+    overall["excluded_straight_elbow"] = sum(r["excluded_straight_elbow"]
+                                             for r in per_task.values())
     elapsed = time.perf_counter() - t0
 
     protocol = ("first 1/5 of every recording (paper, Eq. 39)" if args.calibrate_on_trials is None
@@ -410,7 +479,8 @@ def _main(argv: list[str] | None) -> int:
           f"{model['hand_angle_residual_max_deg']:.2g} deg; wrist targets moved into reach "
           f"{model['ik_wrist_targets_clamped_into_reach']}")
     ext_col = args.exclude_extended_deg > 0
-    head = (f"{'task':<14}{'frames':>7}{'ill':>6}{'gaps':>6}" + (f"{'ext':>6}" if ext_col else "")
+    head = (f"{'task':<14}{'frames':>7}{'ill':>6}{'gaps':>6}{'str':>6}"
+            + (f"{'ext':>6}" if ext_col else "")
             + f"   {'constant':<12}"
             f"{'ref (Po0)':<12}{'phi_ref':<12}{'phi_fin':<12}")
     print("\nmean ± sd of |phi_measured - estimate| [deg] on the scored frames")
@@ -418,14 +488,29 @@ def _main(argv: list[str] | None) -> int:
     print("-" * len(head))
     for r in [*per_task.values(), {**overall, "task": "overall"}]:
         print(f"{r['task']:<14}{r['frames']:>7}{r['excluded_ill_conditioned']:>6}"
-              f"{r['excluded_gaps']:>6}" + (f"{r['excluded_extended']:>6}" if ext_col else "")
+              f"{r['excluded_gaps']:>6}{r['excluded_straight_elbow']:>6}"
+              + (f"{r['excluded_extended']:>6}" if ext_col else "")
               + f"   {_fmt(r['constant_mae_deg'], r['constant_sd_deg'])} "
               f"{_fmt(r['phi_ref_default_po_mae_deg'], r['phi_ref_default_po_sd_deg'])} "
               f"{_fmt(r['phi_ref_mae_deg'], r['phi_ref_sd_deg'])} "
               f"{_fmt(r['phi_fin_mae_deg'], r['phi_fin_sd_deg'])}")
-    print(f"{'paper':<14}{'':>7}{'':>6}{'':>6}" + ("      " if ext_col else "")
+    print(f"{'paper':<14}{'':>7}{'':>6}{'':>6}{'':>6}" + ("      " if ext_col else "")
           + f"   {'':<12}{'':<12}{PAPER_PHI_REF_DEG:5.2f}"
           f"{'':7}{PAPER_DELTA_PHI_DEG:5.2f}   (Kim & Rosen 2015, 10 subjects, own tasks)")
+    ha = model["human_angles"]
+    if ha["p001_deg"] is not None:
+        print(f"\nhuman joint angles on the scored frames ({ha['frames']}), 0.1 / 99.9 "
+              f"percentiles [deg]: {np.round(ha['p001_deg'], 0).tolist()} / "
+              f"{np.round(ha['p999_deg'], 0).tolist()}; all seven inside the limits "
+              f"{ha['within_limits_fraction']:.3f}" + (
+                  f"; forearm rotation (forearm cluster) {ha['forearm_rotation']['p001_deg']:.0f}"
+                  f"..{ha['forearm_rotation']['p999_deg']:.0f}" if "forearm_rotation" in ha
+                  else ""))
+    va = model["validation"]["vs_authors"]
+    if va:
+        print("vs the authors' angles (aligned by finger speed): " + "; ".join(
+            f"{k} r {v['r']:.4f}, rms {v['rms_deg']:.1f}, offset {v['offset_deg']:+.1f} deg"
+            for k, v in va.items()))
     print(f"\nconstant = participant's mean swivel on the calibration frames "
           f"({math.degrees(phi_const):.1f} deg); ref (Po0) = phi_ref with the default "
           f"Po = ({default_head_target().y}, {default_head_target().z}) m; {elapsed:.1f} s")
@@ -459,6 +544,7 @@ def _main(argv: list[str] | None) -> int:
         "model": model,
         "body_frame": model["body_frame"],
         "human_angles": model["human_angles"],
+        "validation": model["validation"],
         "elapsed_s": elapsed,
     }
     if args.json is not None:

@@ -37,6 +37,16 @@ def test_main_paper_protocol_writes_json_and_plots(data_dir, tmp_path, capsys):
     assert r["overall"]["phi_ref_mae_deg"] >= 0 and r["overall"]["phi_fin_mae_deg"] >= 0
     assert r["baseline"]["constant_mae_deg"] >= 0
     assert r["params"]["type"] == "SwivelEstimator"
+    fw = r["body_frame"]["forward_world"]
+    assert len(fw) == 3 and abs(np.linalg.norm(fw) - 1.0) < 1e-9 and fw[1] > 0.8  # faces lab +Y
+    ha = r["human_angles"]
+    assert len(ha["p001_deg"]) == len(ha["p999_deg"]) == 7
+    assert all(lo <= hi for lo, hi in zip(ha["p001_deg"], ha["p999_deg"], strict=True))
+    assert 0.0 <= ha["within_limits_fraction"] <= 1.0
+    va = r["validation"]["vs_authors"]
+    assert set(va) == {"elbow_flexion", "forearm_pronation", "shoulder_elevation"}
+    assert va["elbow_flexion"]["r"] > 0.99
+    assert all(set(v) >= {"r", "rms_deg", "offset_deg"} for v in va.values())
     assert len(list((tmp_path / "p").glob("*.png"))) == 4
     assert (tmp_path / "est.json").exists()
 

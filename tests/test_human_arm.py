@@ -82,7 +82,9 @@ def test_gap_frames_are_not_solved(arm, rng):
 
 
 def test_real_recording_joint_angles(data_dir):
-    """ADL001 forward reach: every frame solved, hand reproduced, elbow within a few cm."""
+    """ADL001 forward reach: every frame solved, hand reproduced, elbow within a few cm (the
+    elbow plane from the flexion axis leaves the measured elbow by the carrying angle's
+    geometry; the measured-elbow plane reproduces it closer)."""
     pa = load_participant_arm(data_dir / "ue_adl", "ADL001", "right", tasks=["F"], trials=[1])
     arm = load_arm(upper_arm_length=pa.lengths.upper_arm_length,
                    forearm_length=pa.lengths.forearm_length)
@@ -90,7 +92,8 @@ def test_real_recording_joint_angles(data_dir):
     h = human_joint_angles(arm, fr)
     assert h.solved.all()
     assert np.nanmax(h.hand_residual) < 1e-6
-    assert np.nanmedian(h.elbow_residual) < 0.03
+    assert np.nanmedian(h.elbow_residual) < 0.05
+    assert np.nanmedian(human_joint_angles(arm, fr, elbow_plane="elbow").elbow_residual) < 0.03
     # wrist flexion and deviation stay inside the UL-EXO7 range on this task
     inside = (h.q >= arm.lower) & (h.q <= arm.upper)
     assert inside[:, 5:7].mean() > 0.95

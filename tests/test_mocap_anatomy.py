@@ -156,21 +156,22 @@ def test_real_participant_joint_centres(data_dir, side):
 
 
 def test_real_elbow_flexion_tracks_the_authors_angles(data_dir):
-    """Elbow flexion from our joint centres follows the authors' processed elbow angle."""
-    pa = load_participant_arm(data_dir / "ue_adl", "ADL002", "right", tasks=["D"], trials=[1])
-    lt = pa.trials[0]
-    a = lt.arm.p_shoulder - lt.arm.p_elbow
-    b = lt.arm.p_wrist - lt.arm.p_elbow
-    ours = 180 - np.degrees(np.arccos(np.sum(a * b, 1) / np.linalg.norm(a, axis=1)
-                                      / np.linalg.norm(b, axis=1)))
-    theirs = np.loadtxt(lt.trial.path.with_name(lt.trial.label + "angles.csv"), delimiter=",",
-                        skiprows=1)[:, 7]
-    best = max(range(len(ours) - len(theirs) + 1),
-               key=lambda k: np.corrcoef(ours[k:k + len(theirs)], theirs)[0, 1])
-    seg = ours[best:best + len(theirs)]
-    assert np.corrcoef(seg, theirs)[0, 1] > 0.95
-    # the offset is the carrying angle: S-E-W is not straight at full extension
-    assert np.std(seg - theirs) < 6.0
+    """Anatomical elbow flexion (in the plane normal to the functional flexion axis), aligned
+    by the finger speed, follows the authors' elbow angle at r >= 0.99; its offset is about
+    the static trial's flexion (their zero), within 8 deg."""
+    from exo_ctrl.mocap.validation import agreement, align_trial
+
+    pa = load_participant_arm(data_dir / "ue_adl", "ADL002", "right", tasks=["D", "F"],
+                              trials=[1, 2])
+    assert pa.elbow is not None and pa.elbow.epicondyle_angle_deg < 25.0
+    al = [align_trial(lt.arm, lt.markers, lt.trial.path) for lt in pa.trials]
+    assert min(a.speed_r for a in al) > 0.9
+    a = agreement(np.concatenate([x.ours["elbow_flexion"] for x in al]),
+                  np.concatenate([x.theirs["elbow_flexion"] for x in al]))
+    assert a.r > 0.99 and a.rms_deg < 4.0
+    assert abs(a.offset_deg - np.degrees(pa.static_elbow_flexion())) < 8.0
+    pro = np.concatenate([x.ours["forearm_pronation"] for x in al])
+    assert np.percentile(pro, 1) > 20.0 and np.percentile(pro, 99) < 160.0  # a forearm's range
 
 
 def test_missing_markers_raise(data_dir, tmp_path):

@@ -207,3 +207,11 @@ def test_region_rule_best_joint_is_found(rng):
                     (wr.half_range[1], wr.half_range[0], wr.half_range[2]))
     model, rep = fit_orientation_offset(th, phi_ref, phi, wr, region_joint=None)
     assert model.rule.joint == 1 and model.rule.sign == -1 and rep.rule_agreement == 1.0
+
+
+def test_joint5_neutral_of_the_limits_is_the_anatomical_neutral(arm):
+    """With the UL-EXO7's joint 5 range (-5..185 deg) the availability neutral is 90 deg,
+    thumb forward, and the range is 190 deg of travel."""
+    wr = WristRange.from_limits(arm)
+    assert np.degrees(wr.neutral[0]) == pytest.approx(90.0, abs=1e-9)
+    assert np.degrees(2 * wr.half_range[0]) == pytest.approx(190.0, abs=1e-9)

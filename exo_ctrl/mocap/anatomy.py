@@ -38,7 +38,7 @@ the side letter (``RUAR1``, ``LSPR``).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -295,6 +295,15 @@ class ArmTrajectory:
             absent from the file. Not part of ``valid``.
         body: The body frame in every frame (:mod:`exo_ctrl.mocap.body_frame`), or None
             when the static calibration has none. Not part of ``valid``.
+        R_lab_upper_arm, R_lab_forearm: Rotations of the upper-arm and forearm clusters from
+            the static trial to each frame, (T, 3, 3) (NaN where not fitted), or None.
+        epicondyle_line: Medial -> lateral epicondyle, carried by the upper-arm cluster, unit,
+            lab, (T, 3), or None.
+        styloid_line: Ulnar -> radial styloid, carried by the forearm cluster, unit, lab,
+            (T, 3), or None.
+        elbow_axis: The functional flexion axis (:mod:`exo_ctrl.mocap.elbow`), pointing
+            laterally like the epicondyle line, carried by the upper-arm cluster, unit, lab,
+            (T, 3); None until fitted over the participant's trials.
     """
 
     time: FloatArray
@@ -310,6 +319,11 @@ class ArmTrajectory:
     p_right_acromion: FloatArray | None = None
     p_left_acromion: FloatArray | None = None
     body: BodyFrame | None = None
+    R_lab_upper_arm: FloatArray | None = None
+    R_lab_forearm: FloatArray | None = None
+    epicondyle_line: FloatArray | None = None
+    styloid_line: FloatArray | None = None
+    elbow_axis: FloatArray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -318,15 +332,47 @@ class ArmTrajectory:
 
     def frames(self, index: slice | npt.ArrayLike) -> ArmTrajectory:
         """The trajectory restricted to some frames."""
-        return ArmTrajectory(self.time[index], self.p_shoulder[index], self.p_elbow[index],
-                             self.p_wrist[index], self.R_lab_hand[index], self.p_chest[index],
-                             self.valid[index], {k: v[index] for k, v in self.cluster_rms.items()},
-                             self.side, self.source,
-                             None if self.p_right_acromion is None
-                             else self.p_right_acromion[index],
-                             None if self.p_left_acromion is None
-                             else self.p_left_acromion[index],
-                             None if self.body is None else self.body.frames(index))
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                out[f.name] = v[index]
+            elif isinstance(v, BodyFrame):
+                out[f.name] = v.frames(index)
+            elif isinstance(v, dict):
+                out[f.name] = {k: x[index] for k, x in v.items()}
+        return replace(self, **out)
+
+    def lateral_axis(self) -> FloatArray | None:
+        """The elbow's lateral axis per frame, lab, (T, 3): the functional flexion axis when
+        fitted, else the epicondyle line (None without either)."""
+        return self.elbow_axis if self.elbow_axis is not None else self.epicondyle_line
+
+    def flexion_axis(self) -> FloatArray | None:
+        """The lateral axis in the sense of positive flexion (right arm: lateral; left:
+        medial), lab, (T, 3), or None."""
+        k = self.lateral_axis()
+        if k is None:
+            return None
+        return k if self.side == "right" else -k
+
+    def elbow_flexion(self) -> FloatArray | None:
+        """Anatomical elbow flexion [rad], (T,) (:func:`exo_ctrl.mocap.elbow.elbow_flexion`)."""
+        from exo_ctrl.mocap.elbow import elbow_flexion
+
+        k = self.flexion_axis()
+        return None if k is None else elbow_flexion(self.p_shoulder, self.p_elbow, self.p_wrist,
+                                                    k)
+
+    def forearm_rotation(self) -> FloatArray | None:
+        """Forearm pronation [rad] from the forearm cluster relative to the upper arm, (T,)
+        (:func:`exo_ctrl.mocap.elbow.forearm_rotation`; 0 palm forward, + pronation)."""
+        from exo_ctrl.mocap.elbow import forearm_rotation
+
+        k = self.lateral_axis()
+        if k is None or self.styloid_line is None:
+            return None
+        return forearm_rotation(self.p_elbow, self.p_wrist, self.styloid_line, k, self.side)
 
 
 def reconstruct_arm(trial: MarkerSet, calib: StaticCalibration,
@@ -370,9 +416,12 @@ def reconstruct_arm(trial: MarkerSet, calib: StaticCalibration,
     if any(a is None for a in acromion):
         acromion = [None, None]
     body = None if calib.body is None else body_frame(trial, calib.body)
+    lm = calib.landmarks
+    epi = _unit(np.einsum("nij,j->ni", fits["UAR"].R, lm["LEP"] - lm["MEP"]))
+    sty = _unit(np.einsum("nij,j->ni", fits["LAR"].R, lm["SPR"] - lm["SPU"]))
     return ArmTrajectory(np.array(trial.time), S, E, W, R_hand, chest, valid,
                          {c: f.rms for c, f in fits.items()}, side, trial.source,
-                         acromion[0], acromion[1], body)
+                         acromion[0], acromion[1], body, fits["UAR"].R, fits["LAR"].R, epi, sty)
 
 
 @dataclass(frozen=True)

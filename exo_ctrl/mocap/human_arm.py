@@ -38,6 +38,7 @@ import numpy.typing as npt
 from exo_ctrl.exceptions import BodyFrameMissing, InvalidInputError
 from exo_ctrl.mocap.anatomy import ArmTrajectory
 from exo_ctrl.mocap.body_frame import BODY_MARKERS, LAB_UP
+from exo_ctrl.mocap.elbow import STRAIGHT_ELBOW
 from exo_ctrl.swivel import ILL_CONDITIONED_COS, swivel_from_points
 
 FloatArray = npt.NDArray[np.float64]
@@ -77,6 +78,15 @@ class ArmFrameTrajectory:
         R_world_body: The body frame's axes in this frame, (N, 3, 3) (identity with
             ``frame="body"``), or None when the recording has no body frame.
         frame: "body" or "lab".
+        elbow_axis: The elbow's flexion axis in this frame, unit, in the sense of positive
+            flexion (the model's joint-4 sense), (N, 3), or None when the recording has no
+            epicondyle line: the IK's elbow plane (:func:`human_joint_angles`).
+        elbow_flexion: Anatomical elbow flexion [rad] (:mod:`exo_ctrl.mocap.elbow`), (N,),
+            or None.
+        forearm_rotation: Forearm pronation from the forearm cluster relative to the upper
+            arm [rad] (0 palm forward, + pronation), (N,), or None.
+        straight: Elbow flexion below :data:`~exo_ctrl.mocap.elbow.STRAIGHT_ELBOW`: the plane
+            S-E-W, hence the measured swivel, is not defined by the markers, (N,).
     """
 
     p_world_shoulder: FloatArray
@@ -95,6 +105,10 @@ class ArmFrameTrajectory:
     R_lab_world: FloatArray | None = None
     R_world_body: FloatArray | None = None
     frame: str = "lab"
+    elbow_axis: FloatArray | None = None
+    elbow_flexion: FloatArray | None = None
+    forearm_rotation: FloatArray | None = None
+    straight: npt.NDArray[np.bool_] | None = None
 
     def gravity_down(self) -> FloatArray:
         """:attr:`down`, or (0, 0, -1) in every frame when it was not given, (N, 3)."""
@@ -201,9 +215,20 @@ def to_arm_frame(traj: ArmTrajectory, arm: Any, frame: str = "body",
                    > ILL_CONDITIONED_COS)
     acr = [None if p is None else world(p)
            for p in (traj.p_right_acromion, traj.p_left_acromion)]
+    k_lab = traj.flexion_axis()
+    k = None if k_lab is None else np.where(valid[:, None],
+                                            np.einsum("nji,nj->ni", Rw, k_lab), np.nan)
+    flex = traj.elbow_flexion()
+    pro = traj.forearm_rotation()
+    straight = None
+    if flex is not None:
+        flex = np.where(valid, flex, np.nan)
+        straight = valid & (flex < STRAIGHT_ELBOW)
+    if pro is not None:
+        pro = np.where(valid, pro, np.nan)
     return ArmFrameTrajectory(S, E, W, C, R_hand, T, phi, flags, ill, valid, acr[0], acr[1],
                               np.where(valid[:, None], down, np.nan), R_lab_world,
-                              R_world_body, frame)
+                              R_world_body, frame, k, flex, pro, straight)
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,21 +261,40 @@ class HumanJointAngles:
     clamped: npt.NDArray[np.bool_]
 
 
+#: Where the IK's elbow plane comes from (:func:`human_joint_angles`).
+ELBOW_PLANES = ("axis", "elbow")
+
+
 def human_joint_angles(arm: Any, frames: ArmFrameTrajectory, *,
-                       respect_limits: bool = False) -> HumanJointAngles:
-    """Closed-form IK of every valid frame with the measured swivel and hand pose.
+                       respect_limits: bool = False, elbow_plane: str = "axis",
+                       ) -> HumanJointAngles:
+    """Closed-form IK of every valid frame with the measured elbow plane and hand pose.
 
     Args:
         arm: The subject-scaled :class:`~exo_ctrl.arm.Arm`.
         frames: From :func:`to_arm_frame`.
         respect_limits: Passed to the IK; False (default) accepts postures outside the
             robot's joint limits.
+        elbow_plane: "axis" (default): the model's elbow axis is put along the measured
+            flexion axis (:attr:`ArmFrameTrajectory.elbow_axis`, carried by the upper-arm
+            cluster): the elbow lies along n x k on its circle, defined even with the elbow
+            straight, where the measured elbow's offset from the shoulder-wrist line is
+            only the carrying angle and skin motion (humeral rotation then leaks into
+            joint 5). "elbow": the swivel of the measured elbow centre (the earlier
+            choice; also used when the recording has no flexion axis).
+
+    Raises:
+        InvalidInputError: Unknown ``elbow_plane``.
 
     Returns:
         The :class:`HumanJointAngles` (invalid frames: NaN angles, not solved).
     """
     from exo_ctrl.ik import IKStatus, solve_ik_batch
     from exo_ctrl.kinematics import forward_kinematics, joint_centers
+
+    if elbow_plane not in ELBOW_PLANES:
+        raise InvalidInputError(f"elbow_plane must be one of {ELBOW_PLANES}, got "
+                                f"{elbow_plane!r}", name="elbow_plane", value=elbow_plane)
 
     N = frames.valid.shape[0]
     idx = np.flatnonzero(frames.valid)
@@ -277,8 +321,12 @@ def human_joint_angles(arm: Any, frames: ArmFrameTrajectory, *,
         shift = (D_ok / np.maximum(D, 1e-12) - 1.0)[:, None] * d
         T[:, :3, 3] += np.where(out[:, None], shift, 0.0)
         # the elbow's swivel about the model's own reference (arm.down): it reproduces the
-        # measured elbow whatever the frame's gravity direction
-        phi_model = np.asarray(swivel_from_points(S, frames.p_world_elbow[idx], W, arm.down))
+        # measured elbow (or elbow plane) whatever the frame's gravity direction
+        E_ref = frames.p_world_elbow[idx]
+        if elbow_plane == "axis" and frames.elbow_axis is not None:
+            n = d / np.maximum(D, 1e-12)[:, None]
+            E_ref = S + np.cross(n, frames.elbow_axis[idx])  # (E - S) x (W - E) along k
+        phi_model = np.asarray(swivel_from_points(S, E_ref, W, arm.down))
         qi, st = solve_ik_batch(arm, T, phi_model, respect_limits=respect_limits)
         qi = np.asarray(qi, dtype=np.float64)
         st = np.asarray(st, dtype=np.int64)

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
-from exo_ctrl.exceptions import DataFormatError
+import numpy as np
+
+from exo_ctrl.exceptions import DataFormatError, InvalidInputError
 from exo_ctrl.mocap.anatomy import (
     ArmTrajectory,
     SegmentLengths,
@@ -25,6 +27,7 @@ from exo_ctrl.mocap.anatomy import (
     side_prefix,
     static_calibration,
 )
+from exo_ctrl.mocap.elbow import ElbowAxis, elbow_flexion, fit_flexion_axis
 from exo_ctrl.mocap.gaps import DEFAULT_MAX_GAP_FRAMES, GapReport, fill_gaps
 from exo_ctrl.mocap.markers import MarkerSet
 from exo_ctrl.mocap.readers import read_vicon_csv
@@ -118,6 +121,9 @@ class ParticipantArm:
         participant: Id.  side: "right" or "left".
         calibration: From the static trial.  shoulder: The glenohumeral centre.
         lengths: U and L with their spread.  trials: The loaded motion trials.
+        elbow: The functional flexion axis fitted over the trials (None when the fit is not
+            possible; ``elbow_note`` says why; the epicondyle line is used then); every
+            trial's ``arm.elbow_axis`` carries it.
     """
 
     participant: str
@@ -126,6 +132,20 @@ class ParticipantArm:
     shoulder: ShoulderCentre
     lengths: SegmentLengths
     trials: tuple[LoadedTrial, ...]
+    elbow: ElbowAxis | None = None
+    elbow_note: str = ""
+
+    def static_elbow_flexion(self) -> float:
+        """Anatomical elbow flexion in the static trial [rad] (landmarks, shoulder centre, and
+        the flexion axis; :func:`~exo_ctrl.mocap.elbow.elbow_flexion`)."""
+        c = self.calibration
+        S = 0.5 * (self.shoulder.c_sho + self.shoulder.c_uar)
+        lm = c.landmarks
+        k = np.asarray(self.elbow.axis) if self.elbow is not None else lm["LEP"] - lm["MEP"]
+        if self.side == "left":
+            k = -k
+        return float(elbow_flexion(S[None], c.p_static_elbow[None], c.p_static_wrist[None],
+                                   k[None])[0])
 
 
 def load_participant_arm(data_dir: str | Path, participant: str, side: str = "right",
@@ -170,4 +190,30 @@ def load_participant_arm(data_dir: str | Path, participant: str, side: str = "ri
     shoulder = fit_shoulder_centre(calib, [m for _t, m, _r in loaded])
     out = tuple(LoadedTrial(t, m, r, reconstruct_arm(m, calib, shoulder)) for t, m, r in loaded)
     lengths = segment_lengths([lt.arm for lt in out])
-    return ParticipantArm(participant, side, calib, shoulder, lengths, out)
+    elbow, note = fit_participant_elbow(calib, [lt.arm for lt in out])
+    if elbow is not None:
+        k = np.asarray(elbow.axis)
+        out = tuple(replace(lt, arm=replace(lt.arm, elbow_axis=np.einsum(
+            "nij,j->ni", lt.arm.R_lab_upper_arm, k))) for lt in out)
+    return ParticipantArm(participant, side, calib, shoulder, lengths, out, elbow, note)
+
+
+def fit_participant_elbow(calib: StaticCalibration, arms: Sequence[ArmTrajectory],
+                          ) -> tuple[ElbowAxis | None, str]:
+    """The functional flexion axis of one arm over its trials (:func:`fit_flexion_axis`).
+
+    Returns:
+        (axis, "") or (None, why not).
+    """
+    arms = [a for a in arms if a.R_lab_upper_arm is not None]
+    if not arms:
+        return None, "no cluster rotations"
+    lm = calib.landmarks
+    cat = np.concatenate
+    try:
+        ax = fit_flexion_axis(cat([a.R_lab_upper_arm for a in arms]),
+                              cat([a.p_shoulder for a in arms]), cat([a.p_elbow for a in arms]),
+                              cat([a.p_wrist for a in arms]), lm["LEP"] - lm["MEP"])
+    except InvalidInputError as err:
+        return None, f"flexion axis fit failed: {err}"
+    return ax, ""
