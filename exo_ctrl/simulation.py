@@ -11,6 +11,10 @@ within the period the state is integrated with the classic fourth-order
 Runge-Kutta method over ``substeps`` equal sub-steps (or with semi-implicit
 Euler, for comparison: it is symplectic for the conservative part but drifts
 more in energy over a period than RK4 at the same step).
+
+Mechanical end stops (:class:`EndStops`, on by default, as a real robot has them):
+beyond a URDF joint limit the joint meets a stiff spring-damper, so that a
+simulated joint cannot run past its range whatever the controller commands.
 """
 
 from __future__ import annotations
@@ -179,6 +183,78 @@ class WearerModel:
         return out
 
 
+# --- mechanical end stops ---------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EndStops:
+    """Stiff spring-dampers at the URDF joint limits (the hard stops of a real joint).
+
+    Joint i beyond a limit by the depth d_i > 0 gets the torque
+    tau_i = -sign * (k_i d_i + c_i v_i), never pulling into the stop (clipped at zero),
+    with k_i = ``stiffness_per_effort`` * effort_i: the joint's own effort limit pushes
+    it only 1 / stiffness_per_effort rad into the stop. The damping c_i =
+    2 ``damping_ratio`` sqrt(k_i I_i) uses the joint's largest diagonal inertia I_i over
+    its range, estimated at construction by :meth:`for_arm`.
+
+    Attributes:
+        stiffness: k [N m/rad], (7,).
+        damping: c [N m s/rad], (7,).
+    """
+
+    stiffness: tuple[float, ...]
+    damping: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        for name in ("stiffness", "damping"):
+            x = np.asarray(getattr(self, name), dtype=np.float64)
+            if x.shape != (7,) or not np.all(np.isfinite(x)) or np.any(x < 0.0):
+                raise InvalidInputError(f"{name} must be 7 finite numbers >= 0, got "
+                                        f"{getattr(self, name)!r}", name=name,
+                                        value=getattr(self, name))
+            object.__setattr__(self, name, tuple(x.tolist()))
+
+    @classmethod
+    def for_arm(cls, arm: Arm, *, stiffness_per_effort: float = 150.0,
+                damping_ratio: float = 0.7) -> EndStops:
+        """Stops scaled to the arm: k_i = stiffness_per_effort * effort_i, c_i as above.
+
+        Args:
+            arm: The arm (effort limits, inertias).
+            stiffness_per_effort: k_i / effort_i [1/rad], > 0.
+            damping_ratio: zeta of the stop with the joint's largest diagonal inertia, >= 0.
+
+        Raises:
+            InvalidInputError: A non-positive stiffness factor or a negative damping ratio.
+        """
+        if not (math.isfinite(stiffness_per_effort) and stiffness_per_effort > 0.0):
+            raise InvalidInputError(f"stiffness_per_effort must be > 0, got "
+                                    f"{stiffness_per_effort!r}", name="stiffness_per_effort",
+                                    value=stiffness_per_effort)
+        if not (math.isfinite(damping_ratio) and damping_ratio >= 0.0):
+            raise InvalidInputError(f"damping_ratio must be >= 0, got {damping_ratio!r}",
+                                    name="damping_ratio", value=damping_ratio)
+        k = stiffness_per_effort * np.asarray(arm.effort_limit, dtype=np.float64)
+        data = arm.create_data()
+        inertia = np.zeros(7)
+        # the corners and the centre of the range bound M_ii well enough for a damper
+        for q in np.vstack([arm.random_configurations(64, np.random.default_rng(0)),
+                            arm.lower, arm.upper, arm.neutral()]):
+            inertia = np.maximum(inertia, np.diag(pin.crba(arm.model, data, q)))
+        c = 2.0 * damping_ratio * np.sqrt(k * inertia)
+        return cls(tuple(k.tolist()), tuple(c.tolist()))
+
+    def torque(self, arm: Arm, q: FloatArray, v: FloatArray) -> FloatArray:
+        """Stop torques [N m] (7,) at joint positions q [rad] and velocities v [rad/s]."""
+        k = np.asarray(self.stiffness)
+        c = np.asarray(self.damping)
+        lo = np.maximum(arm.lower - q, 0.0)  # depth past the lower limit
+        hi = np.maximum(q - arm.upper, 0.0)
+        push_up = np.where(lo > 0.0, np.maximum(k * lo - c * v, 0.0), 0.0)
+        push_down = np.where(hi > 0.0, np.maximum(k * hi + c * v, 0.0), 0.0)
+        return push_up - push_down
+
+
 # --- the simulator ----------------------------------------------------------
 
 
@@ -224,14 +300,17 @@ class Simulator:
         friction: The plant's friction; by default the URDF's
             (:meth:`FrictionModel.from_model`); None for a frictionless plant.
         wearer: The wearer's hand model, or None for a free arm.
+        end_stops: The mechanical end stops; by default :meth:`EndStops.for_arm`; None for
+            none (a joint then runs freely past its limits).
 
     Raises:
-        InvalidInputError: A bad dt, substeps, integrator or friction model.
+        InvalidInputError: A bad dt, substeps, integrator, friction model or end stops.
     """
 
     def __init__(self, arm: Arm, *, dt: float = 1e-3, substeps: int = 1,
                  integrator: str = "rk4", friction: FrictionModel | None | str = _URDF,
-                 wearer: WearerModel | None = None) -> None:
+                 wearer: WearerModel | None = None,
+                 end_stops: EndStops | None | str = _URDF) -> None:
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
             raise InvalidInputError(f"dt must be a finite period > 0 s, got {dt!r}", name="dt",
                                     value=dt)
@@ -249,6 +328,17 @@ class Simulator:
         if friction is not None and friction.nv != 7:
             raise InvalidInputError(f"friction model has {friction.nv} joints, the arm 7",
                                     name="friction", value=friction)
+        if isinstance(end_stops, str):
+            if end_stops != _URDF:
+                raise InvalidInputError(f"end_stops must be EndStops, None or 'urdf', got "
+                                        f"{end_stops!r}", name="end_stops", value=end_stops)
+            end_stops = EndStops.for_arm(arm)
+        if end_stops is not None and not isinstance(end_stops, EndStops):
+            raise InvalidInputError(f"end_stops must be EndStops, None or 'urdf', got "
+                                    f"{end_stops!r}", name="end_stops", value=end_stops)
+        self.end_stops = end_stops
+        self._lower = np.array(arm.lower)
+        self._upper = np.array(arm.upper)
         self.arm = arm
         self.model = arm.model
         self.data = arm.create_data()
@@ -304,8 +394,10 @@ class Simulator:
         return J.T @ w, w
 
     def acceleration(self, q: FloatArray, v: FloatArray, tau: FloatArray, t: float) -> FloatArray:
-        """ABA joint accelerations [rad/s^2] (7,) under tau, friction and the wearer at time t."""
+        """ABA joint accelerations [rad/s^2] (7,) under tau, friction, end stops and the wearer."""
         total = tau
+        if self.end_stops is not None and (np.any(q < self._lower) or np.any(q > self._upper)):
+            total = total + self.end_stops.torque(self.arm, q, v)
         if self.friction is not None:
             total = total - self.friction.torque_unchecked(v)
         if self.wearer is not None:

@@ -4,8 +4,8 @@ Scenarios (issue 7), all on the UL-EXO7 simulated with ABA and RK4 at 1 kHz:
 
 - gravity: compensation alone holds the arm still at random configurations
   (ABA acceleration, drift over the run);
-- passive: zero torque, no friction: total energy drift (validates integrator and model),
-  with semi-implicit Euler beside RK4 for comparison;
+- passive: zero torque, no friction, no end stops: total energy drift (validates
+  integrator and model), with semi-implicit Euler beside RK4 for comparison;
 - swivel: regulation from a 30 deg swivel error with the hand held in place by the
   wearer model (settling to 1 deg, final error, hand drift, saturation), the
   null-space law and, with --joint-pd, the joint-space PD law for comparison;
@@ -175,7 +175,7 @@ def scenario_passive(arm: exo_ctrl.Arm, rng: np.random.Generator, n: int, durati
     out: dict[str, Any] = {"configs": n, "duration_s": duration}
     qs = arm.random_configurations(n, rng)
     for name in ("rk4", "semi_implicit_euler"):
-        sim = Simulator(arm, friction=None, integrator=name)
+        sim = Simulator(arm, friction=None, integrator=name, end_stops=None)
         rel, rel_e0, diverged = [], [], 0
         for q0 in _progress(qs, f"passive {name}", n, progress):
             sim.reset(q0)

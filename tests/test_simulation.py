@@ -10,6 +10,7 @@ from exo_ctrl import dynamics as dy
 from exo_ctrl.exceptions import InvalidInputError, SolverError
 from exo_ctrl.kinematics import forward_kinematics
 from exo_ctrl.simulation import (
+    EndStops,
     FixedPose,
     MinimumJerkPose,
     Simulator,
@@ -35,8 +36,8 @@ def test_gravity_compensation_holds_the_arm_still(arm, rng):
 
 
 def test_passive_arm_conserves_energy_with_rk4(arm, rng):
-    """Zero torque, no friction: total energy stays within 0.1 % of the peak kinetic energy."""
-    sim = Simulator(arm, friction=None)
+    """Zero torque, no friction, no end stops: energy stays within 0.1 % of the peak kinetic."""
+    sim = Simulator(arm, friction=None, end_stops=None)
     q0 = arm.random_configurations(1, rng)[0]
     sim.reset(q0)
     e0 = sim.energy()
@@ -51,7 +52,7 @@ def test_rk4_is_fourth_order(arm, rng):
     q0 = arm.random_configurations(1, rng)[0]
 
     def final(substeps: int) -> np.ndarray:
-        sim = Simulator(arm, dt=4e-3, substeps=substeps, friction=None)
+        sim = Simulator(arm, dt=4e-3, substeps=substeps, friction=None, end_stops=None)
         sim.reset(q0)
         sim.run(_zero, 0.2)
         return np.concatenate([sim.q, sim.v])
@@ -185,3 +186,56 @@ def test_fixed_pose_rejects_a_non_rigid_transform():
     """FixedPose validates its pose: a scaled rotation raises InvalidInputError."""
     with pytest.raises(InvalidInputError, match="orthonormal"):
         FixedPose(np.diag([2.0, 1.0, 1.0, 1.0]))
+
+
+def test_end_stop_holds_a_pushed_joint_at_the_static_depth(arm):
+    """A joint pushed into its stop by a constant torque rests where k d = tau - g(q)."""
+    stops = EndStops.for_arm(arm)
+    sim = Simulator(arm, end_stops=stops)
+    q0 = arm.neutral().copy()
+    q0[3] = arm.upper[3] - 0.05  # elbow near full flexion
+    sim.reset(q0)
+    data = arm.create_data()
+    push = np.zeros(7)
+    push[3] = 0.5 * arm.effort_limit[3]
+
+    def ctl(q, v, t):
+        return dy.gravity_torque(arm, q, data=data) * (np.arange(7) != 3) + push
+
+    sim.run(ctl, 1.5)
+    depth = sim.q[3] - arm.upper[3]
+    assert np.abs(sim.v).max() < 1e-3  # at rest in the stop
+    g3 = dy.gravity_torque(arm, sim.q, data=data)[3]
+    assert depth > 0.0
+    assert depth == pytest.approx((push[3] - g3) / stops.stiffness[3], rel=1e-3)
+
+
+def test_end_stops_keep_a_fast_joint_near_its_range(arm):
+    """Every joint driven at 1.5 x its velocity limit into each stop ends < 0.05 rad past it."""
+    sim = Simulator(arm)
+    for j in range(7):
+        for side in (-1.0, 1.0):
+            q0 = arm.neutral().copy()
+            q0[j] = (arm.upper[j] if side > 0 else arm.lower[j]) - side * 0.02
+            v0 = np.zeros(7)
+            v0[j] = side * 1.5 * arm.velocity_limit[j]
+            sim.reset(q0, v0)
+            res = sim.run(lambda q, v, t: dy.gravity_torque(arm, q), 0.3)
+            past = np.maximum(res.q - arm.upper, arm.lower - res.q).max()
+            assert 0.0 < past < 0.05, (j, side, past)
+            assert np.abs(res.v[-1]).max() < np.abs(v0).max()  # the stop took the energy
+
+
+def test_end_stops_never_pull_and_vanish_inside_the_range(arm, rng):
+    """Inside the limits the stop torque is zero; outside it only pushes back toward the range."""
+    stops = EndStops.for_arm(arm)
+    for q in arm.random_configurations(20, rng):
+        assert np.all(stops.torque(arm, q, rng.normal(size=7)) == 0.0)
+    q = arm.upper + 0.01
+    tau = stops.torque(arm, q, np.full(7, -100.0))  # leaving fast: damping would pull
+    assert np.all(tau <= 0.0)
+    assert np.all(stops.torque(arm, arm.lower - 0.01, np.zeros(7)) > 0.0)
+    with pytest.raises(InvalidInputError, match="stiffness"):
+        EndStops((1.0,) * 6, (0.0,) * 7)
+    with pytest.raises(InvalidInputError, match="end_stops"):
+        Simulator(arm, end_stops="rubber")
