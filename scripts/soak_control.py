@@ -12,7 +12,8 @@ joint velocities (plus N(0, ``--velocity-noise``^2) if given).
 Reported: the fraction of steps in a fault hold (HOLDING), of steps stopping after an
 over-speed, the largest excursion past a joint limit [rad], the peak joint speed as a
 multiple of its velocity limit, the controller step time (median, p99, p99.9, max;
-only the ``step`` call, wall clock), the process memory (RSS, and tracemalloc with
+only the ``step`` call; wall clock, and the thread's CPU time, which a loaded machine
+disturbs less), the process memory (RSS, and tracemalloc with
 ``--tracemalloc``) sampled along the run, and the count of every status flag. The
 goals of issue 15: never more than 0.05 rad past a limit, never above 1.5 x a velocity
 limit, in a fault hold less than 1 % of the time, memory flat. Exit status 1 when a
@@ -110,6 +111,7 @@ def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: 
     lower, upper, vlim = arm.lower, arm.upper, arm.velocity_limit
     holding, over_speed = int(ControlFlag.HOLDING), int(getattr(ControlFlag, "OVER_SPEED", 0))
     step_ns = np.empty(steps, dtype=np.int64)
+    cpu_ns = np.empty(steps, dtype=np.int64)
     flag_counts: dict[int, int] = {}
     n_hold = n_stop = hold_runs = 0
     longest_hold = run = 0
@@ -128,15 +130,16 @@ def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: 
         it = tqdm(it, desc="soak", unit="step", mininterval=1.0, smoothing=0.05)
     noise = rng.normal(0.0, noise_rad, size=(4096, 7)) if noise_rad > 0.0 else np.zeros((1, 7))
     wall0 = time.perf_counter()
-    perf = time.perf_counter_ns
+    perf, cpu = time.perf_counter_ns, time.thread_time_ns
     for k in it:
         if k % 4096 == 0 and noise_rad > 0.0:
             noise = rng.normal(0.0, noise_rad, size=(4096, 7))
         q = sim.q + noise[k % len(noise)]
         v = sim.v + rng.normal(0.0, velocity_noise, 7) if velocity_noise > 0.0 else sim.v.copy()
-        t0 = perf()
+        c0, t0 = cpu(), perf()
         tau, status = ctl.step(q, v, sim.t)
         step_ns[k] = perf() - t0
+        cpu_ns[k] = cpu() - c0
         flags = int(status.flags)
         flag_counts[flags] = flag_counts.get(flags, 0) + 1
         if flags & holding:
@@ -168,6 +171,7 @@ def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: 
     if trace_memory:
         tracemalloc.stop()
     us = step_ns / 1e3
+    cpu_us = cpu_ns / 1e3
     per_flag: dict[str, int] = {}
     for flags, count in flag_counts.items():
         for name in _flag_names(flags):
@@ -186,15 +190,20 @@ def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: 
         "limit_excess_t_s": t_excess,
         "peak_speed_ratio": speed, "peak_speed_joint": worst_speed_joint + 1,
         "peak_speed_t_s": t_speed,
-        "step_us": {"median": float(np.median(us)), "p99": float(np.percentile(us, 99)),
-                    "p99.9": float(np.percentile(us, 99.9)), "max": float(us.max()),
-                    "mean": float(us.mean())},
+        "step_us": _percentiles(us),
+        "step_cpu_us": _percentiles(cpu_us),
         "memory": memory,
         "rss_growth_mib": (rss[-1] - rss[0]) if rss else 0.0,
         "rss_growth_second_half_mib": (half[-1] - half[0]) if half else 0.0,
         "flag_counts": dict(sorted(per_flag.items(), key=lambda kv: -kv[1])),
         "wall_time_s": wall,
     }
+
+
+def _percentiles(x: np.ndarray) -> dict[str, float]:
+    return {"median": float(np.median(x)), "p99": float(np.percentile(x, 99)),
+            "p99.9": float(np.percentile(x, 99.9)), "max": float(x.max()),
+            "mean": float(x.mean())}
 
 
 def goals(report: dict[str, Any]) -> dict[str, bool]:
@@ -210,7 +219,7 @@ def goals(report: dict[str, Any]) -> dict[str, bool]:
 def table(report: dict[str, Any]) -> str:
     """The soak's figures as a text table."""
     ok = goals(report)
-    s = report["step_us"]
+    s, c = report["step_us"], report["step_cpu_us"]
     mem = report["memory"]
     rows = [
         ("steps (simulated time)", f"{report['steps']:,d} ({report['simulated_s']:g} s)", "", ""),
@@ -226,6 +235,8 @@ def table(report: dict[str, Any]) -> str:
          f"(joint {report['peak_speed_joint']})", "<= 1.5", ok["peak_speed"]),
         ("step time median / p99 / p99.9 / max",
          f"{s['median']:.0f} / {s['p99']:.0f} / {s['p99.9']:.0f} / {s['max']:.0f} us", "", ""),
+        ("  CPU time of the step (same)",
+         f"{c['median']:.0f} / {c['p99']:.0f} / {c['p99.9']:.0f} / {c['max']:.0f} us", "", ""),
         ("RSS first / last sample",
          f"{mem[0]['rss_mib']:.1f} / {mem[-1]['rss_mib']:.1f} MiB" if mem else "-",
          "flat", ok["memory_flat"]),
