@@ -26,6 +26,7 @@ import pinocchio as pin
 
 from exo_ctrl import _validate
 from exo_ctrl.arm import Arm
+from exo_ctrl.control.hardware import Measurement
 from exo_ctrl.dynamics import FrictionModel, mechanical_energy
 from exo_ctrl.exceptions import InvalidInputError, SolverError
 
@@ -216,6 +217,11 @@ _URDF = "urdf"
 class Simulator:
     """Integrates an arm under commanded torques, friction and an optional wearer.
 
+    It implements the controller's hardware boundary
+    (:class:`exo_ctrl.control.hardware.RobotInterface`): :meth:`read` gives the true state
+    and the wearer's wrench as the hand's force/torque sensor would read it, :meth:`write`
+    integrates one period under the torque.
+
     Args:
         arm: The arm (its model is the plant).
         dt: Control period [s], > 0 (the torque is held over it).
@@ -261,6 +267,9 @@ class Simulator:
         self.q = arm.neutral().copy()
         self.v = np.zeros(7)
         self.t = 0.0
+        #: The cuffs with a force/torque sensor: the hand, when there is a wearer.
+        self.cuff_frames: tuple[str, ...] = (
+            () if wearer is None else (arm.model.frames[self._tool].name,))
 
     # state ------------------------------------------------------------------
 
@@ -289,6 +298,21 @@ class Simulator:
         """T_world_hand (4, 4) of the tool frame (current state by default)."""
         pin.forwardKinematics(self.model, self.data, self.q if q is None else q)
         return pin.updateFramePlacement(self.model, self.data, self._tool).homogeneous
+
+    # the hardware boundary --------------------------------------------------
+
+    def read(self) -> Measurement:
+        """The sensor sample: t, q, v and the wearer's wrench on the hand in the hand frame."""
+        if self.wearer is None:
+            return Measurement(self.t, self.q, self.v, np.zeros((0, 6)))
+        _, w = self.external(self.q, self.v, self.t)
+        R = self.data.oMf[self._tool].rotation
+        local = np.concatenate([R.T @ w[:3], R.T @ w[3:]])
+        return Measurement(self.t, self.q, self.v, local[None, :])
+
+    def write(self, tau: npt.ArrayLike) -> None:
+        """Apply tau [N m] (7,) for one period (:meth:`step`)."""
+        self.step(tau)
 
     # dynamics ---------------------------------------------------------------
 

@@ -1,0 +1,74 @@
+"""The torque laws: the desired joint acceleration, applied as tau = M a_des + compensation.
+
+``null_space`` (the default): the self-motion. With the 6x7 hand Jacobian J and the
+swivel gradient J_phi = d phi / d q, the square augmented Jacobian [J; J_phi] maps joint
+rates to (hand twist, swivel rate); its inverse gives the self-motion direction z
+(J z = 0, J_phi z = 1) and a right inverse J# of J, and a_des = z s + J# (-dJ/dt v).
+M z s lies in the dynamically consistent null space of the hand, so it produces no force
+at the hand. ``joint_pd``: a joint-space PD toward the IK configuration,
+a_des = K_p (q_ik - q) - K_d v.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
+
+from exo_ctrl.control.gains import ControllerGains
+
+FloatArray = npt.NDArray[np.float64]
+
+LAWS = ("null_space", "joint_pd")
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def joint_pd_acceleration(q: FloatArray, v: FloatArray, q_des: FloatArray | None,
+                          gains: ControllerGains) -> FloatArray:
+    """a_des = K_p (q_des - q) - K_d v [rad/s^2] (7,); damping only when q_des is None."""
+    a_des = -gains.joint_damping * v
+    if q_des is not None:
+        a_des = a_des + gains.joint_stiffness * (q_des - q)
+    return a_des
+
+
+def null_space_acceleration(model: pin.Model, data: pin.Data, tool: int, q: FloatArray,
+                            v: FloatArray, J: FloatArray, J_phi: FloatArray, s: float,
+                            gains: ControllerGains, max_self_motion_gain: float,
+                            jaug: FloatArray, rhs: FloatArray, zeros: FloatArray
+                            ) -> tuple[FloatArray, FloatArray] | None:
+    """a_des = z s + J# (-dJ/dt v) from the augmented Jacobian [J; J_phi], or None.
+
+    Args:
+        model, data: The arm's Pinocchio model and the caller's work buffer.
+        tool: Hand frame id.
+        q, v: Joint positions [rad] and velocities [rad/s], (7,).
+        J: Hand Jacobian, world-aligned at the hand origin, (6, 7).
+        J_phi: Swivel gradient d phi / d q [rad/rad], (7,).
+        s: Desired swivel acceleration [rad/s^2] (limited to gains.max_swivel_acceleration).
+        gains: The gains (max_swivel_acceleration, drift_compensation).
+        max_self_motion_gain: Largest |z| = |dq/dphi| before the pose counts as singular.
+        jaug: Work buffer (7, 7).  rhs: Work buffer (7, 2), Fortran order, rhs[6, 1] = 1.
+        zeros: Zero vector (7,).
+
+    Returns:
+        (a_des [rad/s^2] (7,), |z| (7,)), or None where the self-motion is ill-conditioned:
+        |z| above ``max_self_motion_gain`` or [J; J_phi] singular.
+    """
+    jaug[:6] = J
+    jaug[6] = J_phi
+    lim = gains.max_swivel_acceleration
+    rhs[6, 0] = min(max(s, -lim), lim)  # columns: the desired (hand, swivel) acceleration, e_7
+    if gains.drift_compensation:
+        pin.forwardKinematics(model, data, q, v, zeros)
+        acc = pin.getFrameClassicalAcceleration(model, data, tool, _LWA)
+        np.negative(acc.vector, out=rhs[:6, 0])
+    _lu, _piv, sol, info = _dgesv(jaug, rhs)
+    if info != 0:
+        return None
+    if not math.isfinite(float(sol.sum())) or np.abs(sol[:, 1]).max() > max_self_motion_gain:
+        return None
+    return sol[:, 0], np.abs(sol[:, 1])

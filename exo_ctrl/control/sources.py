@@ -1,0 +1,171 @@
+"""Swivel target sources: what the controller's swivel law may use, and the laws themselves.
+
+A source maps a :class:`SwivelContext` (everything the robot knows from its own joint
+measurement) to a target swivel angle phi [rad]: fixed, a function of time, phi_ref of
+Eqs 26-28 toward a head target, or a fitted phi_fin estimator (Eq. 24).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from exo_ctrl.arm import Arm
+from exo_ctrl.exceptions import InvalidInputError
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class SwivelContext:
+    """What a swivel source may use, all from the measured configuration.
+
+    Attributes:
+        t: Time [s].
+        q: Measured joint positions [rad], (7,) (read-only).
+        T_world_tool: Hand pose (4, 4).
+        p_world_shoulder, p_world_elbow, p_world_wrist: Joint centres [m], (3,) each.
+        phi: Measured swivel angle [rad].
+    """
+
+    t: float
+    q: FloatArray
+    T_world_tool: FloatArray
+    p_world_shoulder: FloatArray
+    p_world_elbow: FloatArray
+    p_world_wrist: FloatArray
+    phi: float
+
+
+class SwivelSource(Protocol):
+    """The swivel law: ``source(ctx) -> phi_target`` [rad] for a :class:`SwivelContext`.
+
+    It may raise an :class:`~exo_ctrl.exceptions.ExoCtrlError` or return a non-finite
+    value when it has no answer; the controller treats both as a target fault.
+    """
+
+    def __call__(self, ctx: SwivelContext) -> float: ...
+
+
+@dataclass(frozen=True)
+class FixedSwivel:
+    """A constant target swivel angle.
+
+    Attributes:
+        phi: The target [rad].
+    """
+
+    phi: float
+
+    def __call__(self, ctx: SwivelContext) -> float:
+        """The constant target."""
+        return self.phi
+
+
+@dataclass(frozen=True)
+class SwivelTrajectory:
+    """A target swivel given as a function of time.
+
+    Attributes:
+        function: ``t -> phi`` [s -> rad].
+    """
+
+    function: Callable[[float], float]
+
+    def __call__(self, ctx: SwivelContext) -> float:
+        """``function(ctx.t)``."""
+        return float(self.function(ctx.t))
+
+
+@dataclass(frozen=True)
+class ReferenceSwivel:
+    """phi_ref toward a head target Pm (Eqs 26-28; Pm = Pch + R_chest Po, Eq. 38).
+
+    The reference swivel of the paper's wrist-position part: the elbow plane turned so
+    that the arm's longest manipulability axis points from the wrist toward Pm. Uses
+    :func:`exo_ctrl.estimation.reference.reference_swivel_scalar` with the measured
+    shoulder and wrist centres.
+
+    Attributes:
+        p_world_target: Pm [m], world, (3,): fixed, or updated by the caller through
+            :meth:`with_target` (a moving head).
+        upper_arm_length: U [m].  forearm_length: L [m].
+        down: Swivel reference a of Eq. 2, (3,).
+    """
+
+    p_world_target: tuple[float, float, float]
+    upper_arm_length: float
+    forearm_length: float
+    down: tuple[float, float, float] = (0.0, 0.0, -1.0)
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.p_world_target, dtype=np.float64)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise InvalidInputError(f"p_world_target must be a finite (3,) point [m], got "
+                                    f"{self.p_world_target!r}", name="p_world_target",
+                                    value=self.p_world_target)
+        object.__setattr__(self, "p_world_target", tuple(p.tolist()))
+        object.__setattr__(self, "down", tuple(float(x) for x in self.down))
+        from exo_ctrl.estimation.reference import reference_swivel_scalar
+
+        object.__setattr__(self, "_phi_ref", reference_swivel_scalar)
+
+    @classmethod
+    def for_arm(cls, arm: Arm, p_world_target: npt.ArrayLike) -> ReferenceSwivel:
+        """The reference swivel with the arm's U, L and down."""
+        return cls(tuple(np.asarray(p_world_target, dtype=np.float64).tolist()),
+                   arm.upper_arm_length, arm.forearm_length, tuple(arm.down.tolist()))
+
+    def with_target(self, p_world_target: npt.ArrayLike) -> ReferenceSwivel:
+        """The same law toward another head target Pm [m]."""
+        return ReferenceSwivel(tuple(np.asarray(p_world_target, dtype=np.float64).tolist()),
+                               self.upper_arm_length, self.forearm_length, self.down)
+
+    def __call__(self, ctx: SwivelContext) -> float:
+        """phi_ref [rad] for the measured shoulder and wrist centres."""
+        phi, _flags = self._phi_ref(ctx.p_world_shoulder.tolist(), ctx.p_world_wrist.tolist(),
+                                    self.p_world_target, self.upper_arm_length,
+                                    self.forearm_length, self.down)
+        return phi
+
+
+@dataclass(frozen=True)
+class EstimatorSwivel:
+    """phi_fin = phi_ref + delta_phi (Eq. 24) from a fitted swivel estimator.
+
+    Works with any estimator offering ``predict_one(p_shoulder, p_wrist, p_chest,
+    theta5, theta6, theta7) -> phi`` (exo_ctrl.estimation's SwivelEstimator). The wrist
+    angles passed are the exoskeleton's measured joints 5-7 (the wearer's wrist is
+    strapped to them).
+
+    Attributes:
+        estimator: The fitted estimator.
+        p_world_chest: Chest marker Pch [m], world, (3,) (torso restrained, as in the paper).
+    """
+
+    estimator: Any
+    p_world_chest: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        if not callable(getattr(self.estimator, "predict_one", None)):
+            raise InvalidInputError("estimator must have predict_one(p_shoulder, p_wrist, "
+                                    "p_chest, theta5, theta6, theta7)", name="estimator",
+                                    value=self.estimator)
+        p = np.asarray(self.p_world_chest, dtype=np.float64)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise InvalidInputError(f"p_world_chest must be a finite (3,) point [m], got "
+                                    f"{self.p_world_chest!r}", name="p_world_chest",
+                                    value=self.p_world_chest)
+        object.__setattr__(self, "p_world_chest", tuple(p.tolist()))
+
+    def __call__(self, ctx: SwivelContext) -> float:
+        """phi_fin [rad] for the measured centres and wrist joints."""
+        q = ctx.q
+        return float(self.estimator.predict_one(
+            tuple(ctx.p_world_shoulder.tolist()), tuple(ctx.p_world_wrist.tolist()),
+            self.p_world_chest, float(q[4]), float(q[5]), float(q[6])))
+
