@@ -111,18 +111,25 @@ def test_swivel_torque_does_not_accelerate_the_hand(arm, rng):
 
 
 def test_drift_compensation_cancels_hand_acceleration_when_moving(arm, rng):
-    """With the same friction in plant and model, the moving hand's classical acceleration is 0."""
+    """Same friction in plant and model: the moving hand's classical acceleration is -b J v.
+
+    The law cancels the drift dJ/dt v exactly; what is left is the safety layer's light
+    joint damping a = -b v (SafetyLimits.base_damping), seen at the hand as -b J v.
+    """
     for q in _bent_configurations(arm, rng, 4):
         v = 0.5 * rng.normal(size=7)
         ctl = _controller(arm, float(swivel_angle(arm, q)) - 0.1)
         tau, st = ctl.step(q, v, 0.0)
-        assert not st.flags & (ControlFlag.SATURATED | ControlFlag.SOFT_STOP)
+        assert not st.flags & (ControlFlag.SATURATED | ControlFlag.SOFT_STOP
+                               | ControlFlag.SPEED_LIMITED)
         fr = dy.FrictionModel.from_model(arm)
         data = arm.create_data()
         a = pin.aba(arm.model, data, q, v, tau - fr.torque(v))
         pin.forwardKinematics(arm.model, data, q, v, a)
         acc = pin.getFrameClassicalAcceleration(arm.model, data, arm.tool_frame_id, LWA)
-        assert np.abs(acc.vector).max() < 1e-8
+        J = pin.computeFrameJacobian(arm.model, data, q, arm.tool_frame_id, LWA)
+        expected = -ctl.safety.base_damping * (J @ v)
+        assert np.abs(acc.vector - expected).max() < 1e-8
 
 
 def test_regulation_from_30_deg_with_hand_held(arm):
@@ -170,7 +177,7 @@ def test_saturation_clips_to_effort_limits(arm, rng):
 
 
 def test_soft_stop_pushes_away_from_a_limit(arm):
-    """Inside the soft-stop margin of the elbow's upper limit: elbow torque - M_44 k depth."""
+    """Inside the soft-stop margin of the elbow's upper limit: elbow acceleration -k depth only."""
     q = arm.neutral().copy()
     q[3] = arm.upper[3] - 0.05
     margin, k = 0.1, 900.0
@@ -182,8 +189,11 @@ def test_soft_stop_pushes_away_from_a_limit(arm):
     tau0, st0 = without.step(q, np.zeros(7), 0.0)
     assert st1.flags & ControlFlag.SOFT_STOP and not st0.flags & ControlFlag.SOFT_STOP
     expected = np.zeros(7)
-    expected[3] = -dy.mass_matrix(arm, q)[3, 3] * k * (margin - 0.05)
-    np.testing.assert_allclose(tau1 - tau0, expected, atol=1e-9)
+    expected[3] = -k * (margin - 0.05)
+    data = arm.create_data()
+    a1 = pin.aba(arm.model, data, q, np.zeros(7), tau1)
+    a0 = pin.aba(arm.model, data, q, np.zeros(7), tau0)
+    np.testing.assert_allclose(a1 - a0, expected, atol=1e-8)  # no kick of the other joints
 
 
 def test_singular_pose_gives_compensation_only(arm):
@@ -231,6 +241,8 @@ def test_input_faults_hold_then_recover(arm, rng, kind):
     assert st.flags & expected and st.flags & ControlFlag.HOLDING and st.fault
     g = dy.gravity_torque(arm, q)
     alpha = math.exp(-1e-3 / ctl.fade_time)
+    # at rest (an implausible v is replaced by the differenced q, here 0): gravity
+    # compensation plus the last command's active part fading out
     np.testing.assert_allclose(tau, g + alpha * (tau_safe - g), atol=1e-12)
     if kind == "jump":  # a persistent offset is accepted once the velocity limits allow it
         k_accept = math.ceil(0.05 / (ctl.jump_margin * ctl.dt * arm.velocity_limit[1]))

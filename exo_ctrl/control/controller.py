@@ -49,20 +49,32 @@ tau = M (K_p (q_ik - q) - K_d v) + compensation, is kept for comparison: its
 damping acts on every joint, so it resists the wearer's hand motion, and its
 straight joint-space path to q_ik moves the hand for large swivel errors.
 
-Faults. The controller never returns a non-finite torque. When the input is
-unusable (a NaN or inf in q, v or t, q outside the joint range by more than
-``range_tolerance``, |v| above ``velocity_margin`` times the velocity limit,
-or a jump |q - q_last_valid| larger than ``jump_margin`` times the velocity
-limit times the periods since the last valid sample, so that a persistent
-offset is accepted once that much time has passed), it holds the last safe
-command, fading it with time constant ``fade_time`` toward gravity compensation
-at the last valid q, and sets the fault bits and HOLDING in the status. When the target is
-unusable (the source raises or returns a non-finite value, the clamp or the IK
-finds the pose unreachable or no swivel within the limits), the controller keeps
-pulling toward the last valid target with a gain fading over ``fade_time``, then
-releases it: the torque is the compensation plus a damping of the swivel rate,
-and the command follows the measured swivel so that recovery is smooth. The
-controller recovers on the first valid input.
+Safety (:mod:`exo_ctrl.control.safety`; IEC 80601-2-78 terms in the README). The
+controller never returns a non-finite torque. In every mode it adds a light joint
+damping, soft stops near the limits, and a speed brake on any joint above
+``speed_damping_onset`` of its velocity limit (the law fading out toward the
+over-speed trip); the law's swivel gain fades near self-motion singularities and the
+command's rate is capped so that the self-motion and the rest of the motion together
+stay within ``velocity_fraction`` of every velocity limit. Torques saturate along their
+direction. When the input is unusable (a NaN or inf in q, v or t, q outside the joint
+range by more than ``range_tolerance``, |v| above ``velocity_margin`` times the
+velocity limit, or a jump: q away from where the measured velocities put it by more
+than ``jump_margin`` times the velocity limit times the time since the last valid
+sample, so that a persistent offset is accepted once that much time has passed), it
+enters the safe state: gravity compensation of the measured pose when q is
+trustworthy (else of the last valid one), the joint damping ``stop_damping`` on the
+measured velocity (differenced from the trustworthy positions when v is not
+plausible) and soft stops, plus the active part of the last command fading with time
+constant ``fade_time``; HOLDING and the fault bits are set. A genuine over-speed (a
+consistent sample faster than ``over_speed`` times a velocity limit) starts a
+controlled stop in the same safe state (OVER_SPEED, HOLDING) that ends, with
+RECOVERED, once every joint has stayed below ``resume_speed`` for ``resume_time``.
+When the target is unusable (the source raises or returns a non-finite value, the
+clamp or the IK finds the pose unreachable or no swivel within the limits), the
+controller keeps pulling toward the last valid target with a gain fading over
+``fade_time``, then releases it: the torque is the compensation plus a damping of the
+swivel rate, and the command follows the measured swivel so that recovery is smooth.
+After an input fault the controller recovers on the first consistent input.
 """
 
 from __future__ import annotations
@@ -84,15 +96,27 @@ from exo_ctrl.control.ik_hooks import (
     default_ik,
 )
 from exo_ctrl.control.laws import LAWS, joint_pd_acceleration, null_space_acceleration
-from exo_ctrl.control.safety import check_input, fade, saturate, soft_stop_torque
+from exo_ctrl.control.safety import (
+    SafetyLimits,
+    check_input,
+    fade,
+    law_weight,
+    saturate,
+    saturate_along,
+    soft_stop_acceleration,
+    speed_damping_acceleration,
+    speed_ratio,
+)
 from exo_ctrl.control.sources import SwivelContext, SwivelSource
 from exo_ctrl.control.status import CLAMPED as _CLAMPED
 from exo_ctrl.control.status import HOLDING as _HOLDING
 from exo_ctrl.control.status import INPUT_NONFINITE as _INPUT_NONFINITE
+from exo_ctrl.control.status import OVER_SPEED as _OVER_SPEED
 from exo_ctrl.control.status import RATE_LIMITED as _RATE_LIMITED
 from exo_ctrl.control.status import RECOVERED as _RECOVERED
 from exo_ctrl.control.status import SINGULAR as _SINGULAR
 from exo_ctrl.control.status import SOFT_STOP as _SOFT_STOP
+from exo_ctrl.control.status import SPEED_LIMITED as _SPEED_LIMITED
 from exo_ctrl.control.status import TARGET_INFEASIBLE as _TARGET_INFEASIBLE
 from exo_ctrl.control.status import TARGET_INVALID as _TARGET_INVALID
 from exo_ctrl.control.status import TIME_INVALID as _TIME_INVALID
@@ -145,9 +169,11 @@ class SwivelController:
         jump_margin: Factor on velocity_limit * dt of the largest accepted change of q.
         velocity_margin: Factor on the velocity limit of the largest accepted |v|.
         range_tolerance: How far outside the joint limits q is still accepted [rad].
-        fade_time: Time constant [s] of the held command's fade to gravity compensation
-            (input faults) and of the fading pull toward the last valid target (target
-            faults).
+        fade_time: Time constant [s] of the fade of the last command's active part in the
+            safe state (input faults) and of the fading pull toward the last valid target
+            (target faults).
+        safety: :class:`~exo_ctrl.control.safety.SafetyLimits` (speed brake, over-speed
+            trip, the safe state's damping, self-motion gain fade).
 
     Raises:
         InvalidInputError: A bad law, dt, margin, or an IK-less "joint_pd" controller.
@@ -158,7 +184,7 @@ class SwivelController:
                  friction: FrictionModel | None = None, ik: IKFunction | None | str = None,
                  clamp: ClampFunction | None | str = _AUTO, jump_margin: float = 1.5,
                  velocity_margin: float = 2.0, range_tolerance: float = 0.2,
-                 fade_time: float = 0.05) -> None:
+                 fade_time: float = 0.05, safety: SafetyLimits | None = None) -> None:
         if law not in LAWS:
             raise InvalidInputError(f"law must be one of {LAWS}, got {law!r}", name="law",
                                     value=law)
@@ -190,12 +216,15 @@ class SwivelController:
         self.velocity_margin = float(velocity_margin)
         self.range_tolerance = float(range_tolerance)
         self.fade_time = float(fade_time)
-        #: Fraction of the joint velocity limits the commanded self-motion may use.
-        self.velocity_fraction = 0.8
+        #: Fraction of the joint velocity limits the commanded self-motion may use (with
+        #: the rest of the motion; below the speed brake's onset).
+        self.velocity_fraction = 0.6
         #: Time constant of the low-pass on the target swivel's rate [s].
         self.target_rate_filter = 0.02
-        #: Largest |dq/dphi| of the self-motion [rad/rad] before the pose counts as singular.
-        self.max_self_motion_gain = 25.0
+        if safety is not None and not isinstance(safety, SafetyLimits):
+            raise InvalidInputError(f"safety must be SafetyLimits, got {safety!r}",
+                                    name="safety", value=safety)
+        self.safety = SafetyLimits() if safety is None else safety
 
         self._model = arm.model
         self._data = arm.create_data()
@@ -260,13 +289,19 @@ class SwivelController:
         self._last_target: float | None = None
         self._target_faults = 0
         self._rate_cap = math.inf
+        self._stopping = False
+        self._calm = 0
+        self._v_valid_list: list[float] = [0.0] * 7
+        self._q_seen: FloatArray | None = None
+        self._seen_age = 0
 
     @property
     def swivel_rate_cap(self) -> float:
         """The current cap on the command's swivel rate from the joint velocity limits [rad/s].
 
-        velocity_fraction * min_i(velocity_limit_i / |z_i|) with z = dq/dphi the self-motion
-        of the last step (inf before the first): small near singular poses.
+        min_i (velocity_fraction velocity_limit_i - |v_i - z_i phi'|) / |z_i| (>= 0) with
+        z = dq/dphi the self-motion of the last step and v - z phi' the rest of the motion
+        (inf before the first): small near singular poses and while the hand moves fast.
         """
         return self._rate_cap
 
@@ -316,20 +351,62 @@ class SwivelController:
     def _saturate(self, tau: FloatArray, flags: int) -> tuple[FloatArray, int]:
         return saturate(tau, self._effort, self._effort_list, flags)
 
-    def _hold(self, flags: int) -> tuple[FloatArray, ControlStatus]:
-        """The held last safe command fading to gravity compensation at the last valid q."""
+    def _brake(self, q: FloatArray, v: FloatArray, flags: int,
+               extra: FloatArray | None = None) -> tuple[FloatArray, int]:
+        """The safe state's torque: g(q) + M(q) (-stop_damping v + soft stop) [+ extra].
+
+        Saturated along its direction; it brings the arm to rest at q and keeps it there,
+        with no stale torque. ``extra`` [N m] joins the active part (the fading last
+        command).
+        """
+        model, data = self._model, self._data
+        g = pin.computeGeneralizedGravity(model, data, q)
+        M = pin.crba(model, data, q)
+        if not self._crba_symmetric:
+            M = np.triu(M) + np.triu(M, 1).T
+        a = -self.safety.stop_damping * v
+        m = self.gains.soft_stop_margin
+        if m > 0.0 and (np.any(q - self._lower < m) or np.any(self._upper - q < m)):
+            flags |= _SOFT_STOP
+            a = a + soft_stop_acceleration(q, v, self._lower, self._upper, self.gains)
+        active = M @ a
+        if extra is not None:
+            active = active + extra
+        return saturate_along(g, active, self._effort, self._effort_list, flags)
+
+    def _hold(self, flags: int, q: FloatArray | None, v: FloatArray | None
+              ) -> tuple[FloatArray, ControlStatus]:
+        """The safe state for an unusable input: brake to rest at the best known pose.
+
+        Args:
+            flags: The fault bits of this step.
+            q: The measured q when trustworthy (finite, in range, no jump), else None: the
+                last valid q is used instead.
+            v: The measured v when plausible (finite, within ``velocity_margin`` times the
+                velocity limits), else None: the velocity is then differenced from the
+                trustworthy positions, or taken as zero when there are none (no damping
+                without a velocity one can trust).
+        """
         self._since_valid += 1
         flags |= _HOLDING
-        if self._q_valid is None:  # nothing valid yet: no torque at all
+        if q is not None:
+            if v is None and self._q_seen is not None:
+                v = (q - self._q_seen) / ((self._seen_age + 1) * self.dt)
+            self._q_seen, self._seen_age = q, 0
+        else:
+            self._seen_age += 1
+        qh = q if q is not None else self._q_valid
+        if qh is None:  # nothing trustworthy yet: no pose to compensate, no torque at all
             tau = np.zeros(7)
         else:
-            if self._g_hold is None:
-                self._g_hold = np.array(pin.computeGeneralizedGravity(
-                    self._model, self._data, self._q_valid))
-            g = self._g_hold
-            safe = g if self._tau_safe is None else self._tau_safe
-            alpha = fade(self._since_valid, self.dt, self.fade_time)
-            tau, flags = self._saturate(g + alpha * (safe - g), flags)
+            vh = self._zeros if v is None else v
+            extra = None
+            if self._tau_safe is not None and not self._stopping and self._q_valid is not None:
+                if self._g_hold is None:  # the last command's active part (beyond gravity)
+                    self._g_hold = self._tau_safe - np.array(pin.computeGeneralizedGravity(
+                        self._model, self._data, self._q_valid))
+                extra = fade(self._since_valid, self.dt, self.fade_time) * self._g_hold
+            tau, flags = self._brake(qh, vh, flags, extra)
         cmd = self._phi_cmd if self._phi_cmd is not None else self._phi_valid
         return tau, ControlStatus(ControlFlag(flags), self._phi_valid, math.nan, cmd, 0.0, None,
                                   self._since_valid)
@@ -370,35 +447,66 @@ class SwivelController:
             tf = math.nan
         if not math.isfinite(tf) or tf <= self._t_valid:
             flags |= _TIME_INVALID
-        if not math.isfinite(float(qa.dot(qa) + va.dot(va))):
-            return self._hold(flags | _INPUT_NONFINITE)
+        q_fin = math.isfinite(float(qa.dot(qa)))
+        v_fin = math.isfinite(float(va.dot(va)))
+        if not (q_fin and v_fin):
+            flags |= _INPUT_NONFINITE
+        vl = va.tolist() if v_fin else None
+        if not q_fin:
+            plausible = v_fin and bool(np.all(np.abs(va) <= self._vcap))
+            return self._hold(flags, None, va if plausible else None)
         ql = qa.tolist()
-        jump = self.jump_margin * self.dt * (self._since_valid + 1)
-        bad, near = check_input(ql, va.tolist(), self._lo_tol_list, self._hi_tol_list,
-                                self._vcap_list, self._lower_list, self._upper_list,
-                                self.gains.soft_stop_margin,
-                                None if self._q_valid is None else self._q_valid_list,
-                                self._vlim_list, jump)
+        bad, q_ok, v_ok, near = check_input(
+            ql, vl, self._lo_tol_list, self._hi_tol_list, self._vcap_list, self._lower_list,
+            self._upper_list, self.gains.soft_stop_margin,
+            None if self._q_valid is None else self._q_valid_list, self._v_valid_list,
+            self._vlim_list, self.dt * (self._since_valid + 1), self.jump_margin)
         flags |= bad
         if flags:
-            return self._hold(flags)
+            return self._hold(flags, qa if q_ok else None, va if v_ok else None)
+        assert vl is not None and v_ok  # no flag: finite and plausible
+        safety = self.safety
+        ratio = speed_ratio(vl, self._vlim_list)
+        if self._stopping or ratio > safety.over_speed:
+            # controlled stop: brake to rest, resume once every joint has been slow a while
+            self._stopping = True
+            self._calm = self._calm + 1 if ratio < safety.resume_speed else 0
+            if self._calm * self.dt < safety.resume_time:
+                tau, flags = self._brake(qa, va, flags | _OVER_SPEED | _HOLDING)
+                self._since_valid = 0
+                self._accept(qa, ql, vl, tf, tau)
+                cmd = self._phi_cmd if self._phi_cmd is not None else self._phi_valid
+                return tau.copy(), ControlStatus(ControlFlag(flags), self._phi_valid, math.nan,
+                                                 cmd, 0.0, None, 0)
+            self._stopping = False
+            self._calm = 0
+            flags |= _RECOVERED
+            self._phi_cmd = None  # restart the command from the measurement
+            self._target_prev, self._target_rate = None, 0.0
         if self._since_valid > 0:
             flags |= _RECOVERED
             if self._since_valid * self.dt > self.fade_time:
                 self._phi_cmd = None  # long outage: restart the command from the measurement
                 self._target_prev, self._target_rate = None, 0.0
-        tau, status = self._control(qa, va, tf, flags, near)
-        self._q_valid = qa
-        self._q_valid_list = ql
-        self._t_valid = tf
+        tau, status = self._control(qa, va, tf, flags, near, vl, ratio)
         self._since_valid = 0
-        self._g_hold = None
-        self._tau_safe = tau
+        self._accept(qa, ql, vl, tf, tau)
         self._phi_valid = status.phi
         return tau.copy(), status
 
-    def _control(self, q: FloatArray, v: FloatArray, t: float, flags: int, near_limit: bool
-                 ) -> tuple[FloatArray, ControlStatus]:
+    def _accept(self, q: FloatArray, ql: list[float], vl: list[float], t: float,
+                tau: FloatArray) -> None:
+        """Remember a valid sample and the torque sent for it."""
+        self._q_valid = q
+        self._q_valid_list = ql
+        self._v_valid_list = vl
+        self._q_seen, self._seen_age = q, 0
+        self._t_valid = t
+        self._g_hold = None
+        self._tau_safe = tau
+
+    def _control(self, q: FloatArray, v: FloatArray, t: float, flags: int, near_limit: bool,
+                 vl: list[float], ratio: float) -> tuple[FloatArray, ControlStatus]:
         model, data, gains = self._model, self._data, self.gains
         # kinematics and Jacobians (one pass)
         pin.computeJointJacobians(model, data, q)
@@ -491,22 +599,29 @@ class SwivelController:
                 s = (pull * (phi_cmd_ddot + gains.swivel_stiffness
                              * wrap_angle(self._phi_cmd - phi) + gains.swivel_damping
                              * phi_cmd_dot) - gains.swivel_damping * phi_dot)
-                a_des = self._null_space_acceleration(q, v, J, J_phi, s)
+                a_des = self._null_space_acceleration(q, v, J, J_phi, s, phi_dot)
             if a_des is None:
                 flags |= _SINGULAR
                 a_des = self._zeros
-        M = pin.crba(model, data, q)
-        if self._crba_symmetric:
-            tau = M @ a_des + comp
-        else:
-            tau = (M * self._upper_mask) @ a_des + a_des @ (M * self._strict_mask) + comp
-
-        # soft stop near the joint limits (exo_ctrl.control.safety.soft_stop_torque)
+        # safety in every mode (exo_ctrl.control.safety): light joint damping; above the
+        # speed-damping onset the law fades toward the over-speed trip and the speed brake
+        # takes over; soft stops near the limits; all as joint accelerations through M(q)
+        safety = self.safety
+        if safety.base_damping > 0.0:
+            a_des = a_des - safety.base_damping * v
+        brake = speed_damping_acceleration(vl, self._vlim_list, safety)
+        if brake is not None:
+            flags |= _SPEED_LIMITED
+            a_des = law_weight(ratio, safety) * a_des + np.array(brake)
         if near_limit and gains.soft_stop_margin > 0.0:
             flags |= _SOFT_STOP
-            tau = tau + soft_stop_torque(q, v, M.diagonal(), self._lower, self._upper, gains)
-
-        tau, flags = self._saturate(tau, flags)
+            a_des = a_des + soft_stop_acceleration(q, v, self._lower, self._upper, gains)
+        M = pin.crba(model, data, q)
+        if self._crba_symmetric:
+            active = M @ a_des
+        else:
+            active = (M * self._upper_mask) @ a_des + a_des @ (M * self._strict_mask)
+        tau, flags = saturate_along(comp, active, self._effort, self._effort_list, flags)
         if not math.isfinite(float(tau.dot(tau))):  # cannot happen for finite inputs; never NaN
             g = pin.computeGeneralizedGravity(model, data, q)
             tau, flags = self._saturate(np.nan_to_num(g, posinf=0.0, neginf=0.0), flags)
@@ -515,18 +630,20 @@ class SwivelController:
                                   q_des, 0)
 
     def _null_space_acceleration(self, q: FloatArray, v: FloatArray, J: FloatArray,
-                                 J_phi: FloatArray, s: float) -> FloatArray | None:
+                                 J_phi: FloatArray, s: float, phi_dot: float
+                                 ) -> FloatArray | None:
         """a_des of the null-space law (:func:`exo_ctrl.control.laws.null_space_acceleration`).
 
         None where the self-motion is ill-conditioned. Also caps the next command's swivel
-        rate so that the self-motion's joint rates z phi' stay within velocity_fraction of
-        the tightest joint's velocity limit.
+        rate so that the self-motion's joint rates z phi' plus the rest of the motion
+        (v - z phi', the hand's) stay within velocity_fraction of every velocity limit.
         """
         out = null_space_acceleration(self._model, self._data, self._tool, q, v, J, J_phi, s,
-                                      self.gains, self.max_self_motion_gain, self._jaug,
-                                      self._rhs, self._zeros)
+                                      self.gains, self.safety, self._jaug, self._rhs,
+                                      self._zeros)
         if out is None:
             return None
-        a_des, zabs = out
-        self._rate_cap = self.velocity_fraction * float((self._vlim / (zabs + 1e-9)).min())
+        a_des, z = out
+        room = self.velocity_fraction * self._vlim - np.abs(v - z * phi_dot)
+        self._rate_cap = max(float((room / (np.abs(z) + 1e-9)).min()), 0.0)
         return a_des

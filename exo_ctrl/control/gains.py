@@ -23,8 +23,9 @@ class ControllerGains:
         joint_damping: K_d of ``law="joint_pd"`` [1/s].
         soft_stop_margin: Distance from a joint limit where the soft stop begins [rad].
         soft_stop_stiffness: Soft-stop spring [1/s^2]: joint i inside the margin by depth d
-            gets M_ii * soft_stop_stiffness * d away from the limit.
-        soft_stop_damping: Soft-stop damping [1/s] at the limit: -M_ii * soft_stop_damping
+            gets the joint acceleration soft_stop_stiffness * d away from the limit (applied
+            through M(q); :func:`exo_ctrl.control.safety.soft_stop_acceleration`).
+        soft_stop_damping: Soft-stop damping [1/s] at the limit: -soft_stop_damping
             * (d / margin) * v_i while the joint moves toward the limit (zero at the edge of
             the margin, so the torque stays continuous).
         friction_gain: Fraction of the modelled friction to compensate, in [0, 1].

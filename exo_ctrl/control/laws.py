@@ -3,7 +3,8 @@
 ``null_space`` (the default): the self-motion. With the 6x7 hand Jacobian J and the
 swivel gradient J_phi = d phi / d q, the square augmented Jacobian [J; J_phi] maps joint
 rates to (hand twist, swivel rate); its inverse gives the self-motion direction z
-(J z = 0, J_phi z = 1) and a right inverse J# of J, and a_des = z s + J# (-dJ/dt v).
+(J z = 0, J_phi z = 1) and a right inverse J# of J, and a_des = w z s + J# (-dJ/dt v)
+(w fades the swivel gain out near self-motion singularities).
 M z s lies in the dynamically consistent null space of the hand, so it produces no force
 at the hand. ``joint_pd``: a joint-space PD toward the IK configuration,
 a_des = K_p (q_ik - q) - K_d v.
@@ -19,6 +20,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dgesv as _dgesv
 
 from exo_ctrl.control.gains import ControllerGains
+from exo_ctrl.control.safety import SafetyLimits
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -37,10 +39,16 @@ def joint_pd_acceleration(q: FloatArray, v: FloatArray, q_des: FloatArray | None
 
 def null_space_acceleration(model: pin.Model, data: pin.Data, tool: int, q: FloatArray,
                             v: FloatArray, J: FloatArray, J_phi: FloatArray, s: float,
-                            gains: ControllerGains, max_self_motion_gain: float,
+                            gains: ControllerGains, limits: SafetyLimits,
                             jaug: FloatArray, rhs: FloatArray, zeros: FloatArray
                             ) -> tuple[FloatArray, FloatArray] | None:
-    """a_des = z s + J# (-dJ/dt v) from the augmented Jacobian [J; J_phi], or None.
+    """a_des = w z s + J# (-dJ/dt v) from the augmented Jacobian [J; J_phi], or None.
+
+    Near a self-motion singularity the joint rates per unit swivel rate |z| grow without
+    bound; the swivel gain w fades linearly from 1 at max|z_i| =
+    ``limits.self_motion_gain_onset`` to 0 at ``limits.max_self_motion_gain``, and the
+    drift term is scaled down to at most ``limits.drift_limit`` per joint, so that the
+    law does not itself drive a joint to over-speed there.
 
     Args:
         model, data: The arm's Pinocchio model and the caller's work buffer.
@@ -50,25 +58,37 @@ def null_space_acceleration(model: pin.Model, data: pin.Data, tool: int, q: Floa
         J_phi: Swivel gradient d phi / d q [rad/rad], (7,).
         s: Desired swivel acceleration [rad/s^2] (limited to gains.max_swivel_acceleration).
         gains: The gains (max_swivel_acceleration, drift_compensation).
-        max_self_motion_gain: Largest |z| = |dq/dphi| before the pose counts as singular.
+        limits: The safety limits (self-motion gain fade, drift limit).
         jaug: Work buffer (7, 7).  rhs: Work buffer (7, 2), Fortran order, rhs[6, 1] = 1.
         zeros: Zero vector (7,).
 
     Returns:
-        (a_des [rad/s^2] (7,), |z| (7,)), or None where the self-motion is ill-conditioned:
-        |z| above ``max_self_motion_gain`` or [J; J_phi] singular.
+        (a_des [rad/s^2] (7,), z = dq/dphi (7,)), or None where the self-motion is
+        ill-conditioned: max|z_i| above ``limits.max_self_motion_gain`` or [J; J_phi]
+        singular.
     """
     jaug[:6] = J
     jaug[6] = J_phi
     lim = gains.max_swivel_acceleration
-    rhs[6, 0] = min(max(s, -lim), lim)  # columns: the desired (hand, swivel) acceleration, e_7
+    s_lim = min(max(s, -lim), lim)
+    rhs[6, 0] = 0.0  # columns: the drift-cancelling (hand, swivel) acceleration, and e_7
     if gains.drift_compensation:
         pin.forwardKinematics(model, data, q, v, zeros)
         acc = pin.getFrameClassicalAcceleration(model, data, tool, _LWA)
         np.negative(acc.vector, out=rhs[:6, 0])
+    else:
+        rhs[:6, 0] = 0.0
     _lu, _piv, sol, info = _dgesv(jaug, rhs)
-    if info != 0:
+    if info != 0 or not math.isfinite(float(sol.sum())):
         return None
-    if not math.isfinite(float(sol.sum())) or np.abs(sol[:, 1]).max() > max_self_motion_gain:
+    z = sol[:, 1]
+    zmax = float(np.abs(z).max())
+    top, onset = limits.max_self_motion_gain, limits.self_motion_gain_onset
+    if zmax > top:
         return None
-    return sol[:, 0], np.abs(sol[:, 1])
+    w = 1.0 if zmax <= onset else (top - zmax) / (top - onset)
+    drift = sol[:, 0]
+    dmax = float(np.abs(drift).max())
+    if dmax > limits.drift_limit:
+        drift = drift * (limits.drift_limit / dmax)
+    return drift + (w * s_lim) * z, z.copy()

@@ -22,18 +22,20 @@ class ControlFlag(enum.IntFlag):
     TARGET_INVALID = 16  #: the swivel source raised or returned a non-finite value
     TARGET_INFEASIBLE = 32  #: the IK found the hand unreachable or no solution within limits
     SINGULAR = 64  #: the self-motion is ill-defined here (arm stretched, singular wrist)
-    HOLDING = 128  #: the torque is the held last safe command fading to gravity compensation
+    HOLDING = 128  #: the safe state: gravity compensation, damping and soft stops (a fault)
     SATURATED = 256  #: at least one torque was clipped to its effort limit
     SOFT_STOP = 512  #: a joint is inside the soft-stop margin of a limit
     RATE_LIMITED = 1024  #: the swivel command moved at its rate limit
     CLAMPED = 2048  #: the target swivel was clamped into the feasible interval
     RECOVERED = 4096  #: first valid step after a fault
+    OVER_SPEED = 8192  #: a joint beyond its over-speed trip: controlled stop until at rest
+    SPEED_LIMITED = 16384  #: a joint above the speed-damping onset was braked
 
 
 #: The fault bits: the input or target could not be used.
 FAULTS = (ControlFlag.INPUT_NONFINITE | ControlFlag.INPUT_JUMP | ControlFlag.INPUT_OUT_OF_RANGE
           | ControlFlag.TIME_INVALID | ControlFlag.TARGET_INVALID
-          | ControlFlag.TARGET_INFEASIBLE)
+          | ControlFlag.TARGET_INFEASIBLE | ControlFlag.OVER_SPEED)
 INPUT_FAULTS = (ControlFlag.INPUT_NONFINITE | ControlFlag.INPUT_JUMP
                 | ControlFlag.INPUT_OUT_OF_RANGE | ControlFlag.TIME_INVALID)
 #: The same bits as plain ints, for the 1 kHz path (IntFlag arithmetic costs about 1 us per
@@ -51,6 +53,8 @@ CLAMPED = int(ControlFlag.CLAMPED)
 RATE_LIMITED = int(ControlFlag.RATE_LIMITED)
 SINGULAR = int(ControlFlag.SINGULAR)
 SOFT_STOP = int(ControlFlag.SOFT_STOP)
+OVER_SPEED = int(ControlFlag.OVER_SPEED)
+SPEED_LIMITED = int(ControlFlag.SPEED_LIMITED)
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,7 +63,7 @@ class ControlStatus:
 
     Attributes:
         flags: :class:`ControlFlag` bits.
-        phi: Measured swivel angle [rad] (the last valid one during an input fault).
+        phi: Measured swivel angle [rad] (the last valid one during a hold).
         phi_target: Target swivel in use [rad]: the source's, after clamping; during a target
             fault the held last valid one; nan when there is none (released, input fault).
         phi_command: Rate-limited swivel command the torque law used [rad].
