@@ -26,6 +26,7 @@ from exo_ctrl.control import (
     Measurement,
     ReferenceSwivel,
     RobotInterface,
+    SafetyLimits,
     SwivelContext,
     SwivelController,
     SwivelSource,
@@ -125,6 +126,7 @@ from exo_ctrl.mocap.score import score_center
 from exo_ctrl.mocap.ue_adl import load_participant_arm
 from exo_ctrl.screenshot import find_chromium, screenshot_page
 from exo_ctrl.simulation import (
+    EndStops,
     FixedPose,
     MinimumJerkPose,
     SimulationResult,
@@ -153,6 +155,7 @@ __all__ = [
     "ControllerGains",
     "DataFormatError",
     "ElbowCircle",
+    "EndStops",
     "Ellipsoid",
     "EstimatorSwivel",
     "ExoCtrlError",
@@ -190,6 +193,7 @@ __all__ = [
     "ReferenceSwivel",
     "RobotInterface",
     "SimulationResult",
+    "SafetyLimits",
     "Simulator",
     "SolverError",
     "SwivelContext",

@@ -5,10 +5,10 @@ Measured joints come in through the hardware boundary (:mod:`.hardware`: a
 target comes from a source (:mod:`.sources`), is clamped into the feasible arcs and
 optionally solved by the IK (:mod:`.ik_hooks`) and shaped into a smooth command
 (:mod:`.command`); the swivel angle's gradient (:mod:`.swivel_gradient`) feeds the torque
-law (:mod:`.laws`); the safety layer (:mod:`.safety`) checks the input, holds and fades
-on faults, adds soft stops and saturates; :mod:`.status` reports what happened;
-:mod:`.controller` ties them together in :class:`SwivelController`, with its
-:class:`ControllerGains` (:mod:`.gains`).
+law (:mod:`.laws`); the safety layer (:mod:`.safety`) checks the input, brakes to the
+safe state on faults and over-speed, adds the speed brake and soft stops and saturates;
+:mod:`.status` reports what happened; :mod:`.controller` ties them together in
+:class:`SwivelController`, with its :class:`ControllerGains` (:mod:`.gains`).
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from exo_ctrl.control.ik_hooks import (
     default_ik,
 )
 from exo_ctrl.control.laws import LAWS, joint_pd_acceleration, null_space_acceleration
+from exo_ctrl.control.safety import SafetyLimits
 from exo_ctrl.control.sources import (
     EstimatorSwivel,
     FixedSwivel,
@@ -58,6 +59,7 @@ __all__ = [
     "MeasurementController",
     "ReferenceSwivel",
     "RobotInterface",
+    "SafetyLimits",
     "SwivelContext",
     "SwivelController",
     "SwivelSource",

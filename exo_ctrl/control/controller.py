@@ -62,7 +62,8 @@ velocity limit, or a jump: q away from where the measured velocities put it by m
 than ``jump_margin`` times the velocity limit times the time since the last valid
 sample, so that a persistent offset is accepted once that much time has passed), it
 enters the safe state: gravity compensation of the measured pose when q is
-trustworthy (else of the last valid one), the joint damping ``stop_damping`` on the
+trustworthy (else of the last trustworthy one, moved on by the measured velocity when
+that is plausible), the joint damping ``stop_damping`` on the
 measured velocity (differenced from the trustworthy positions when v is not
 plausible) and soft stops, plus the active part of the last command fading with time
 constant ``fade_time``; HOLDING and the fault bits are set. A genuine over-speed (a
@@ -381,7 +382,8 @@ class SwivelController:
         Args:
             flags: The fault bits of this step.
             q: The measured q when trustworthy (finite, in range, no jump), else None: the
-                last valid q is used instead.
+                last trustworthy q is used instead, moved on by the measured velocity when
+                that is plausible (dead reckoning).
             v: The measured v when plausible (finite, within ``velocity_margin`` times the
                 velocity limits), else None: the velocity is then differenced from the
                 trustworthy positions, or taken as zero when there are none (no damping
@@ -393,9 +395,13 @@ class SwivelController:
             if v is None and self._q_seen is not None:
                 v = (q - self._q_seen) / ((self._seen_age + 1) * self.dt)
             self._q_seen, self._seen_age = q, 0
+            qh = q
         else:
             self._seen_age += 1
-        qh = q if q is not None else self._q_valid
+            qh = self._q_seen
+            if qh is not None and v is not None:  # dead reckoning on the trusted velocity
+                qh = np.clip(qh + v * self.dt, self._lo_tol, self._hi_tol)
+                self._q_seen, self._seen_age = qh, 0
         if qh is None:  # nothing trustworthy yet: no pose to compensate, no torque at all
             tau = np.zeros(7)
         else:
