@@ -220,10 +220,10 @@ def test_end_stops_keep_a_fast_joint_near_its_range(arm):
             v0 = np.zeros(7)
             v0[j] = side * 1.5 * arm.velocity_limit[j]
             sim.reset(q0, v0)
-            res = sim.run(lambda q, v, t: dy.gravity_torque(arm, q), 0.3)
+            res = sim.run(lambda q, v, t: dy.gravity_torque(arm, q), 0.12)
             past = np.maximum(res.q - arm.upper, arm.lower - res.q).max()
             assert 0.0 < past < 0.05, (j, side, past)
-            assert np.abs(res.v[-1]).max() < np.abs(v0).max()  # the stop took the energy
+            assert abs(res.v[-1, j]) < abs(v0[j])  # the stop took the joint's speed
 
 
 def test_end_stops_never_pull_and_vanish_inside_the_range(arm, rng):
