@@ -41,6 +41,7 @@ from exo_ctrl.control.sources import (
 )
 from exo_ctrl.control.status import FAULTS, INPUT_FAULTS, ControlFlag, ControlStatus
 from exo_ctrl.control.swivel_gradient import swivel_gradient
+from exo_ctrl.control.transparency import ForceFeedbackGains, InteractionController
 
 __all__ = [
     "FAULTS",
@@ -52,8 +53,10 @@ __all__ = [
     "ControllerGains",
     "EstimatorSwivel",
     "FeasibleSwivelClamp",
+    "ForceFeedbackGains",
     "FixedSwivel",
     "IKFunction",
+    "InteractionController",
     "Measurement",
     "MeasurementController",
     "ReferenceSwivel",
