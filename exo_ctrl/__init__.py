@@ -60,6 +60,7 @@ from exo_ctrl.estimation.reference import (
     reference_swivel_scalar,
 )
 from exo_ctrl.exceptions import (
+    BodyFrameMissing,
     DataFormatError,
     ExoCtrlError,
     FrameNotFound,
@@ -170,6 +171,7 @@ __all__ = [
     "JointCenters",
     "JointLimitError",
     "JointNotFound",
+    "BodyFrameMissing",
     "MarkerMissing",
     "MarkerSet",
     "Measurement",
