@@ -15,6 +15,7 @@ from exo_ctrl.interaction.anthropometry import (
     PersonArm,
     SegmentParameters,
     person_arm,
+    read_anthropometry,
 )
 from exo_ctrl.interaction.coupled import CoupledResult, StrappedSimulator
 from exo_ctrl.interaction.motion import PersonMotion
@@ -36,4 +37,5 @@ __all__ = [
     "StrapParameters",
     "limb_straps",
     "person_arm",
+    "read_anthropometry",
 ]

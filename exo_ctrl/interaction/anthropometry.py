@@ -162,3 +162,33 @@ def person_arm(arm: Arm, anthropometry: Anthropometry) -> PersonArm:
         model.inertias[j] = _segment_inertia(mass, length, p, start_j, axis_j)
         masses.append(mass)
     return PersonArm(arm, model, anthropometry, (masses[0], masses[1], masses[2]))
+
+
+def read_anthropometry(path: str, participant: str) -> Anthropometry:
+    """Body mass, height and sex of ``participant`` from a participants.csv sheet.
+
+    The sheet has columns ``participant``, ``sex`` (M/F), ``height_m``, ``weight_kg``
+    (the UE-ADL ``participants.csv``).
+
+    Raises:
+        DataFormatError: The file, the participant or a column is missing or malformed.
+    """
+    import csv
+    from pathlib import Path
+
+    from exo_ctrl.exceptions import DataFormatError
+
+    p = Path(path)
+    if not p.is_file():
+        raise DataFormatError(f"participant sheet not found: {p}", file=str(p))
+    with p.open(newline="", encoding="utf-8-sig") as fh:
+        for row in csv.DictReader(fh):
+            if row.get("participant") != participant:
+                continue
+            try:
+                sex = {"M": "male", "F": "female"}[row["sex"].strip().upper()]
+                return Anthropometry(float(row["weight_kg"]), float(row["height_m"]), sex)
+            except (KeyError, ValueError) as err:
+                raise DataFormatError(f"{p}: bad row for {participant}: {err}",
+                                      file=str(p)) from err
+    raise DataFormatError(f"{participant} is not in {p}", file=str(p))

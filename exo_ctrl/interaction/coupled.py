@@ -101,7 +101,8 @@ class StrappedSimulator:
         motion: The person's motion (its dt is the control period).
         straps: One :class:`Strap` per cuff, in the order of ``motion.cuff_frames``.
         plant: How the plant differs from the controller's model.
-        q0, v0: Initial exoskeleton state; default the person's at t = 0.
+        q0, v0: Initial exoskeleton state; default: sitting on the person at t = 0
+            (:meth:`PersonMotion.aligned_start`) with the person's joint rates.
 
     Raises:
         InvalidInputError: Straps that do not match the motion's cuff frames.
@@ -131,7 +132,7 @@ class StrappedSimulator:
         self._rng = np.random.default_rng(plant.seed)
         C = len(frames)
         self._nacc = _NACC_FIXED + 2 * C
-        q = motion.q[0] if q0 is None else q0
+        q = motion.aligned_start(arm) if q0 is None else q0
         v = motion.v[0] if v0 is None else v0
         qs, bq = _validate.joint_vectors(q, 7)
         vs, bv = _validate.joint_vectors(v, 7, "v")

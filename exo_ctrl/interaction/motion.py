@@ -36,7 +36,10 @@ class PersonMotion:
         q, v, a: Joint angles [rad], rates, accelerations of the person's arm, (K, 7).
         d, d_dot, d_ddot: Shoulder centre displacement from its mean [m], world, and its
             derivatives, (K, 3).
-        swivel: The person's swivel angle [rad], (K,) (unwrapped).
+        swivel: The person's swivel angle [rad], (K,) (unwrapped), about their own shoulder.
+        swivel_at_base: The swivel of the person's elbow and wrist centres seen from the
+            exoskeleton's (fixed) shoulder centre [rad], (K,): where the robot's elbow must
+            be to sit on the person's (equal to ``swivel`` when d = 0).
         cuff_frames: Names of the cuff frames, (C,).
         R_cuff, p_cuff: The person's cuff frames in the world, (K, C, 3, 3), (K, C, 3).
         v_cuff, w_cuff: Their origins' velocities and angular velocities, world, (K, C, 3).
@@ -50,6 +53,7 @@ class PersonMotion:
     d_dot: FloatArray
     d_ddot: FloatArray
     swivel: FloatArray
+    swivel_at_base: FloatArray
     cuff_frames: tuple[str, ...]
     R_cuff: FloatArray
     p_cuff: FloatArray
@@ -65,6 +69,36 @@ class PersonMotion:
     def periods(self) -> int:
         """Whole control periods in the motion."""
         return (self.q.shape[0] - 1) // 2
+
+    def truncated(self, duration: float) -> PersonMotion:
+        """The first ``duration`` seconds (whole periods) of the motion."""
+        K = min(2 * int(round(duration / self.dt)) + 1, self.q.shape[0])
+        return PersonMotion(self.dt, *(getattr(self, n)[:K] for n in (
+            "q", "v", "a", "d", "d_dot", "d_ddot", "swivel", "swivel_at_base")),
+            self.cuff_frames, self.R_cuff[:K], self.p_cuff[:K], self.v_cuff[:K],
+            self.w_cuff[:K])
+
+    def aligned_start(self, arm: object) -> FloatArray:
+        """The exoskeleton configuration that sits on the person at t = 0 [rad], (7,).
+
+        The closed-form IK of ``arm`` at the person's hand pose (shifted by d) and
+        :attr:`swivel_at_base`, nearest to the person's q; the person's q where the hand is
+        not a cuff or the IK fails.
+        """
+        from exo_ctrl.exceptions import ExoCtrlError
+        from exo_ctrl.ik.closed_form import solve_ik
+
+        name = arm.model.frames[arm.tool_frame_id].name  # type: ignore[attr-defined]
+        if name not in self.cuff_frames:
+            return self.q[0].copy()
+        c = self.cuff_frames.index(name)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = self.R_cuff[0, c], self.p_cuff[0, c]
+        try:
+            return np.asarray(solve_ik(arm, T, float(self.swivel_at_base[0]), q_ref=self.q[0],
+                                       respect_limits=False).q, dtype=np.float64)
+        except ExoCtrlError:
+            return self.q[0].copy()
 
     def index(self, t: float) -> int:
         """Grid index of time ``t`` [s] (nearest half period, clipped into the motion)."""
@@ -146,14 +180,19 @@ class PersonMotion:
                 tw = pin.getFrameVelocity(model, data, f, _LWA)
                 Vc[k, c] = tw.linear + Dd[k]
                 Wc[k, c] = tw.angular
-        if sw is None:
-            from exo_ctrl.swivel import swivel_angle
+        from exo_ctrl.kinematics import joint_centers
+        from exo_ctrl.swivel import swivel_angle, swivel_from_points
 
+        if sw is None:
             SW = np.unwrap(np.asarray(swivel_angle(person.arm, Q), dtype=np.float64))
         else:
             SW = CubicSpline(ts, sw)(grid)
-        out = cls(float(dt), Q, V, A, D, Dd, Ddd, SW, tuple(cuff_frames), R, P, Vc, Wc)
-        for name in ("q", "v", "a", "d", "d_dot", "d_ddot", "swivel", "R_cuff", "p_cuff",
-                     "v_cuff", "w_cuff"):
+        c = joint_centers(person.arm, Q)
+        S0 = np.repeat(np.asarray(person.arm.p_world_shoulder)[None], K, axis=0)
+        SB = np.unwrap(np.asarray(swivel_from_points(S0, c.elbow + D, c.wrist + D,
+                                                     person.arm.down), dtype=np.float64))
+        out = cls(float(dt), Q, V, A, D, Dd, Ddd, SW, SB, tuple(cuff_frames), R, P, Vc, Wc)
+        for name in ("q", "v", "a", "d", "d_dot", "d_ddot", "swivel", "swivel_at_base",
+                     "R_cuff", "p_cuff", "v_cuff", "w_cuff"):
             getattr(out, name).setflags(write=False)
         return out
