@@ -37,6 +37,7 @@ from exo_ctrl.interaction import (  # noqa: E402
 from exo_ctrl.interaction.study import (  # noqa: E402
     PAPER_TABLE3,
     StudySettings,
+    exo_for_person,
     measured_swivel_source,
     reduction_pct,
     simulate_trial,
@@ -264,6 +265,11 @@ def _main(argv: list[str] | None) -> int:
 
             m = replace(m, motion=m.motion.truncated(args.max_duration_s))
         motions.append(m)
+    exo, widened = exo_for_person(arm, [m.motion for m in motions])
+    if widened:
+        print("exoskeleton range widened to the person's motion: " + ", ".join(
+            f"{k} [{math.degrees(a):.0f}, {math.degrees(b):.0f}] deg"
+            for k, (a, b) in widened.items()), file=sys.stderr)
     settings = StudySettings(force=ForceFeedbackGains(args.force_gain),
                              gains=ControllerGains(), realistic_plant=not args.ideal_plant)
     traces: dict[str, dict[str, Any]] = {}
@@ -273,7 +279,7 @@ def _main(argv: list[str] | None) -> int:
             if first is not None:
                 traces[first.label] = {}
     t0 = time.perf_counter()
-    outcomes = _run_conditions(arm, person, motions, sources, laws, settings, "conditions",
+    outcomes = _run_conditions(exo, person, motions, sources, laws, settings, "conditions",
                                traces if args.plots is not None else None)
     wall = time.perf_counter() - t0
     summary = summarize(outcomes, tasks)
@@ -300,7 +306,7 @@ def _main(argv: list[str] | None) -> int:
         for s in others:
             st = StudySettings(strap=StrapParameters().scaled(s), force=settings.force,
                                gains=settings.gains, realistic_plant=settings.realistic_plant)
-            oc = _run_conditions(arm, person, sweep_motions, sources, [head], st,
+            oc = _run_conditions(exo, person, sweep_motions, sources, [head], st,
                                  f"stiffness x{s:g}", None)
             sm = summarize(oc, tasks)
             sweep[f"{s:g}"] = {"energy_J": {k: v["energy_J"] for k, v in sm.items()},
@@ -348,6 +354,7 @@ def _main(argv: list[str] | None) -> int:
                 "plant": (PlantParameters.ideal(arm) if args.ideal_plant
                           else PlantParameters.realistic(arm)).to_dict(),
                 "shoulder_motion": not args.no_shoulder_motion,
+                "exo_range_widened_rad": widened,
                 "estimators": notes, "laws": laws,
             },
         }

@@ -8,7 +8,12 @@ frame, low-passed): the motors add k_f times what the person pushes, so the pers
 moves the robot's uncompensated inertia and friction with 1 / (1 + k_f) of the effort.
 With a support controller (a :class:`~exo_ctrl.control.controller.SwivelController`,
 whose torque already contains the same compensation) the force feedback is added to
-its torque. The controller sees only :class:`~exo_ctrl.control.hardware.Measurement`.
+its torque. Near full elbow extension the elbow circle shrinks to a point and the swivel
+is undefined (the estimators' scoring excludes those frames too): the support's share
+of the torque (its torque minus the compensation) fades out with the elbow angle, by a
+smoothstep from full weight at ``support_full_elbow`` down to zero at
+``support_min_elbow``. The controller sees only
+:class:`~exo_ctrl.control.hardware.Measurement`.
 """
 
 from __future__ import annotations
@@ -69,6 +74,8 @@ class InteractionController:
             coriolis); the support controller's own gains otherwise.
         friction: The friction model to compensate; default the URDF's.
         dt: Control period [s].
+        support_min_elbow, support_full_elbow: Elbow angles |q_4| [rad] where the support
+            fades out (0 weight) and where it has full weight.
 
     Raises:
         InvalidInputError: A cuff frame not in the model, or a bad dt.
@@ -78,9 +85,17 @@ class InteractionController:
                  support: SwivelController | None = None,
                  gains: ForceFeedbackGains | None = None,
                  controller_gains: ControllerGains | None = None,
-                 friction: FrictionModel | None = None, dt: float = 1e-3) -> None:
+                 friction: FrictionModel | None = None, dt: float = 1e-3,
+                 support_min_elbow: float = math.radians(15.0),
+                 support_full_elbow: float = math.radians(30.0)) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise InvalidInputError(f"dt must be > 0 s, got {dt!r}", name="dt", value=dt)
+        if not (0.0 <= support_min_elbow < support_full_elbow):
+            raise InvalidInputError("need 0 <= support_min_elbow < support_full_elbow [rad], got "
+                                    f"{support_min_elbow!r}, {support_full_elbow!r}",
+                                    name="support_min_elbow", value=support_min_elbow)
+        self.support_min_elbow = float(support_min_elbow)
+        self.support_full_elbow = float(support_full_elbow)
         self.arm = arm
         self.support = support
         self.gains = ForceFeedbackGains() if gains is None else gains
@@ -110,6 +125,13 @@ class InteractionController:
         if self.support is not None:
             self.support.reset()
 
+    def support_weight(self, elbow: float) -> float:
+        """Weight of the support at elbow angle ``elbow`` [rad]: smoothstep, 0 near straight."""
+        x = (abs(elbow) - self.support_min_elbow) / (self.support_full_elbow
+                                                       - self.support_min_elbow)
+        x = min(max(x, 0.0), 1.0)
+        return x * x * (3.0 - 2.0 * x)
+
     def force_feedback(self, q: FloatArray, wrenches: FloatArray) -> FloatArray:
         """tau_ff = k_f sum_i J_i(q)^T W_i [N m] (7,) for wrenches in the cuff frames (C, 6)."""
         model, data = self._model, self._data
@@ -129,19 +151,19 @@ class InteractionController:
         if np.all(np.isfinite(w)):  # a non-finite sample keeps the last filtered wrench
             self._w = w.copy() if self._w is None else self._w + self._alpha * (w - self._w)
         status = None
+        q = m.q
         if self.support is not None:
-            tau, status = self.support.step(m.q, m.v, m.t)
+            tau_s, status = self.support.step(m.q, m.v, m.t)
             if status.flags & ControlFlag.HOLDING:  # unusable input: only the held command
-                return tau, status
-            q = m.q
-        else:
-            q = m.q
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(m.v))):
-                return np.zeros(7), None
-            g = self.controller_gains
-            tau = compensation_torque(self.arm, q, m.v, friction=self.friction,
-                                      friction_gain=g.friction_gain, coriolis=g.coriolis,
-                                      data=self._data)
+                return tau_s, status
+        elif not (np.all(np.isfinite(q)) and np.all(np.isfinite(m.v))):
+            return np.zeros(7), None
+        g = self.controller_gains
+        tau = compensation_torque(self.arm, q, m.v, friction=self.friction,
+                                  friction_gain=g.friction_gain, coriolis=g.coriolis,
+                                  data=self._data)
+        if self.support is not None:
+            tau = tau + self.support_weight(float(q[3])) * (tau_s - tau)
         if self._w is not None and self.gains.force_gain > 0.0:
             tau = tau + self.force_feedback(q, self._w)
         tau, _ = saturate(tau, self._effort, self._effort_list, 0)

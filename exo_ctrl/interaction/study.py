@@ -79,7 +79,8 @@ class TrialOutcome:
             ("-" for transparent).
         energy: E [J].  cuff_energy: Per cuff [J], (3,).  peak_force: Per cuff [N], (3,).
         balance: Relative energy-balance residual.
-        swivel_error_rms: RMS of the exoskeleton's swivel minus the person's [rad].
+        swivel_error_rms: RMS of the exoskeleton's swivel minus the person's [rad], over
+            the frames with the person's elbow bent more than 30 deg (swivel defined).
         person_torque_rms: RMS of the person's joint torques [N m], (7,).
         simulated: Simulated time [s].  wall: Wall time [s].
     """
@@ -96,6 +97,36 @@ class TrialOutcome:
     person_torque_rms: tuple[float, ...]
     simulated: float
     wall: float
+
+
+def exo_for_person(arm: Arm, motions: Sequence[PersonMotion], margin: float = 0.15
+                   ) -> tuple[Arm, dict[str, tuple[float, float]]]:
+    """The exoskeleton with its joint range widened to hold the person's recorded motion.
+
+    The person's joint angles can leave the UL-EXO7's range (e.g. forearm pronation past
+    210 deg): the controller would then flag the input as out of range and hold, and the
+    soft stops and the feasible-swivel clamp would fight the straps. The study is about
+    the interaction inside the range, so each joint's range is widened, where needed, to
+    the recorded extremes plus ``margin`` [rad].
+
+    Returns:
+        (the widened arm, {joint name: (new lower, new upper)} for the joints widened).
+    """
+    import dataclasses
+
+    q = np.concatenate([m.q for m in motions])
+    lo = np.minimum(arm.lower, q.min(axis=0) - margin)
+    hi = np.maximum(arm.upper, q.max(axis=0) + margin)
+    changed = {arm.joint_names[i]: (float(lo[i]), float(hi[i])) for i in range(7)
+               if lo[i] < arm.lower[i] or hi[i] > arm.upper[i]}
+    if not changed:
+        return arm, {}
+    model = arm.model.copy()
+    model.lowerPositionLimit[:] = lo
+    model.upperPositionLimit[:] = hi
+    for a in (lo, hi):
+        a.setflags(write=False)
+    return dataclasses.replace(arm, model=model, lower=lo, upper=hi), changed
 
 
 def measured_swivel_source(motion: PersonMotion) -> SwivelSource:
@@ -186,6 +217,8 @@ def simulate_trial(arm: Arm, person: PersonArm, trial: TrialMotion, condition: s
     phi_exo = np.unwrap(np.asarray(swivel_angle(arm, res.q[:-1]), dtype=np.float64))
     phi_h = motion.swivel_at_base[0:2 * res.t.shape[0]:2]
     err = (phi_exo - phi_h + math.pi) % (2.0 * math.pi) - math.pi
+    bent = np.abs(motion.q[0:2 * res.t.shape[0]:2, 3]) > math.radians(30.0)
+    err = err[bent] if np.any(bent) else np.zeros(1)
     tau_h = person_joint_torques(person, motion, res)
     force = np.linalg.norm(res.cuff_wrench_world[:, :, :3], axis=2).max(axis=0)
     out = TrialOutcome(trial.label, trial.task, condition, "-" if source is None else law,
