@@ -27,6 +27,7 @@ from exo_ctrl.arm import Arm
 from exo_ctrl.control.controller import SwivelController
 from exo_ctrl.control.gains import ControllerGains
 from exo_ctrl.control.hardware import control_loop
+from exo_ctrl.control.safety import SafetyLimits
 from exo_ctrl.control.sources import SwivelSource, SwivelTrajectory
 from exo_ctrl.control.transparency import ForceFeedbackGains, InteractionController
 from exo_ctrl.exceptions import InvalidInputError
@@ -61,6 +62,9 @@ class StudySettings:
         realistic_plant: The plant of :meth:`PlantParameters.realistic` (else the
             controller's own model).
         plant_seed: Seed of the sensor noise.
+        safety: The support controller's safety layer; its everyday joint damping
+            (base_damping) is off by default, as the transparent condition has none: the
+            conditions then differ by the swivel support alone.
     """
 
     strap: StrapParameters = field(default_factory=StrapParameters)
@@ -68,6 +72,7 @@ class StudySettings:
     gains: ControllerGains = field(default_factory=ControllerGains)
     realistic_plant: bool = True
     plant_seed: int = 0
+    safety: SafetyLimits = field(default_factory=lambda: SafetyLimits(base_damping=0.0))
 
 
 @dataclass(frozen=True)
@@ -207,7 +212,8 @@ def simulate_trial(arm: Arm, person: PersonArm, trial: TrialMotion, condition: s
     support = None
     if source is not None:
         support = SwivelController(arm, source, gains=st.gains, law=law,
-                                   ik="auto" if law == "joint_pd" else None, dt=motion.dt)
+                                   ik="auto" if law == "joint_pd" else None, dt=motion.dt,
+                                   safety=st.safety)
     ctl = InteractionController(arm, sim.cuff_frames, support=support, gains=st.force,
                                 controller_gains=st.gains, dt=motion.dt)
     t0 = time.perf_counter()
