@@ -26,7 +26,12 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from exo_ctrl.cli import run_cli  # noqa: E402
-from exo_ctrl.control import ControllerGains, EstimatorSwivel, ForceFeedbackGains  # noqa: E402
+from exo_ctrl.control import (  # noqa: E402
+    ControllerGains,
+    EstimatorSwivel,
+    ForceFeedbackGains,
+    ModelSwivel,
+)
 from exo_ctrl.exceptions import InvalidInputError  # noqa: E402
 from exo_ctrl.interaction import (  # noqa: E402
     PlantParameters,
@@ -70,6 +75,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="trial the paper's estimator is fitted on (default 1, never scored)")
     p.add_argument("--estimator", default="default",
                    help="name for exo_ctrl.load_estimator (the 'default' condition)")
+    p.add_argument("--default-fit", choices=("shipped", "loo"), default="shipped",
+                   help="default condition: the shipped model, or its contender refitted "
+                        "without this participant (leave-one-out)")
+    p.add_argument("--loo-contender", default="gbm+offset",
+                   help="contender refitted for --default-fit loo")
     p.add_argument("--laws", default="null_space,joint_pd",
                    help="support laws, comma-separated (first is the headline)")
     p.add_argument("--stiffness-scales", default="1",
@@ -89,20 +99,45 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _load_default(name: str) -> tuple[Any | None, str]:
-    """exo_ctrl.load_estimator(name), or None and why not."""
+def _load_default(args: argparse.Namespace, arm: Any, anthro: Any) -> tuple[Any | None, str]:
+    """The 'default' condition's estimator, adapted to this person, or None and why not.
+
+    ``--default-fit shipped``: exo_ctrl.load_estimator(NAME) as shipped (fitted on every
+    participant, this one included: said in the note); ``--default-fit loo``: the
+    contender ``--loo-contender`` fitted here on the other participants only. Either is
+    adapted to the person (U, L, height, weight) and, if it calibrates, to the
+    calibration trial's frames.
+    """
     import exo_ctrl
 
     loader = getattr(exo_ctrl, "load_estimator", None)
     if loader is None:
         return None, ("exo_ctrl.load_estimator is not on this branch (issue 12 has not landed): "
                       "the 'default' condition is skipped")
-    est = loader(name)
-    note = f"exo_ctrl.load_estimator({name!r})"
-    meta = getattr(est, "training_participants", None)
-    if meta is not None:
-        note += f", fitted on {list(meta)}"
-    return est, note
+    from exo_ctrl.estimation.dataset import Person, load_swivel_dataset
+
+    person = Person(args.participant, arm.upper_arm_length, arm.forearm_length,
+                    anthro.height, anthro.body_mass)
+    data = Path(args.data)
+    if args.default_fit == "loo":
+        from exo_ctrl.estimation.registry import make_contender
+
+        others = sorted(p.name for p in data.iterdir() if p.is_dir()
+                        and p.name != args.participant and (p / f"{p.name}_static.csv").exists())
+        train = load_swivel_dataset(data, others, "right", progress=True)
+        model = make_contender(args.loo_contender).fit(train)
+        note = (f"{args.loo_contender} fitted here on {others} (leave-one-out: "
+                f"{args.participant} held out)")
+    else:
+        model = loader(args.estimator)
+        note = (f"exo_ctrl.load_estimator({args.estimator!r}) as shipped (fitted on all "
+                f"participants, {args.participant} included)")
+    calib = None
+    if getattr(model, "uses_calibration", False):
+        ds = load_swivel_dataset(data, [args.participant], "right")
+        calib = ds.subset(ds.trial == args.calibration_trial)
+        note += f"; calibrated on trial {args.calibration_trial} ({calib.n} frames)"
+    return model.adapt(person, calib), note
 
 
 def _fit_paper(arm: Any, loaded: list[Any], side: str) -> tuple[Any, str]:
@@ -186,6 +221,16 @@ def _plot(folder: Path, traces: dict[str, dict[str, Any]]) -> list[str]:
     return out
 
 
+def _per_frame_model(est: Any) -> bool:
+    """Whether ``est.predict_one`` takes the benchmark's (p_shoulder, p_wrist, R_hand, ...)."""
+    import inspect
+
+    try:
+        return "R_hand" in inspect.signature(est.predict_one).parameters
+    except (TypeError, ValueError):
+        return False
+
+
 def _run_conditions(arm: Any, person: Any, motions: list[Any], sources: dict[str, Any],
                     laws: list[str], settings: StudySettings, desc: str,
                     traces: dict[str, dict[str, Any]] | None) -> list[Any]:
@@ -204,6 +249,9 @@ def _run_conditions(arm: Any, person: Any, motions: list[Any], sources: dict[str
             src = None
         elif name == "ideal":
             src = measured_swivel_source(m.motion)
+        elif _per_frame_model(sources[name]):
+            src = ModelSwivel(sources[name], tuple(m.p_world_chest.tolist()),
+                              tuple(map(tuple, np.asarray(arm.T_world_tool0)[:3, :3].T)))
         else:
             src = EstimatorSwivel(sources[name], tuple(m.p_world_chest.tolist()))
         o, res = simulate_trial(arm, person, m, name, src, law=law, settings=settings)
@@ -250,7 +298,7 @@ def _main(argv: list[str] | None) -> int:
         sources["paper"], notes["paper"] = _fit_paper(arm, calib, side)
     else:
         notes["paper"] = f"no calibration trial {args.calibration_trial}: skipped"
-    default, notes["default"] = _load_default(args.estimator)
+    default, notes["default"] = _load_default(args, arm, anthro)
     if default is not None:
         sources["default"] = default
     for k, v in notes.items():

@@ -35,6 +35,7 @@ from exo_ctrl.control.safety import SafetyLimits
 from exo_ctrl.control.sources import (
     EstimatorSwivel,
     FixedSwivel,
+    ModelSwivel,
     ReferenceSwivel,
     SwivelContext,
     SwivelSource,
@@ -60,6 +61,7 @@ __all__ = [
     "InteractionController",
     "Measurement",
     "MeasurementController",
+    "ModelSwivel",
     "ReferenceSwivel",
     "RobotInterface",
     "SafetyLimits",

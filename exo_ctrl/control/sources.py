@@ -169,3 +169,47 @@ class EstimatorSwivel:
             tuple(ctx.p_world_shoulder.tolist()), tuple(ctx.p_world_wrist.tolist()),
             self.p_world_chest, float(q[4]), float(q[5]), float(q[6])))
 
+
+
+@dataclass(frozen=True)
+class ModelSwivel:
+    """The swivel of an adapted estimator model with the per-frame interface of the benchmark.
+
+    Works with any model offering ``predict_one(p_shoulder, p_wrist, R_hand, p_chest,
+    theta_wrist) -> phi`` (the estimators' ``SwivelModel``, adapted to the wearer). The
+    hand frame is the exoskeleton's tool frame turned by the constant ``R_tool_hand``;
+    the wrist angles are the exoskeleton's measured joints 5-7.
+
+    Attributes:
+        model: The adapted model.
+        p_world_chest: Chest marker Pch [m], world, (3,) (torso restrained).
+        R_tool_hand: Hand axes in the tool frame, (3, 3) (``R_world_tool0^T`` for an arm
+            whose mocap hand frame is the world axes at the zero pose).
+    """
+
+    model: Any
+    p_world_chest: tuple[float, float, float]
+    R_tool_hand: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
+                                                  (0.0, 0.0, 1.0))
+
+    def __post_init__(self) -> None:
+        if not callable(getattr(self.model, "predict_one", None)):
+            raise InvalidInputError("model must have predict_one(p_shoulder, p_wrist, R_hand, "
+                                    "p_chest, theta_wrist)", name="model", value=self.model)
+        p = np.asarray(self.p_world_chest, dtype=np.float64)
+        R = np.asarray(self.R_tool_hand, dtype=np.float64)
+        if p.shape != (3,) or not np.all(np.isfinite(p)) or R.shape != (3, 3):
+            raise InvalidInputError("p_world_chest must be a finite (3,) point and R_tool_hand "
+                                    "a (3, 3) rotation", name="p_world_chest",
+                                    value=self.p_world_chest)
+        R.setflags(write=False)
+        object.__setattr__(self, "p_world_chest", tuple(p.tolist()))
+        object.__setattr__(self, "_R", R)
+
+    def __call__(self, ctx: SwivelContext) -> float:
+        """The model's phi [rad] for the measured centres, hand frame and wrist joints."""
+        q = ctx.q
+        R_hand = ctx.T_world_tool[:3, :3] @ self._R
+        return float(self.model.predict_one(
+            tuple(ctx.p_world_shoulder.tolist()), tuple(ctx.p_world_wrist.tolist()),
+            R_hand.tolist(), self.p_world_chest, (float(q[4]), float(q[5]), float(q[6]))))
