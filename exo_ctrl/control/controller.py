@@ -81,6 +81,7 @@ After an input fault the controller recovers on the first consistent input.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -470,7 +471,7 @@ class SwivelController:
         flags |= bad
         if flags:
             return self._hold(flags, qa if q_ok else None, va if v_ok else None)
-        assert vl is not None and v_ok  # no flag: finite and plausible
+        vl = cast(list, vl)  # no fault bit: v is finite and plausible
         safety = self.safety
         ratio = speed_ratio(vl, self._vlim_list)
         if self._stopping or ratio > safety.over_speed:
