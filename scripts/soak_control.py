@@ -110,8 +110,11 @@ def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: 
     sim.reset(q0)
     lower, upper, vlim = arm.lower, arm.upper, arm.velocity_limit
     holding, over_speed = int(ControlFlag.HOLDING), int(getattr(ControlFlag, "OVER_SPEED", 0))
-    step_ns = np.empty(steps, dtype=np.int64)
-    cpu_ns = np.empty(steps, dtype=np.int64)
+    # written through now, so that their pages are resident before the first memory sample
+    # (an np.empty array's pages would be touched one by one and look like a leak of
+    # 16 bytes a step)
+    step_ns = np.full(steps, -1, dtype=np.int64)
+    cpu_ns = np.full(steps, -1, dtype=np.int64)
     flag_counts: dict[int, int] = {}
     n_hold = n_stop = hold_runs = 0
     longest_hold = run = 0
