@@ -549,14 +549,14 @@ def test_parallel_subproblem_axes_raise_model_error(arm):
     from dataclasses import replace
 
     from exo_ctrl.exceptions import ModelError
-    from exo_ctrl.ik import _scalar
+    from exo_ctrl.ik import _kernel
     from exo_ctrl.ik.closed_form import ik_constants
 
     c = ik_constants(arm)
     w = np.array(c.w)
     w[1] = w[0]
     with pytest.raises(ModelError):
-        _scalar.build(replace(c, w=w))
+        _kernel.pack(replace(c, w=w))
 
 
 @pytest.fixture(scope="module")

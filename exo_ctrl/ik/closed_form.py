@@ -43,23 +43,22 @@ the regular solutions at the same swivel, so the answer is continuous. Elbow on
 axis 1 (shoulder) or axis 7 on axis 5 (wrist): theta1 (theta5) is undetermined
 and taken from ``q_ref`` (else 0); theta3 (theta7) then completes the rotation.
 
-**Implementation.** Two twins compute the same formulas: a pure-``math`` path on
-floats for :func:`solve_ik` (the control cycle; :mod:`exo_ctrl.ik._scalar`) and
-a numpy path vectorised over the poses in cache-sized chunks for the batch
-functions (:mod:`exo_ctrl.ik._batch`). Both write subproblems 1 and 2 as
-bilinear forms in the arm's fixed vectors (R123 = F F0^T with F the target
-frame [n, Pe direction, normal] and F0 the same frame of the zero-side triangle)
-and Eq. 17 as |d x w_i|^2 / |w_i x w_j|^2 - beta^2, which keeps full precision
-next to the singular sets; :mod:`exo_ctrl.ik.subproblems` is the generic,
-independently tested form the tests compare them with.
+**Implementation.** One compiled kernel (numba, :mod:`exo_ctrl.ik._kernel`)
+computes every branch of a pose, checks the limits and picks the solution;
+:func:`solve_ik` calls it once, the batch functions run it in a parallel loop
+over the poses. It writes subproblems 1 and 2 as bilinear forms in the arm's
+fixed vectors (R123 = F F0^T with F the target frame [n, Pe direction, normal]
+and F0 the same frame of the zero-side triangle) and Eq. 17 as
+|d x w_i|^2 / |w_i x w_j|^2 - beta^2, which keeps full precision next to the
+singular sets; :mod:`exo_ctrl.ik.subproblems` is the generic, independently
+tested form the tests compare it with.
 """
 
 from __future__ import annotations
 
-import enum
 import math
 import weakref
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -73,8 +72,10 @@ from exo_ctrl.exceptions import (
     OrientationUnreachableError,
     UnreachableError,
 )
-from exo_ctrl.ik import _batch, _scalar
-from exo_ctrl.swivel import _fallback_reference
+from exo_ctrl.geometry import fallback_reference, wrap_angle
+from exo_ctrl.ik import _kernel
+from exo_ctrl.ik.status import IKFlag as IKFlag  # re-exported: the flags of IKSolution
+from exo_ctrl.ik.status import IKStatus as IKStatus  # re-exported: the batch statuses
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -96,35 +97,17 @@ BRANCH_SIGNS = np.array([[1 - 2 * (b >> 2 & 1), 1 - 2 * (b >> 1 & 1), 1 - 2 * (b
 BRANCH_SIGNS.setflags(write=False)
 
 #: Wrist-centre distance tolerance [m] beyond the reach interval still solved (clamped).
-REACH_TOLERANCE = _scalar._REACH_TOL
+REACH_TOLERANCE = _kernel.REACH_TOL
 #: Joint-limit tolerance [rad]: values this close outside a limit are clipped onto it.
-LIMIT_TOLERANCE = 1e-12
+LIMIT_TOLERANCE = _kernel.LIMIT_TOL
 
 
-class IKStatus(enum.IntEnum):
-    """Outcome of one IK row."""
-
-    OK = 0
-    UNREACHABLE = 1  #: wrist centre out of reach, or no branch reproduces the orientation
-    LIMITS = 2  #: solutions exist but none respects the joint limits
-
-
-class IKFlag(enum.IntFlag):
-    """Singular or boundary conditions met by a solution (bit flags)."""
-
-    NONE = 0
-    STRETCHED = 1  #: elbow circle of radius 0 (arm straight or folded): frame from the elbow axis
-    ELBOW_FOLD = 2  #: the two elbow branches coincide (wrist at the edge of the reach)
-    SHOULDER_SINGULAR = 4  #: elbow on axis 1 (Pe0 image along w1): theta1 from q_ref / 0
-    SHOULDER_FOLD = 8  #: the two shoulder branches coincide (gamma = 0 in Eq. 14)
-    WRIST_SINGULAR = 16  #: axis 7 along axis 5: theta5 from q_ref / 0
-    WRIST_FOLD = 32  #: the two wrist branches coincide (gamma = 0 in Eq. 14)
-    AXIS_ALONG_DOWN = 64  #: shoulder-wrist axis along the swivel reference (fallback u)
-
-
-@dataclass(frozen=True, eq=False)
 class IKSolution:
     """Every IK branch for one pose and swivel angle, and the one to command.
+
+    Built by :func:`solve_ik` from the compiled kernel's output; everything but ``q``
+    is derived on first access (a control loop that reads only ``q`` does not pay for
+    it). Read-only.
 
     Attributes:
         q: The configuration to command [rad], shape (7,): the solution nearest to
@@ -143,56 +126,83 @@ class IKSolution:
         p_world_elbow: Elbow centre Pe(phi) of Eq. 6 [m], shape (3,).
     """
 
-    q: FloatArray
-    branches: tuple[str, ...]
-    index: int
-    all_branches: tuple[str, ...]
-    within_limits: tuple[bool, ...]
-    flags: tuple[int, ...]
-    distance: float
-    _rows: tuple = field(repr=False)  # rows of all_solutions, as float sequences
-    _selected: tuple[int, ...] = field(repr=False)  # rows of _rows that form solutions
-    _points: tuple = field(repr=False)  # (W, Pe) as float triples
+    def __init__(self, out: FloatArray, best: int, keep: int, near: int,
+                 respect_limits: bool) -> None:
+        # out: the kernel's buffer (exo_ctrl.ik._kernel.solve_one); the masks have bit i
+        # for branch i
+        q = out[7 * best:7 * best + 7]
+        q.flags.writeable = False
+        self.__dict__.update(q=q, _out=out, _best=best, _keep=keep, _near=near,
+                             _sel=near if respect_limits else keep)
 
-    def __post_init__(self) -> None:
-        self.q.setflags(write=False)
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError(f"IKSolution is read-only (cannot set {name!r})")
 
-    @classmethod
-    def _trusted(cls, **fields: object) -> IKSolution:
-        """Build without the dataclass machinery (the scalar hot path); q is read-only."""
-        self = object.__new__(cls)
-        self.__dict__.update(fields)
-        return self
+    def __repr__(self) -> str:
+        return (f"IKSolution(q={np.array2string(self.q, precision=4)}, branches={self.branches},"
+                f" index={self.index}, distance={self.distance:.4f})")
 
-    # The arrays below are built on first access: a control loop that reads only ``q``
-    # does not pay for them (each small numpy array costs about a microsecond).
+    @cached_property
+    def branches(self) -> tuple[str, ...]:
+        """Labels of the rows of ``solutions``."""
+        return _LABELS[self._sel]
+
+    @cached_property
+    def index(self) -> int:
+        """Row of ``q`` in ``solutions``."""
+        return _ROWS[self._sel].index(self._best)
+
+    @cached_property
+    def all_branches(self) -> tuple[str, ...]:
+        """Labels of the rows of ``all_solutions``."""
+        return _LABELS[self._keep]
+
+    @cached_property
+    def within_limits(self) -> tuple[bool, ...]:
+        """Whether each row of ``all_solutions`` is within the joint limits."""
+        return tuple(bool(self._near >> i & 1) for i in _ROWS[self._keep])
+
+    @cached_property
+    def flags(self) -> tuple[int, ...]:
+        """:class:`IKFlag` bits of each row of ``all_solutions``."""
+        f = self._out[_kernel.OUT_FLAGS:_kernel.OUT_PTS]
+        return tuple(int(f[i]) for i in _ROWS[self._keep])
+
+    @cached_property
+    def distance(self) -> float:
+        """Shoulder-wrist distance |W - S| [m]."""
+        return float(self._out[_kernel.OUT_D])
 
     @cached_property
     def all_solutions(self) -> FloatArray:
         """Every distinct real solution [rad], limits ignored, shape (m, 7)."""
-        return _readonly(np.array(self._rows, dtype=np.float64).reshape(-1, 7))
+        return _readonly(self._out[:56].reshape(8, 7)[list(_ROWS[self._keep])])
 
     @cached_property
     def solutions(self) -> FloatArray:
         """The solutions [rad] of ``branches``, shape (k, 7); ``q`` is row ``index``."""
-        if len(self._selected) == len(self._rows):
-            return self.all_solutions
-        return _readonly(self.all_solutions[list(self._selected)])
+        return _readonly(self._out[:56].reshape(8, 7)[list(_ROWS[self._sel])])
 
     @cached_property
     def p_world_wrist(self) -> FloatArray:
         """Wrist centre W in the world [m], shape (3,)."""
-        return _readonly(np.array(self._points[0], dtype=np.float64))
+        return _readonly(self._out[_kernel.OUT_PTS:_kernel.OUT_PTS + 3].copy())
 
     @cached_property
     def p_world_elbow(self) -> FloatArray:
         """Elbow centre Pe(phi) of Eq. 6 in the world [m], shape (3,)."""
-        return _readonly(np.array(self._points[1], dtype=np.float64))
+        return _readonly(self._out[_kernel.OUT_PTS + 3:_kernel.OUT_D].copy())
 
     @property
     def branch(self) -> str:
         """Label of the commanded solution ``q``."""
-        return self.branches[self.index]
+        return BRANCHES[self._best]
+
+
+#: Per bit mask of branches: the branch indices (rows) and their labels.
+_ROWS: tuple[tuple[int, ...], ...] = tuple(tuple(i for i in range(8) if m >> i & 1)
+                                           for m in range(256))
+_LABELS: tuple[tuple[str, ...], ...] = tuple(tuple(BRANCHES[i] for i in r) for r in _ROWS)
 
 
 def _readonly(a: FloatArray) -> FloatArray:
@@ -238,31 +248,25 @@ class IKConstants:
     mid: FloatArray
     joint_names: tuple[str, ...]
     natural_index: int = 0  # branch of the mid-range configuration (see natural_branch)
-    scalar_limits: tuple = field(default=(), repr=False)  # (lower, upper, lower - tol, upper + tol)
+    #: The same constants as the compiled kernel's record (exo_ctrl.ik._kernel.ARM_DTYPE).
+    record: np.ndarray | None = None
 
 
 _CACHE: weakref.WeakKeyDictionary[Arm, IKConstants] = weakref.WeakKeyDictionary()
-_FLAT: weakref.WeakKeyDictionary[IKConstants, tuple] = weakref.WeakKeyDictionary()
-
-
-def _scalar_constants_of(c: IKConstants) -> tuple:
-    """The flat float constants of the pure-math and batch paths (cached per constants)."""
-    k = _FLAT.get(c)
-    if k is None:
-        k = _FLAT[c] = _scalar.build(c)
-    return k
 
 
 def ik_constants(arm: Arm) -> IKConstants:
     """The IK constants of ``arm`` (computed on first use, then cached per arm object).
 
     Raises:
-        ModelError: The arm's shoulder-side point Pe0 or wrist point P7 is degenerate.
+        ModelError: The arm's axes defeat the closed form (parallel axes in a subproblem).
     """
     c = _CACHE.get(arm)
     if c is None:
         c = _build_constants(arm)
-        c = _CACHE[arm] = replace(c, natural_index=_natural_index(arm, c))
+        c = replace(c, record=_kernel.pack(c))
+        nat = _natural_index(arm, c)
+        c = _CACHE[arm] = replace(c, natural_index=nat, record=_kernel.pack(c, nat))
     return c
 
 
@@ -272,10 +276,10 @@ def _natural_index(arm: Arm, c: IKConstants) -> int:
     from exo_ctrl.swivel import swivel_angle
 
     q_mid = np.array(arm.neutral())
-    T = forward_kinematics(arm, q_mid)[None]
-    phi = np.atleast_1d(swivel_angle(arm, q_mid))
-    q, valid, *_ = _branches_np(c, T, phi, q_mid[None])
-    err = np.where(valid[0], _wrapped_sq_distance(q[0], q_mid), np.inf)
+    T = np.ascontiguousarray(forward_kinematics(arm, q_mid))
+    phi = float(swivel_angle(arm, q_mid))
+    q, valid, *_ = _kernel.branches_one(c.record, T, phi, q_mid)
+    err = np.where(valid, _wrapped_sq_distance(q, q_mid), np.inf)
     i = int(np.argmin(err))
     return i if err[i] < 1e-12 else BRANCHES.index(PAPER_NATURAL_BRANCH)
 
@@ -318,7 +322,7 @@ def _build_constants(arm: Arm) -> IKConstants:
     R_st = T0[:3, :3].copy()
     p_tool_wrist = R_st.T @ (W0 - T0[:3, 3])
     a = np.array(arm.down)
-    b = _fallback_reference(a)
+    b = np.array(fallback_reference((float(a[0]), float(a[1]), float(a[2]))))
     lower, upper = np.array(arm.lower), np.array(arm.upper)
     mid = 0.5 * (lower + upper)
     consts = IKConstants(
@@ -326,30 +330,11 @@ def _build_constants(arm: Arm) -> IKConstants:
         sin_alpha0=math.sin(alpha0), alpha0=alpha0, D2_min=D2_min, D2_max=D2_max,
         reach=(math.sqrt(D2_min), math.sqrt(D2_max)), p_sh=p_sh, p_wr=w[6].copy(), R_st=R_st,
         p_tool_wrist=p_tool_wrist, a=a, b=b, lower=lower, upper=upper, mid=mid,
-        joint_names=tuple(arm.joint_names),
-        scalar_limits=(tuple(float(x) for x in lower), tuple(float(x) for x in upper),
-                       tuple(float(x) - LIMIT_TOLERANCE for x in lower),
-                       tuple(float(x) + LIMIT_TOLERANCE for x in upper)))
+        joint_names=tuple(arm.joint_names))
     for name in ("S", "w", "E0", "W0", "y", "z", "p_sh", "p_wr", "R_st", "p_tool_wrist", "a",
                  "b", "lower", "upper", "mid"):
         getattr(consts, name).setflags(write=False)
     return consts
-
-
-# --- batch core -------------------------------------------------------------
-
-
-def _branches_np(c: IKConstants, T: FloatArray, phi: FloatArray, q_def: FloatArray
-                 ) -> tuple[FloatArray, BoolArray, IntArray, FloatArray, BoolArray, FloatArray,
-                            FloatArray]:
-    """Every branch for validated inputs T (N, 4, 4), phi (N,), q_def (N, 7).
-
-    Returns q (N, 8, 7) wrapped, valid (N, 8), flags (N, 8), D (N,), in_reach (N,),
-    W (N, 3), Pe (N, 3).
-    """
-    comp = _batch.branches(_scalar_constants_of(c), T, phi, q_def)
-    q, valid, flags = _batch.assemble(comp)
-    return q, valid, flags, comp.D, comp.in_reach, comp.W, comp.Pe
 
 
 # --- input handling ---------------------------------------------------------
@@ -377,15 +362,14 @@ def _q_ref_rows(q_ref: npt.ArrayLike | None, n: int) -> FloatArray | None:
 
 
 def _wrapped_sq_distance(q: FloatArray, q_ref: FloatArray) -> FloatArray:
-    x = q - q_ref
-    x = x - TWO_PI * np.ceil((x - math.pi) / TWO_PI)
+    x = wrap_angle(q - q_ref)
     return np.einsum("...i,...i->...", x, x)
 
 
 def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike, *,
                             q_ref: npt.ArrayLike | None = None
                             ) -> tuple[FloatArray, BoolArray]:
-    """Every IK branch of many poses, without joint-limit filtering (vectorised numpy).
+    """Every IK branch of many poses, without joint-limit filtering (compiled, parallel).
 
     Branch ``b`` of the second axis is ``BRANCHES[b]`` (index = 4 * shoulder + 2 * elbow
     + wrist, 0 for "+"); each branch is continuous in the swivel angle away from the
@@ -409,32 +393,23 @@ def solve_ik_branches_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.A
         ModelError: The arm's axes defeat the closed form (parallel axes in a subproblem).
     """
     T, phi, qr, c = _solve_rows(arm, T_world_tool, swivel, q_ref)
-    k = _scalar_constants_of(c)
     n = T.shape[0]
     q = np.empty((n, 8, 7))
     valid = np.empty((n, 8), dtype=bool)
-    q_def = _ZEROS7 if qr is None else qr
-    for lo in range(0, n, CHUNK):
-        sl = slice(lo, min(lo + CHUNK, n))
-        comp = _batch.branches(k, T[sl], phi[sl], np.broadcast_to(q_def, (n, 7))[sl],
-                               extras=False)
-        q[sl], valid[sl], _ = _batch.assemble(comp, flags=False)
+    q_def = np.zeros((n, 7)) if qr is None else qr
+    _kernel.branches_batch(c.record, T, phi, q_def, q, valid)
     return q, valid
-
-
-#: Poses per vectorised chunk: large enough to amortise numpy's per-call cost (about 600
-#: calls per chunk), small enough that the temporaries stay in the CPU's L2 cache.
-CHUNK = 8192
-_ZEROS7 = np.zeros(7)
 
 
 def _solve_rows(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
                 q_ref: npt.ArrayLike | None) -> tuple:
+    """Validated contiguous (T (N, 4, 4), phi (N,), q_ref (N, 7) or None, constants)."""
     T = _validate.as_float_array(T_world_tool, "T_world_tool")
     if T.shape == (4, 4):
         T = T[None]
-    if not (T.ndim == 3 and T.shape[1:] == (4, 4) and _batch.poses_ok(T)):
-        # the checks of _validate.poses, vectorised above; it raises the precise error
+    if not (T.ndim == 3 and T.shape[1:] == (4, 4)
+            and _kernel.poses_ok(np.ascontiguousarray(T))):
+        # the checks of _validate.poses, compiled above; it raises the precise error
         T, _batched = _validate.poses(T_world_tool, "T_world_tool")
     n = T.shape[0]
     if n == 1 and np.ndim(swivel) == 1 and np.shape(swivel)[0] > 1:
@@ -442,17 +417,20 @@ def _solve_rows(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
         T = np.broadcast_to(T, (n, 4, 4))
     phi = _swivels(swivel, n)
     qr = _q_ref_rows(q_ref, n)
-    return T, phi, qr, ik_constants(arm)
+    T = np.ascontiguousarray(T)
+    if qr is not None:
+        qr = np.ascontiguousarray(qr)
+    return T, np.ascontiguousarray(phi), qr, ik_constants(arm)
 
 
 def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike, *,
                    q_ref: npt.ArrayLike | None = None, respect_limits: bool = True
                    ) -> tuple[FloatArray, IntArray]:
-    """Closed-form IK of many poses at given swivel angles (vectorised, Eqs 7-23).
+    """Closed-form IK of many poses at given swivel angles (compiled, parallel, Eqs 7-23).
 
-    Row by row the same answer as :func:`solve_ik`: the branch nearest to ``q_ref``
-    (angle-wrapped distance), or without it the natural branch if available, else
-    the available branch nearest to the natural one.
+    Row by row the same answer as :func:`solve_ik` (the same compiled kernel): the branch
+    nearest to ``q_ref`` (angle-wrapped distance), or without it the natural branch if
+    available, else the available branch nearest to the natural one.
 
     Args:
         arm: The arm.
@@ -471,76 +449,36 @@ def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
         ModelError: The arm's axes defeat the closed form (parallel axes in a subproblem).
     """
     T, phi, qr, c = _solve_rows(arm, T_world_tool, swivel, q_ref)
-    k = _scalar_constants_of(c)
     n = T.shape[0]
     out = np.empty((n, 7))
     status = np.empty(n, dtype=np.int64)
-    for lo in range(0, n, CHUNK):
-        sl = slice(lo, min(lo + CHUNK, n))
-        m = sl.stop - sl.start
-        qr_c = None if qr is None else qr[sl]
-        q_def = np.broadcast_to(_ZEROS7, (m, 7)) if qr_c is None else qr_c
-        comp = _batch.branches(k, T[sl], phi[sl], q_def, extras=False)
-        res, found, any_valid = _batch.select(comp, c.lower, c.upper, LIMIT_TOLERANCE,
-                                              respect_limits, qr_c, c.natural_index)
-        out[sl] = np.where(found[:, None], res, q_def)
-        status[sl] = np.where(found, IKStatus.OK, np.where(any_valid, IKStatus.LIMITS,
-                                                           IKStatus.UNREACHABLE))
+    has_ref = qr is not None
+    _kernel.solve_batch(c.record, T, phi, qr if has_ref else np.zeros((n, 7)),
+                        int(has_ref) | int(bool(respect_limits)) << 1, out, status)
     return out, status
 
 
 _INF = math.inf
+_NO_REF = np.zeros(7)
+_SOLVE_ONE = _kernel.solve_one
+_LAST: list = [None, None]  # [weakref to the last arm, its IKConstants]
 
 
-def _fast_pose(T_world_tool: object) -> list | None:
-    """T as nested float lists if it is a finite rigid (4, 4) float64 array, else None.
-
-    The checks of ``_validate.poses`` on floats: every comparison is written so that a
-    NaN or an infinity fails it (a non-finite rotation entry makes its column's norm
-    non-finite), so one pass checks finiteness, orthonormality and the last row.
-    """
-    if (type(T_world_tool) is not np.ndarray or T_world_tool.shape != (4, 4)
-            or T_world_tool.dtype.char != "d"):
-        return None
-    rows = T_world_tool.tolist()
-    r0, r1, r2, r3 = rows
-    a0, b0, c0, t0 = r0
-    a1, b1, c1, t1 = r1
-    a2, b2, c2, t2 = r2
-    tol = 1e-6
-    if (abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) <= tol
-            and abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) <= tol
-            and abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0) <= tol
-            and abs(a0 * b0 + a1 * b1 + a2 * b2) <= tol and abs(a0 * c0 + a1 * c1 + a2 * c2) <= tol
-            and abs(b0 * c0 + b1 * c1 + b2 * c2) <= tol
-            and ((a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1
-                 + (a0 * b1 - a1 * b0) * c2) >= 0.0
-            and -_INF < t0 < _INF and -_INF < t1 < _INF and -_INF < t2 < _INF
-            and abs(r3[0]) <= tol and abs(r3[1]) <= tol and abs(r3[2]) <= tol
-            and abs(r3[3] - 1.0) <= tol):
-        return rows
-    return None
-
-
-_LAST: list = [None, None]  # [weakref to the last arm, its (IKConstants, flat constants)]
-
-
-def _scalar_constants(arm: Arm) -> tuple[IKConstants, tuple]:
+def _constants_fast(arm: Arm) -> IKConstants:
     last = _LAST[0]
     if last is not None and last() is arm:
         return _LAST[1]
     c = ik_constants(arm)
-    ck = (c, _scalar_constants_of(c))
-    _LAST[0], _LAST[1] = weakref.ref(arm), ck
-    return ck
+    _LAST[0], _LAST[1] = weakref.ref(arm), c
+    return c
 
 
 def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
              q_ref: npt.ArrayLike | None = None, respect_limits: bool = True) -> IKSolution:
     """Closed-form IK for one tool pose and swivel angle, every branch (Eqs 7-23).
 
-    Runs on Python floats (no numpy in the solve), for use every control cycle; the
-    answers equal :func:`solve_ik_batch`'s row by row (to rounding).
+    One call of the compiled kernel (the same as :func:`solve_ik_batch`'s per pose), for
+    use every control cycle.
 
     Args:
         arm: The arm.
@@ -567,14 +505,14 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
             per branch, the violated joints and by how much.
         ModelError: The arm's axes defeat the closed form (parallel axes in a subproblem).
     """
-    rows = _fast_pose(T_world_tool)
-    if rows is None:
+    T = T_world_tool
+    if not (type(T) is np.ndarray and T.shape == (4, 4) and T.dtype.char == "d"
+            and T.flags.c_contiguous):
         T = _validate.as_float_array(T_world_tool, "T_world_tool")
         if T.shape != (4, 4):
             raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T.shape}",
                                     name="T_world_tool", value=T_world_tool)
-        T, _ = _validate.poses(T, "T_world_tool")
-        rows = T[0].tolist()
+        T = np.ascontiguousarray(T)
     if type(swivel) is float:
         phi = swivel
         bad = not -_INF < phi < _INF
@@ -590,186 +528,50 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
         raise InvalidInputError(f"swivel must be a finite number [rad], got {swivel!r}",
                                 name="swivel", value=swivel)
     if q_ref is None:
-        qr = None
-        q_def: list | tuple = (0.0,) * 7
+        qr = _NO_REF
+        has_ref = False
     else:
-        qa = _validate.as_float_array(q_ref, "q_ref")
-        if qa.shape != (7,):
-            raise InvalidInputError(f"q_ref must have shape (7,), got {qa.shape}",
-                                    name="q_ref", value=q_ref)
-        qr = qa.tolist()
-        if not math.isfinite(sum(qr)):
-            _validate.check_finite(qa, "q_ref")
-        q_def = qr
-    c, k = _scalar_constants(arm)
-    q, valid, flags, D, in_reach, W, Pe = _scalar.branches(k, rows, phi, q_def)
-    return _make_solution_scalar(arm, c, q, valid, flags, D, in_reach, W, Pe, qr,
-                                 respect_limits)
-
-
-def _wrapped_sq(a: list, b: list | tuple) -> float:
-    """Squared angle-wrapped distance between two 7-joint lists."""
-    tp, pi = TWO_PI, math.pi
-    d0 = (a[0] - b[0] + pi) % tp - pi
-    d1 = (a[1] - b[1] + pi) % tp - pi
-    d2 = (a[2] - b[2] + pi) % tp - pi
-    d3 = (a[3] - b[3] + pi) % tp - pi
-    d4 = (a[4] - b[4] + pi) % tp - pi
-    d5 = (a[5] - b[5] + pi) % tp - pi
-    d6 = (a[6] - b[6] + pi) % tp - pi
-    return d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3 + d4 * d4 + d5 * d5 + d6 * d6
-
-
-_E_FOLD = int(IKFlag.ELBOW_FOLD)
-_E_STRETCH = int(IKFlag.STRETCHED)
-_S_FOLD = int(IKFlag.SHOULDER_FOLD)
-_W_FOLD = int(IKFlag.WRIST_FOLD)
-
-
-def _duplicate(i: int, f: int) -> bool:
-    """Whether branch i coincides with a lower-index branch (its fold partner).
-
-    At a fold (gamma = 0 in Eq. 14, or the elbow at the edge of the reach) the two
-    signs give the same joint values; a stretched arm's elbow branches differ (the
-    arm turned by pi about its own line) and are both kept.
-    """
-    if i & 2 and f & _E_FOLD and not f & _E_STRETCH:
-        return True
-    if i & 4 and f & _S_FOLD:
-        return True
-    return bool(i & 1 and f & _W_FOLD)
-
-
-_ALL_VALID = [True] * 8
-_NO_FLAGS = [0] * 8
-
-
-def _make_solution_scalar(arm: Arm, c: IKConstants, q: list, valid: list, flags: list,
-                          D: float, in_reach: bool, W: tuple, Pe: tuple, qr: list | None,
-                          respect_limits: bool) -> IKSolution:
-    if not in_reach:
+        qr = q_ref
+        if not (type(qr) is np.ndarray and qr.shape == (7,) and qr.dtype.char == "d"
+                and qr.flags.c_contiguous):
+            qr = _validate.as_float_array(q_ref, "q_ref")
+            if qr.shape != (7,):
+                raise InvalidInputError(f"q_ref must have shape (7,), got {qr.shape}",
+                                        name="q_ref", value=q_ref)
+            qr = np.ascontiguousarray(qr)
+        if not -_INF < qr.sum() < _INF:
+            _validate.check_finite(qr, "q_ref")
+        has_ref = True
+    c = _constants_fast(arm)
+    out = np.empty(_kernel.OUT_SIZE)
+    code = _SOLVE_ONE(c.record, T, phi, qr, (1 if has_ref else 0) + (2 if respect_limits else 0),
+                      out)
+    status = code & 15
+    if status == 0:  # OK
+        return IKSolution(out, code >> 4 & 15, code >> 8 & 255, code >> 16 & 255,
+                          respect_limits)
+    if code == _kernel.BAD_POSE:
+        _validate.poses(T, "T_world_tool")  # raises the precise error
+        raise InvalidInputError("T_world_tool must be a finite rigid transform",
+                                name="T_world_tool", value=T_world_tool)
+    D = float(out[_kernel.OUT_D])
+    if status == _kernel.UNREACHABLE:
         raise UnreachableError(D, arm.reach)
-    lo, hi, lot, hit = c.scalar_limits
-    l0, l1, l2, l3, l4, l5, l6 = lo
-    h0, h1, h2, h3, h4, h5, h6 = hi
-    tol = LIMIT_TOLERANCE
-    # Limits per shared part (the rows of _scalar.branches are built from them): the
-    # shoulder (theta1-3) of rows 0, 2, 4, 6 (i >> 1), the wrist (theta5-7) of rows
-    # 0-3 (i & 3), theta4 of rows 0, 2; a row is within the limits when its three parts are.
-    r0, r1, r2, r3, r4, _, r6, _ = q
-    a = r0
-    s0 = l0 <= a[0] <= h0 and l1 <= a[1] <= h1 and l2 <= a[2] <= h2
-    a = r2
-    s1 = l0 <= a[0] <= h0 and l1 <= a[1] <= h1 and l2 <= a[2] <= h2
-    a = r4
-    s2 = l0 <= a[0] <= h0 and l1 <= a[1] <= h1 and l2 <= a[2] <= h2
-    a = r6
-    s3 = l0 <= a[0] <= h0 and l1 <= a[1] <= h1 and l2 <= a[2] <= h2
-    a = r0
-    w0 = l4 <= a[4] <= h4 and l5 <= a[5] <= h5 and l6 <= a[6] <= h6
-    a = r1
-    w1 = l4 <= a[4] <= h4 and l5 <= a[5] <= h5 and l6 <= a[6] <= h6
-    a = r2
-    w2 = l4 <= a[4] <= h4 and l5 <= a[5] <= h5 and l6 <= a[6] <= h6
-    a = r3
-    w3 = l4 <= a[4] <= h4 and l5 <= a[5] <= h5 and l6 <= a[6] <= h6
-    e0 = l3 <= r0[3] <= h3
-    e1 = l3 <= r2[3] <= h3
-    strict = (s0 and w0 and e0, s0 and w1 and e0, s1 and w2 and e1, s1 and w3 and e1,
-              s2 and w0 and e0, s2 and w1 and e0, s3 and w2 and e1, s3 and w3 and e1)
-    if all(strict):
-        near = strict
-    else:
-        # within LIMIT_TOLERANCE (then clipped onto the limits)
-        m0, m1, m2, m3, m4, m5, m6 = lot
-        n0, n1, n2, n3, n4, n5, n6 = hit
-        a = r0
-        s0 = s0 or m0 <= a[0] <= n0 and m1 <= a[1] <= n1 and m2 <= a[2] <= n2
-        a = r2
-        s1 = s1 or m0 <= a[0] <= n0 and m1 <= a[1] <= n1 and m2 <= a[2] <= n2
-        a = r4
-        s2 = s2 or m0 <= a[0] <= n0 and m1 <= a[1] <= n1 and m2 <= a[2] <= n2
-        a = r6
-        s3 = s3 or m0 <= a[0] <= n0 and m1 <= a[1] <= n1 and m2 <= a[2] <= n2
-        a = r0
-        w0 = w0 or m4 <= a[4] <= n4 and m5 <= a[5] <= n5 and m6 <= a[6] <= n6
-        a = r1
-        w1 = w1 or m4 <= a[4] <= n4 and m5 <= a[5] <= n5 and m6 <= a[6] <= n6
-        a = r2
-        w2 = w2 or m4 <= a[4] <= n4 and m5 <= a[5] <= n5 and m6 <= a[6] <= n6
-        a = r3
-        w3 = w3 or m4 <= a[4] <= n4 and m5 <= a[5] <= n5 and m6 <= a[6] <= n6
-        e0 = e0 or m3 <= r0[3] <= n3
-        e1 = e1 or m3 <= r2[3] <= n3
-        near = (s0 and w0 and e0, s0 and w1 and e0, s1 and w2 and e1, s1 and w3 and e1,
-                s2 and w0 and e0, s2 and w1 and e0, s3 and w2 and e1, s3 and w3 and e1)
-    if valid == _ALL_VALID and flags == _NO_FLAGS:
-        keep_i: list | range = range(8)
-        keep_q = q
-        keep_f: list | tuple = _NO_FLAGS
-        keep_w = near
-        if near is not strict:
-            for i in range(8):
-                if near[i] and not strict[i]:
-                    qi = q[i]
-                    q[i] = [min(max(qi[j], lo[j]), hi[j]) for j in range(7)]
-    else:
-        keep_q = []
-        keep_i = []
-        keep_w = []
-        keep_f = []
-        for i in range(8):
-            if not valid[i]:
-                continue
-            fi = flags[i]
-            if fi and _duplicate(i, fi):
-                continue
-            qi = q[i]
-            if near[i] and not strict[i]:
-                qi = [min(max(qi[j], lo[j]), hi[j]) for j in range(7)]
-            keep_q.append(qi)
-            keep_i.append(i)
-            keep_w.append(near[i])
-            keep_f.append(fi)
-    if not keep_q:
+    if status == _kernel.ORIENTATION:
         raise OrientationUnreachableError(
             D, arm.reach, "the wrist centre is in reach, but no shoulder and wrist rotation "
             "of this arm reproduces the tool orientation at this swivel angle")
-    keep_l = BRANCHES if len(keep_q) == 8 else tuple([BRANCHES[i] for i in keep_i])
-    if respect_limits:
-        sel = [t for t, ok in enumerate(keep_w) if ok]
-        if not sel:
-            violations = {}
-            for qi, lab in zip(keep_q, keep_l, strict=True):
-                items = []
-                for j in range(7):
-                    if qi[j] < lo[j] - tol:
-                        items.append((c.joint_names[j], qi[j], lo[j], hi[j], lo[j] - qi[j]))
-                    elif qi[j] > hi[j] + tol:
-                        items.append((c.joint_names[j], qi[j], lo[j], hi[j], qi[j] - hi[j]))
-                violations[lab] = items
-            raise NoFeasibleSolution(violations)
-    else:
-        sel = list(range(len(keep_q)))
-    best = -1
-    if qr is None:
-        nat = c.natural_index
-        for t, ti in enumerate(sel):
-            if keep_i[ti] == nat:
-                best = t
-                break
-    if best < 0:
-        ref = q[c.natural_index] if qr is None else qr
-        if len(sel) == 1:
-            best = 0
-        else:
-            dists = [_wrapped_sq(keep_q[ti], ref) for ti in sel]
-            best = dists.index(min(dists))
-    qv = np.array(keep_q[sel[best]])
-    qv.setflags(write=False)
-    self = object.__new__(IKSolution)
-    self.__dict__.update(
-        q=qv, branches=tuple([keep_l[t] for t in sel]), index=best,
-        all_branches=keep_l, within_limits=tuple(keep_w), flags=tuple(keep_f),
-        distance=D, _rows=tuple(keep_q), _selected=tuple(sel), _points=(W, Pe))
-    return self
+    keep = code >> 8 & 255
+    q8 = out[:56].reshape(8, 7)
+    lo, hi = c.lower, c.upper
+    violations = {}
+    for i in _ROWS[keep]:
+        items = []
+        for j in range(7):
+            x = float(q8[i, j])
+            if x < lo[j] - LIMIT_TOLERANCE:
+                items.append((c.joint_names[j], x, float(lo[j]), float(hi[j]), float(lo[j]) - x))
+            elif x > hi[j] + LIMIT_TOLERANCE:
+                items.append((c.joint_names[j], x, float(lo[j]), float(hi[j]), x - float(hi[j])))
+        violations[BRANCHES[i]] = items
+    raise NoFeasibleSolution(violations)

@@ -22,12 +22,14 @@ finite values and a flag or count; nothing returns NaN.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from exo_ctrl import _validate
+from exo_ctrl._jit import jit
 from exo_ctrl.exceptions import InvalidInputError
 
 FloatArray = npt.NDArray[np.float64]
@@ -112,20 +114,55 @@ def rotate(w: FloatArray, theta: npt.ArrayLike, x: FloatArray) -> FloatArray:
     return c * x + s * np.cross(w, x) + ((1.0 - c[..., 0]) * _dot(w, x))[..., None] * w
 
 
+@jit
+def sp1_kernel(w: tuple[float, float, float], u: tuple[float, float, float],
+               v: tuple[float, float, float], default: float) -> tuple[float, bool]:
+    """Subproblem 1 on one pair of vectors (origin on the axis), compiled (Eqs 9-12).
+
+    theta = atan2(w . (u x v), u . v - (w . u)(w . v)): the angle about the unit axis w
+    that turns u onto v (their parts normal to w). ``default`` and True where u or v lies
+    on the axis (every theta fits).
+    """
+    wu = w[0] * u[0] + w[1] * u[1] + w[2] * u[2]
+    wv = w[0] * v[0] + w[1] * v[1] + w[2] * v[2]
+    cx = u[1] * v[2] - u[2] * v[1]
+    cy = u[2] * v[0] - u[0] * v[2]
+    cz = u[0] * v[1] - u[1] * v[0]
+    y = w[0] * cx + w[1] * cy + w[2] * cz
+    x = u[0] * v[0] + u[1] * v[1] + u[2] * v[2] - wu * wv
+    # squared distances from the axis, |w x u|^2 and |w x v|^2, without cancellation
+    ax, ay, az = w[1] * u[2] - w[2] * u[1], w[2] * u[0] - w[0] * u[2], w[0] * u[1] - w[1] * u[0]
+    bx, by, bz = w[1] * v[2] - w[2] * v[1], w[2] * v[0] - w[0] * v[2], w[0] * v[1] - w[1] * v[0]
+    nu = ax * ax + ay * ay + az * az
+    nv = bx * bx + by * by + bz * bz
+    scale = max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2], v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    tol2 = ON_AXIS_TOLERANCE * ON_AXIS_TOLERANCE * scale
+    if nu <= tol2 or nv <= tol2:
+        return default, True
+    return math.atan2(y, x), False
+
+
+@jit
+def _sp1_rows(w: FloatArray, u: FloatArray, v: FloatArray, default: FloatArray,
+              theta: FloatArray, degenerate: BoolArray) -> None:
+    for i in range(u.shape[0]):
+        theta[i], degenerate[i] = sp1_kernel((w[i, 0], w[i, 1], w[i, 2]),
+                                             (u[i, 0], u[i, 1], u[i, 2]),
+                                             (v[i, 0], v[i, 1], v[i, 2]), default[i])
+
+
 def _sp1(w: FloatArray, u: FloatArray, v: FloatArray, default: npt.ArrayLike = 0.0
          ) -> tuple[FloatArray, BoolArray]:
     """Subproblem 1 on vectors (origin on the axis), broadcasting; no validation."""
-    wu = _dot(w, u)
-    wv = _dot(w, v)
-    y = _dot(w, np.cross(u, v))
-    x = _dot(u, v) - wu * wv
-    wxu, wxv = np.cross(w, u), np.cross(w, v)
-    nu = _dot(wxu, wxu)  # squared distances from the axis, without cancellation
-    nv = _dot(wxv, wxv)
-    scale = np.maximum(_dot(u, u), _dot(v, v))
-    degenerate = (nu <= (ON_AXIS_TOLERANCE**2) * scale) | (nv <= (ON_AXIS_TOLERANCE**2) * scale)
-    theta = np.where(degenerate, default, np.arctan2(y, x))
-    return theta, degenerate
+    w, u, v = np.broadcast_arrays(np.asarray(w, dtype=np.float64), u, v)
+    shape = u.shape[:-1]
+    d = np.broadcast_to(np.asarray(default, dtype=np.float64), shape)
+    theta = np.empty(shape)
+    deg = np.empty(shape, dtype=bool)
+    _sp1_rows(np.array(w.reshape(-1, 3)), np.array(u.reshape(-1, 3)),
+              np.array(v.reshape(-1, 3)), np.array(d.reshape(-1)), theta.reshape(-1),
+              deg.reshape(-1))
+    return theta, deg
 
 
 def subproblem1(w: npt.ArrayLike, p: npt.ArrayLike, d: npt.ArrayLike,
