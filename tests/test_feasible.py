@@ -1,8 +1,9 @@
 """Tests of exo_ctrl.ik.feasible: feasible swivel arcs per IK branch and clamp_swivel.
 
-The reference throughout is the closed-form IK of exo_ctrl.ik.closed_form (a separate
-implementation: Paden-Kahan subproblems on points, not the affine rotation forms used by
-the interval code), sampled densely over the swivel angle, and Pinocchio FK.
+The reference throughout is the closed-form IK of exo_ctrl.ik.closed_form sampled densely
+over the swivel angle, and Pinocchio FK. The arc ends come from a separate derivation (roots
+of the affine-in-(cos, sin) crossing equations of each joint limit), which the sampling
+checks; the cells between them are classified by the IK kernel itself (one source).
 """
 
 from __future__ import annotations
@@ -125,7 +126,7 @@ def test_branch_configurations_match_ik_and_pinocchio(arm_name, request, rng):
 
 @pytest.mark.parametrize("arm_name", ARMS)
 def test_scalar_branch_evaluation_matches_the_vectorised_one(arm_name, request, rng):
-    """The pure-math one-branch path (clamp_swivel's early exit) equals the batch evaluator."""
+    """The one-branch path (clamp_swivel's early exit) equals the batch evaluator."""
     arm = request.getfixturevalue(arm_name)
     const = F._constants(arm)
     _q0, Ts, _phi0 = _poses(arm, 300, rng)
@@ -136,7 +137,7 @@ def test_scalar_branch_evaluation_matches_the_vectorised_one(arm_name, request, 
         inside = ok[0] & np.all((q[0] >= arm.lower - LIMIT_TOLERANCE)
                                 & (q[0] <= arm.upper + LIMIT_TOLERANCE), axis=1)
         for b in range(8):
-            r = F._branch_at(const, T.tolist(), phi, b)
+            r = F._branch_at(const, np.ascontiguousarray(T), phi, b)
             assert (r is not None) == bool(ok[0, b])
             if r is not None:
                 worst = max(worst, float(np.abs(np.array(r[0]) - q[0, b]).max()))
