@@ -81,6 +81,46 @@ def wrap_angle(x: npt.ArrayLike) -> float | FloatArray:
     return float(y) if y.ndim == 0 else y
 
 
+# --- arctangent ------------------------------------------------------------------
+
+# Cephes' atan (S. L. Moshier): a rational P(z)/Q(z) in z = x^2 on [0, 0.66] after range
+# reduction, relative error ~2e-16; compiled inline it costs a few ns against ~40 ns for
+# libm's atan2, which dominates the IK kernel (about 20 arctangents per pose).
+_ATAN_P = (-8.750608600031904122785e-01, -1.615753718733365076637e+01,
+           -7.500855792314704667340e+01, -1.228866684490136173410e+02,
+           -6.485021904942025371773e+01)
+_ATAN_Q = (2.485846490142306297962e+01, 1.650270098316988542046e+02,
+           4.328810604912902668951e+02, 4.853903996359136964868e+02,
+           1.945506571482613964425e+02)
+_MOREBITS = 6.123233995736765886130e-17  # pi/2 = PIO2 + MOREBITS in double-double
+
+
+@jit
+def atan2(y: float, x: float) -> float:
+    """atan2(y, x) in [-pi, pi] as libm's (signed zeros included), for finite y and x.
+
+    Branch-free (selects only): t = min / max of |x|, |y| in [0, 1], reduced to
+    (t - 1) / (t + 1) above 0.66, then Cephes' rational approximation. Agrees with
+    ``math.atan2`` to a few units in the last place (tests/test_geometry.py).
+    """
+    P0, P1, P2, P3, P4 = _ATAN_P
+    Q0, Q1, Q2, Q3, Q4 = _ATAN_Q
+    ax, ay = abs(x), abs(y)
+    mx, mn = max(ax, ay), min(ax, ay)
+    t = mn / max(mx, 1e-300)
+    big = t > 0.66
+    u = (t - 1.0) / (t + 1.0)
+    v = u if big else t
+    z = v * v
+    p = (((P0 * z + P1) * z + P2) * z + P3) * z + P4
+    q = ((((z + Q0) * z + Q1) * z + Q2) * z + Q3) * z + Q4
+    r = v * (z * p / q) + v
+    r = (0.25 * math.pi + (r + 0.5 * _MOREBITS)) if big else r
+    r = (0.5 * math.pi - r) if ay > ax else r
+    r = (math.pi - r) if math.copysign(1.0, x) < 0.0 else r
+    return -r if math.copysign(1.0, y) < 0.0 else r
+
+
 # --- the swivel frame (Eqs 1-2) -----------------------------------------------------
 
 
@@ -150,7 +190,7 @@ def swivel_from_frame(S: tuple[float, float, float], E: tuple[float, float, floa
     y = wx * v[0] + wy * v[1] + wz * v[2]
     if math.sqrt(x * x + y * y) <= EPS_ON_AXIS * max(1.0, math.sqrt(wx * wx + wy * wy + wz * wz)):
         return 0.0, ELBOW_ON_AXIS
-    return wrap(math.atan2(y, x)), 0
+    return wrap(atan2(y, x)), 0
 
 
 @jit
@@ -202,7 +242,7 @@ def swivel_gradient(S: tuple[float, float, float], E: tuple[float, float, float]
     tx, ty, tz = (x * v[0] - y * u[0]) / r, (x * v[1] - y * u[1]) / r, (x * v[2] - y * u[2]) / r
     k = r * c / beta
     gW = ((k * v[0] - z * tx) / D, (k * v[1] - z * ty) / D, (k * v[2] - z * tz) / D)
-    return wrap(math.atan2(y, x)), r, (tx, ty, tz), gW, True
+    return wrap(atan2(y, x)), r, (tx, ty, tz), gW, True
 
 
 def swivel_gradient_floats(p_shoulder: tuple[float, float, float],

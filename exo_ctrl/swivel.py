@@ -33,41 +33,57 @@ never a NaN:
 from __future__ import annotations
 
 import enum
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from exo_ctrl import _validate
+from exo_ctrl import _validate, geometry
+from exo_ctrl._jit import jit
+from exo_ctrl.geometry import ILL_CONDITIONED_COS as ILL_CONDITIONED_COS  # re-exported
 
 FloatArray = npt.NDArray[np.float64]
-
-#: |n . a| above which the swivel angle is flagged ill-conditioned (about 18 deg from a).
-ILL_CONDITIONED_COS = 0.95
-_EPS_PARALLEL = 1e-9  # |a - (a.n) n| below which the fallback reference is used
-_EPS_LENGTH = 1e-12  # [m]
 
 
 class SwivelFlag(enum.IntFlag):
     """Conditions met while computing an elbow circle or a swivel angle (bit flags)."""
 
     OK = 0
-    AXIS_ALONG_DOWN = 1
-    ILL_CONDITIONED = 2
-    WRIST_AT_SHOULDER = 4
-    STRETCHED = 8
-    UNREACHABLE = 16
-    ELBOW_ON_AXIS = 32
+    AXIS_ALONG_DOWN = geometry.AXIS_ALONG_DOWN
+    ILL_CONDITIONED = geometry.ILL_CONDITIONED
+    WRIST_AT_SHOULDER = geometry.WRIST_AT_SHOULDER
+    STRETCHED = geometry.STRETCHED
+    UNREACHABLE = geometry.UNREACHABLE
+    ELBOW_ON_AXIS = geometry.ELBOW_ON_AXIS
 
 
-def _fallback_reference(a: FloatArray) -> FloatArray:
-    """The unit world axis least aligned with ``a`` (3,), made normal to ``a``."""
-    e = np.zeros(3)
-    e[int(np.argmin(np.abs(a)))] = 1.0
-    b = e - np.dot(e, a) * a
-    return b / np.linalg.norm(b)
+@jit
+def _frames(S: FloatArray, W: FloatArray, a: FloatArray, n: FloatArray, u: FloatArray,
+            v: FloatArray, D: FloatArray, flags: FloatArray) -> None:
+    """geometry.swivel_frame for every row of S, W (N, 3) into n, u, v (N, 3), D, flags (N,)."""
+    at = (a[0], a[1], a[2])
+    for i in range(S.shape[0]):
+        ni, ui, vi, Di, _an, _bn, fl = geometry.swivel_frame((S[i, 0], S[i, 1], S[i, 2]),
+                                                             (W[i, 0], W[i, 1], W[i, 2]), at)
+        for j in range(3):
+            n[i, j], u[i, j], v[i, j] = ni[j], ui[j], vi[j]
+        D[i], flags[i] = Di, fl
+
+
+@jit
+def _swivels(S: FloatArray, E: FloatArray, W: FloatArray, a: FloatArray, phi: FloatArray,
+             flags: FloatArray) -> None:
+    """geometry.swivel_point for every row of S, E, W (N, 3) into phi, flags (N,)."""
+    at = (a[0], a[1], a[2])
+    for i in range(S.shape[0]):
+        phi[i], flags[i] = geometry.swivel_point((S[i, 0], S[i, 1], S[i, 2]),
+                                                 (E[i, 0], E[i, 1], E[i, 2]),
+                                                 (W[i, 0], W[i, 1], W[i, 2]), at)
+
+
+def _c(x: FloatArray) -> FloatArray:
+    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 def _points(p: npt.ArrayLike, name: str) -> tuple[FloatArray, bool]:
@@ -90,34 +106,19 @@ def _squeeze(batched: bool, *arrays: FloatArray) -> tuple[FloatArray, ...]:
 
 def _frame(S: FloatArray, W: FloatArray, a: FloatArray) -> tuple[FloatArray, ...]:
     """n, u, v (N, 3), D (N,), flags (N,) for validated (N, 3) inputs and unit a (3,)."""
-    d = W - S
-    D = np.linalg.norm(d, axis=1)
-    flags = np.zeros(D.shape, dtype=np.int64)
-    at_shoulder = D < _EPS_LENGTH
-    n = np.where(at_shoulder[:, None], a, d / np.where(at_shoulder, 1.0, D)[:, None])
-    flags[at_shoulder] |= SwivelFlag.WRIST_AT_SHOULDER
-    an = n @ a
-    u = a - an[:, None] * n
-    un = np.linalg.norm(u, axis=1)
-    parallel = un < _EPS_PARALLEL
-    if np.any(parallel):
-        b = _fallback_reference(a)
-        ub = b - (n[parallel] @ b)[:, None] * n[parallel]
-        u[parallel] = ub
-        un[parallel] = np.linalg.norm(ub, axis=1)
-        flags[parallel] |= SwivelFlag.AXIS_ALONG_DOWN
-    u = u / un[:, None]
-    flags[np.abs(an) > ILL_CONDITIONED_COS] |= SwivelFlag.ILL_CONDITIONED
-    v = np.cross(n, u)
+    N = S.shape[0]
+    n, u, v = np.empty((N, 3)), np.empty((N, 3)), np.empty((N, 3))
+    D = np.empty(N)
+    flags = np.empty(N, dtype=np.int64)
+    _frames(_c(S), _c(W), _c(a), n, u, v, D, flags)
     return n, u, v, D, flags
 
 
 def frame_floats(p_shoulder: Sequence[float], p_wrist: Sequence[float],
                  down: Sequence[float]) -> tuple[float, ...]:
-    """The circle frame of Eqs 1-2 on plain floats, for per-cycle and per-iteration callers.
+    """The circle frame of Eqs 1-2 on plain floats (:func:`exo_ctrl.geometry.swivel_frame`).
 
-    The same definitions, fallbacks and flags as :func:`swivel_frame`, without numpy calls
-    (numpy's per-call cost would dominate a 3-vector). Inputs are not validated.
+    Inputs are not validated.
 
     Args:
         p_shoulder: S [m], 3 floats.  p_wrist: W [m], 3 floats.
@@ -128,44 +129,21 @@ def frame_floats(p_shoulder: Sequence[float], p_wrist: Sequence[float],
         an = a'.n and bn = |a' - (a'.n) n| for the reference a' actually used (``down``, or
         the fallback when n is along it); the :class:`SwivelFlag` bits as an int.
     """
-    sx, sy, sz = p_shoulder
-    ax, ay, az = down
-    dx, dy, dz = p_wrist[0] - sx, p_wrist[1] - sy, p_wrist[2] - sz
-    flags = 0
-    D = math.sqrt(dx * dx + dy * dy + dz * dz)
-    if D < _EPS_LENGTH:
-        nx, ny, nz = ax, ay, az
-        flags |= SwivelFlag.WRIST_AT_SHOULDER
-    else:
-        nx, ny, nz = dx / D, dy / D, dz / D
-    an = ax * nx + ay * ny + az * nz
-    if abs(an) > ILL_CONDITIONED_COS:
-        flags |= SwivelFlag.ILL_CONDITIONED
-    ux, uy, uz = ax - an * nx, ay - an * ny, az - an * nz
-    bn = math.sqrt(ux * ux + uy * uy + uz * uz)
-    if bn < _EPS_PARALLEL:
-        bx, by, bz = _fallback_reference(np.array((ax, ay, az), dtype=np.float64)).tolist()
-        an = bx * nx + by * ny + bz * nz
-        ux, uy, uz = bx - an * nx, by - an * ny, bz - an * nz
-        bn = math.sqrt(ux * ux + uy * uy + uz * uz)
-        flags |= SwivelFlag.AXIS_ALONG_DOWN
-    ux, uy, uz = ux / bn, uy / bn, uz / bn
-    vx, vy, vz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
-    return nx, ny, nz, ux, uy, uz, vx, vy, vz, D, an, bn, flags
+    n, u, v, D, an, bn, flags = geometry.swivel_frame(
+        (float(p_shoulder[0]), float(p_shoulder[1]), float(p_shoulder[2])),
+        (float(p_wrist[0]), float(p_wrist[1]), float(p_wrist[2])),
+        (float(down[0]), float(down[1]), float(down[2])))
+    return (*n, *u, *v, D, an, bn, flags)
 
 
 def _swivel_scalar(S: FloatArray, E: FloatArray, W: FloatArray,
                    a: FloatArray) -> tuple[float, int]:
-    """Scalar swivel angle and flags in plain floats (the control-loop path of Eq. 6 inverted)."""
-    nx, ny, nz, ux, uy, uz, vx, vy, vz, _D, _an, _bn, flags = frame_floats(
-        S.tolist(), W.tolist(), a.tolist())
-    wx, wy, wz = float(E[0]) - float(S[0]), float(E[1]) - float(S[1]), float(E[2]) - float(S[2])
-    x = wx * ux + wy * uy + wz * uz
-    y = wx * vx + wy * vy + wz * vz
-    if math.hypot(x, y) <= 1e-12 * max(1.0, math.sqrt(wx * wx + wy * wy + wz * wz)):
-        return 0.0, flags | SwivelFlag.ELBOW_ON_AXIS
-    phi = math.atan2(y, x)
-    return (math.pi if phi == -math.pi else phi), flags
+    """Scalar swivel angle and flags (the control-loop path of Eq. 6 inverted)."""
+    S0, S1, S2 = S.tolist()
+    E0, E1, E2 = E.tolist()
+    W0, W1, W2 = W.tolist()
+    a0, a1, a2 = a.tolist()
+    return geometry.swivel_point((S0, S1, S2), (E0, E1, E2), (W0, W1, W2), (a0, a1, a2))
 
 
 def swivel_frame(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
@@ -259,7 +237,7 @@ def elbow_circle(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike, upper_arm_le
     n, u, v, D, flags = _frame(S, W, a)
     with np.errstate(divide="ignore", invalid="ignore"):
         cos_omega = (U * U + D * D - L * L) / (2.0 * U * D)
-    cos_omega = np.where(D < _EPS_LENGTH, 1.0 if U < L else -1.0, cos_omega)
+    cos_omega = np.where(D < geometry.EPS_LENGTH, 1.0 if U < L else -1.0, cos_omega)
     tol = 1e-12
     unreachable = (U + L + tol < D) | (abs(U - L) - tol > D)
     flags[unreachable] |= SwivelFlag.UNREACHABLE
@@ -301,15 +279,9 @@ def swivel_from_points(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike,
         phi_s, flags_s = _swivel_scalar(S[0], E[0], W[0], a)
         return (phi_s, flags_s) if return_flags else phi_s
     S, E, W = _broadcast(S, E, W)
-    n, u, v, _D, flags = _frame(S, W, a)
-    w = E - S
-    x = np.einsum("ij,ij->i", w, u)
-    y = np.einsum("ij,ij->i", w, v)
-    r = np.hypot(x, y)
-    on_axis = r <= 1e-12 * np.maximum(1.0, np.linalg.norm(w, axis=1))
-    flags[on_axis] |= SwivelFlag.ELBOW_ON_AXIS
-    phi = np.where(on_axis, 0.0, np.arctan2(y, x))
-    phi = np.where(phi == -np.pi, np.pi, phi)
+    phi = np.empty(S.shape[0])
+    flags = np.empty(S.shape[0], dtype=np.int64)
+    _swivels(_c(S), _c(E), _c(W), _c(a), phi, flags)
     batched = bs or be or bw
     phi_out = phi if batched else phi[0]
     if return_flags:

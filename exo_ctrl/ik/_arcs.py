@@ -68,8 +68,8 @@ def _roots_into(alpha: float, beta: float, gamma: float, out: FloatArray, m: int
     h2 = (rho - gamma) * (rho + gamma)
     if not (rho > 1e-13 and h2 >= -1e-12 * rho * rho):
         return m
-    base = math.atan2(beta, alpha)
-    delta = math.atan2(math.sqrt(max(h2, 0.0)), gamma)
+    base = geometry.atan2(beta, alpha)
+    delta = geometry.atan2(math.sqrt(max(h2, 0.0)), gamma)
     out[m] = (base + delta + math.pi) % TWO_PI - math.pi
     out[m + 1] = (base - delta + math.pi) % TWO_PI - math.pi
     return m + 2
@@ -146,7 +146,7 @@ def feasible_arcs(karr: np.ndarray, farr: np.ndarray, T: FloatArray, arcs: Float
         sal = -es * sal_abs
         # elbow angle (Eq. 20) and the zero-pose frame (b1 along S -> W, b2 towards the
         # elbow, b3 = b1 x b2; the elbow axis when stretched, as the IK)
-        q4 = geometry.wrap(math.atan2(sal, cal) - k.alpha0)
+        q4 = geometry.wrap(geometry.atan2(sal, cal) - k.alpha0)
         info[e] = q4
         a3 = r_w * sal
         for i in range(3):

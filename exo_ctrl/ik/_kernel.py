@@ -195,12 +195,22 @@ def _on_axis(w: FloatArray, d: tuple[float, float, float]) -> bool:
 
 
 @jit
+def _frame_dot(T: FloatArray, Y: FloatArray, i: int, n0: float, n1: float, n2: float,
+               m0: float, m1: float, m2: float, k0: float, k1: float, k2: float) -> tuple:
+    """F^T R_T Y[i] for the target frame F = [n m kt] (3 floats)."""
+    rx = T[0, 0] * Y[i, 0] + T[0, 1] * Y[i, 1] + T[0, 2] * Y[i, 2]
+    ry = T[1, 0] * Y[i, 0] + T[1, 1] * Y[i, 1] + T[1, 2] * Y[i, 2]
+    rz = T[2, 0] * Y[i, 0] + T[2, 1] * Y[i, 1] + T[2, 2] * Y[i, 2]
+    return n0 * rx + n1 * ry + n2 * rz, m0 * rx + m1 * ry + m2 * rz, k0 * rx + k1 * ry + k2 * rz
+
+
+@jit
 def _atan2_cs(y: float, x: float) -> tuple[float, float, float]:
     """(atan2(y, x), its cosine, its sine), the last two without trigonometric calls."""
     r = math.sqrt(x * x + y * y)
     if r == 0.0:
         return 0.0, 1.0, 0.0
-    return math.atan2(y, x), x / r, y / r
+    return geometry.atan2(y, x), x / r, y / r
 
 
 @jit
@@ -298,17 +308,9 @@ def branches(k: np.void, T: FloatArray, phi: float, q_def: FloatArray, e_lo: int
     kV = k0_ * X[3, 0] + k1_ * X[3, 1] + k2_ * X[3, 2]
     # per pose: G Y = F^T R_T (R_st^T Y) for the wrist Y-set (w7, w6 x w7, w6)
     Y = k.Yw
-    G = np.empty((3, 3))
-    for i in range(3):
-        rx = T00 * Y[i, 0] + T01 * Y[i, 1] + T02 * Y[i, 2]
-        ry = T10 * Y[i, 0] + T11 * Y[i, 1] + T12 * Y[i, 2]
-        rz = T20 * Y[i, 0] + T21 * Y[i, 1] + T22 * Y[i, 2]
-        G[i, 0] = n0_ * rx + n1_ * ry + n2_ * rz
-        G[i, 1] = m0_ * rx + m1_ * ry + m2_ * rz
-        G[i, 2] = k0_ * rx + k1_ * ry + k2_ * rz
-    g70, g71, g72 = G[0, 0], G[0, 1], G[0, 2]
-    g670, g671, g672 = G[1, 0], G[1, 1], G[1, 2]
-    g60, g61, g62 = G[2, 0], G[2, 1], G[2, 2]
+    g70, g71, g72 = _frame_dot(T, Y, 0, n0_, n1_, n2_, m0_, m1_, m2_, k0_, k1_, k2_)
+    g670, g671, g672 = _frame_dot(T, Y, 1, n0_, n1_, n2_, m0_, m1_, m2_, k0_, k1_, k2_)
+    g60, g61, g62 = _frame_dot(T, Y, 2, n0_, n1_, n2_, m0_, m1_, m2_, k0_, k1_, k2_)
     Ys = k.Ys
     pa, pb, pc = Ys[0, 0], Ys[0, 1], Ys[0, 2]
     Xw = k.Xw
@@ -336,7 +338,7 @@ def branches(k: np.void, T: FloatArray, phi: float, q_def: FloatArray, e_lo: int
         else:
             kb, kc = kb / nk, kc / nk
         ma, mb, mc = nb * kc - nc * kb, -na * kc, na * kb
-        th4 = math.atan2(sal, cal) - k.alpha0
+        th4 = geometry.atan2(sal, cal) - k.alpha0
         ct4 = cal * k.cos_alpha0 + sal * k.sin_alpha0
         st4 = sal * k.cos_alpha0 - cal * k.sin_alpha0
         # ---- shoulder: X . R123 Y = (n.X)(n0.Y) + (m.X)(m0.Y) + (kt.X)(k0.Y)
@@ -383,8 +385,8 @@ def branches(k: np.void, T: FloatArray, phi: float, q_def: FloatArray, e_lo: int
                 c1p = c1m = math.cos(t1p)
                 s1p = s1m = math.sin(t1p)
             else:
-                t2p = math.atan2(al * K1 + ga * K2, al * K3w + ga * K5)
-                t2m = math.atan2(al * K1 - ga * K2, al * K3w - ga * K5)
+                t2p = geometry.atan2(al * K1 + ga * K2, al * K3w + ga * K5)
+                t2m = geometry.atan2(al * K1 - ga * K2, al * K3w - ga * K5)
                 bx = be * (w2d - w12 * w1d)
                 t1p, c1p, s1p = _atan2_cs(be * dc + ga * dV, bx + ga * dc)
                 t1m, c1m, s1m = _atan2_cs(be * dc - ga * dV, bx - ga * dc)
@@ -407,7 +409,7 @@ def branches(k: np.void, T: FloatArray, phi: float, q_def: FloatArray, e_lo: int
             c1 = c1p if s == 0 else c1m
             s1 = s1p if s == 0 else s1m
             u1_ = (1.0 - c1) * w12
-            th3 = math.atan2(c1 * a230 + s1 * a231 + u1_ * a232,
+            th3 = geometry.atan2(c1 * a230 + s1 * a231 + u1_ * a232,
                              (c1 * a20 + s1 * a21 + u1_ * a22)
                              - (c1 * a30 + s1 * a31 + u1_ * a32) * w32)
             th1 = geometry.wrap_about(th1, mid[0])
@@ -476,10 +478,10 @@ def branches(k: np.void, T: FloatArray, phi: float, q_def: FloatArray, e_lo: int
                 th6 = _theta_j_fixed(k, 4, th5, dw)
                 c5, s5 = math.cos(th5), math.sin(th5)
             else:
-                th6 = math.atan2(al * L1 + gs * L2, al * L3w + gs * L5)
+                th6 = geometry.atan2(al * L1 + gs * L2, al * L3w + gs * L5)
                 th5, c5, s5 = _atan2_cs(be * dcw + gs * dVw, be * (w6d - w56 * w5d) + gs * dcw)
             u5_ = (1.0 - c5) * w56
-            th7 = math.atan2(c5 * b670 + s5 * b671 + u5_ * b672,
+            th7 = geometry.atan2(c5 * b670 + s5 * b671 + u5_ * b672,
                              (c5 * b60 + s5 * b61 + u5_ * b62)
                              - (c5 * w6d + s5 * dcw + u5_ * w5d) * w76)
             th5 = geometry.wrap_about(th5, mid[4])

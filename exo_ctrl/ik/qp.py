@@ -65,6 +65,7 @@ import proxsuite
 from exo_ctrl import _validate
 from exo_ctrl.arm import Arm
 from exo_ctrl.exceptions import InvalidInputError, SolverError
+from exo_ctrl.geometry import swivel_gradient, wrap_angle
 from exo_ctrl.swivel import frame_floats
 
 FloatArray = npt.NDArray[np.float64]
@@ -78,11 +79,6 @@ try:  # the clip ufunc behind np.clip, without np.clip's Python wrapper (about 2
 except ImportError:  # numpy < 2
     _clip = np.clip
 _POSE_TOL = 1e-6  # rotation orthonormality and last-row tolerance of a target pose
-
-
-def _wrap(angle: float) -> float:
-    """``angle`` wrapped to [-pi, pi)."""
-    return (angle + math.pi) % _TWO_PI - math.pi
 
 
 @dataclass(frozen=True)
@@ -139,24 +135,9 @@ def _swivel_and_gradients(
         (|r d(phi)/dE| = 1); phi = 0 and zero gradients when the elbow is on the
         shoulder-wrist axis (r < 1e-12 m).
     """
-    # Scalar float arithmetic: this runs once per QP iteration, where numpy's per-call
-    # overhead (np.cross about 10 us) would dominate.
-    sx, sy, sz = p_shoulder
-    ex, ey, ez = p_elbow
-    wx, wy, wz = ex - sx, ey - sy, ez - sz
-    nx, ny, nz, ux, uy, uz, vx, vy, vz, D, c, beta, _ = frame_floats(p_shoulder, p_wrist, down)
-    x = wx * ux + wy * uy + wz * uz
-    y = wx * vx + wy * vy + wz * vz
-    z = wx * nx + wy * ny + wz * nz
-    r2 = x * x + y * y
-    if r2 < 1e-24 or D < 1e-12:  # elbow on the axis or wrist on the shoulder: no gradient
-        return 0.0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-    r = math.sqrt(r2)
-    # r d(phi)/dE = t / r and r d(phi)/dW = (-z t / r + r (a.n) / |b| v) / |d|.
-    tx, ty, tz = (x * vx - y * ux) / r, (x * vy - y * uy) / r, (x * vz - y * uz) / r
-    k = r * c / beta
-    return (math.atan2(y, x), r, (tx, ty, tz),
-            ((k * vx - z * tx) / D, (k * vy - z * ty) / D, (k * vz - z * tz) / D))
+    S, E, W, a = (tuple(float(x) for x in v) for v in (p_shoulder, p_elbow, p_wrist, down))
+    phi, r, t, g, _defined = swivel_gradient(S, E, W, a)
+    return phi, r, t, g
 
 
 def _swivel_wrench(p_elbow: Sequence[float], p_wrist: Sequence[float],
@@ -631,7 +612,7 @@ def solve_ik_qp(
             dM = oMdes.actInv(oMtool)
             e6 = log6(dM).vector
             phi, r, g_e, g_w = _swivel_and_gradients(S, p_E, p_W, a)
-            e_phi = (phi - phi_des + math.pi) % _TWO_PI - math.pi  # wrapped to [-pi, pi)
+            e_phi = wrap_angle(phi - phi_des)
             v0, v1, v2, wx, wy, wz = e6.tolist()
             # |log6(dM).linear| bounds the position error |p_tool - p_des| from above (the
             # translation is V(w) v with |V(w)| <= 1), so it serves in the stopping test;

@@ -1,8 +1,9 @@
 """Benchmarks of the closed-form swivel IK, beside Pinocchio FK and the peer library ssik.
 
 Figures: scalar ``solve_ik`` (all 8 branches) per call, with and without q_ref;
-its pure-math core alone; ``solve_ik_batch`` and ``solve_ik_branches_batch`` at
-N = 100,000 in poses per second; ssik's Python ``Manipulator.solve`` and its
+its compiled kernel alone; ``solve_ik_batch`` and ``solve_ik_branches_batch`` at
+N = 1,000,000 (``--quick``: 20,000) per pose; the first use in a fresh process, with
+the compiled code loaded from numba's cache and (not with ``--quick``) compiled cold; ssik's Python ``Manipulator.solve`` and its
 native ``self_motion(T)`` plus one chart evaluation ``chart.q(t)`` per pose
 (ssik's swivel is the paper's plus pi, except within ~8 deg of vertical shoulder-wrist
 axes where its reference switches to world x). Both libraries' accuracy is measured
@@ -11,16 +12,43 @@ on the same poses through Pinocchio FK and exo_ctrl's swivel angle.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 import exo_ctrl
-from exo_ctrl.ik import _scalar
-from exo_ctrl.ik.closed_form import _scalar_constants
+from exo_ctrl.ik import _kernel
+from exo_ctrl.ik.closed_form import ik_constants
 
-GOAL_SCALAR_US = 30.0
-GOAL_BATCH_RATE = 1_000_000.0
+GOAL_SCALAR_FK = 8.0  # solve_ik, one pose, all branches [x FK]
+GOAL_BATCH_FK = 0.3  # solve_ik_batch per pose at N = 1e6 [x FK]
+GOAL_FIRST_S = 3.0  # a fresh process: import exo_ctrl and solve one IK (cache warm) [s]
+_FIRST_USE = ("import time; t0 = time.perf_counter(); import numpy as np; import exo_ctrl; "
+              "arm = exo_ctrl.load_arm(); q = np.radians([20, 30, 10, 70, 100, 10, 0]); "
+              "exo_ctrl.solve_ik(arm, exo_ctrl.forward_kinematics(arm, q), 0.1); "
+              "print(time.perf_counter() - t0)")
+
+
+def first_use_s(cache_dir: str | None = None) -> float:
+    """Wall time [s] of a fresh process that imports exo_ctrl and solves one IK.
+
+    Args:
+        cache_dir: NUMBA_CACHE_DIR for the process (an empty folder: a cold compile);
+            None: numba's default cache (warm after any earlier run).
+    """
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run([sys.executable, "-c", _FIRST_USE], env=env, capture_output=True,
+                         text=True, check=True, cwd=root)
+    return float(out.stdout.strip().splitlines()[-1])
 PICO = 1e12  # accuracy rows in pm / prad, so that the table's 3 decimals show them
 
 
@@ -76,9 +104,11 @@ def run(ctx) -> list:
         lambda Ti, p: exo_ctrl.solve_ik(arm, Ti, p).all_solutions, timed, median_time_us)
     t_ref = _median_over_poses(
         lambda Ti, p: exo_ctrl.solve_ik(arm, Ti, p, q_ref=q[0]), timed, median_time_us)
-    c, k = _scalar_constants(arm)
-    core = [(k, Ti.tolist(), p, (0.0,) * 7) for Ti, p in timed]
-    t_core = _median_over_poses(_scalar.branches, core, median_time_us)
+    rec = ik_constants(arm).record
+    buf = np.empty(_kernel.OUT_SIZE)
+    z7 = np.zeros(7)
+    core = [(rec, np.ascontiguousarray(Ti), p, z7, 2, buf) for Ti, p in timed]
+    t_core = _median_over_poses(_kernel.solve_one, core, median_time_us)
 
     # the same figures in CPU time, beside a CPU-time FK measured now (robust to host load)
     import pinocchio as pin
@@ -89,7 +119,7 @@ def run(ctx) -> list:
     cpu_scalar = _cpu_us(lambda: exo_ctrl.solve_ik(arm, T0, p0), 500 if ctx.quick else 3000)
 
     # --- exo_ctrl batch --------------------------------------------------------
-    n_batch = 5_000 if ctx.quick else 100_000
+    n_batch = 20_000 if ctx.quick else 1_000_000
     qb = arm.random_configurations(n_batch, rng)
     Tb = exo_ctrl.forward_kinematics(arm, qb)
     phib = np.asarray(exo_ctrl.swivel_angle(arm, qb))
@@ -128,31 +158,35 @@ def run(ctx) -> list:
         return "; ".join(parts)
 
     rows.append(Row("ik", "solve_ik, one pose, all 8 branches", t_scalar, "us",
-                    ctx.ratio(t_scalar), f"<= {GOAL_SCALAR_US:.0f} us", vs(t_scalar)))
+                    ctx.ratio(t_scalar), f"<= {GOAL_SCALAR_FK:.0f} x FK", vs(t_scalar)))
     rows.append(Row("ik", "solve_ik + reading .all_solutions (lazy array)", t_arrays, "us",
                     ctx.ratio(t_arrays), "", "the arrays of IKSolution are built on access"))
     rows.append(Row("ik", "solve_ik with q_ref", t_ref, "us", ctx.ratio(t_ref), "", vs(t_ref)))
+    rows.append(Row("ik", "  of which the compiled kernel (_kernel.solve_one)", t_core, "us",
+                    ctx.ratio(t_core), "", "rest: input checks, the call, IKSolution"))
     rows.append(Row("ik", "pin.forwardKinematics, CPU time (reference below)", fk_cpu, "us",
                     ctx.ratio(fk_cpu), "", "process time, best of 5"))
     rows.append(Row("ik", "solve_ik, CPU time", cpu_scalar, "us", ctx.ratio(cpu_scalar),
-                    f"<= {GOAL_SCALAR_US:.0f} us", f"{cpu_scalar / fk_cpu:.1f} x FK(cpu); at "
-                    f"FK = 0.34 us: {cpu_scalar / fk_cpu * 0.34:.1f} us"))
-    rows.append(Row("ik", f"solve_ik_batch N={n_batch}, CPU time", 1e6 / cpu_batch, "poses/s",
-                    None, f">= {GOAL_BATCH_RATE:,.0f}/s", f"{cpu_batch:.3f} us/pose = "
-                    f"{cpu_batch / fk_cpu:.2f} x FK(cpu); at FK = 0.34 us: "
-                    f"{1e6 / (cpu_batch / fk_cpu * 0.34):,.0f} poses/s"))
-    rows.append(Row("ik", "  of which pure-math core (_scalar.branches)", t_core, "us",
-                    ctx.ratio(t_core), "", "rest: input checks, limits, choice, IKSolution"))
-    for name, t in ((f"solve_ik_batch N={n_batch}", t_batch),
-                    (f"solve_ik_batch N={n_batch}, q_ref (N,7)", t_batch_ref),
-                    (f"solve_ik_branches_batch N={n_batch}", t_branches)):
-        rate = n_batch / t
+                    f"<= {GOAL_SCALAR_FK:.0f} x FK", f"{cpu_scalar / fk_cpu:.1f} x FK(cpu)"))
+    rows.append(Row("ik", f"solve_ik_batch N={n_batch}, CPU time per pose", cpu_batch, "us",
+                    ctx.ratio(cpu_batch), "", f"{cpu_batch / fk_cpu:.2f} x FK(cpu), all cores"))
+    for name, t in ((f"solve_ik_batch N={n_batch}, per pose", t_batch),
+                    (f"solve_ik_batch N={n_batch}, q_ref (N,7), per pose", t_batch_ref),
+                    (f"solve_ik_branches_batch N={n_batch}, per pose", t_branches)):
         per = t / n_batch * 1e6
-        rows.append(Row("ik", name, rate, "poses/s", None,
-                        f">= {GOAL_BATCH_RATE:,.0f}/s" if "solve_ik_batch" in name else "",
-                        f"{per:.3f} us/pose = {ctx.ratio(per):.2f} x FK; " + vs(per)))
-    rows.append(Row("ik", f"  of which _validate.poses N={n_batch}", t_validate / n_batch * 1e6,
-                    "us", ctx.ratio(t_validate / n_batch * 1e6), "", "per pose"))
+        rows.append(Row("ik", name, per, "us", ctx.ratio(per),
+                        f"<= {GOAL_BATCH_FK} x FK" if "solve_ik_batch" in name else "",
+                        f"{n_batch / t:,.0f} poses/s; " + vs(per)))
+    rows.append(Row("ik", f"  beside: _validate.poses N={n_batch}", t_validate / n_batch * 1e6,
+                    "us", ctx.ratio(t_validate / n_batch * 1e6), "", "per pose (not called)"))
+    warm = first_use_s()
+    rows.append(Row("ik", "fresh process: import exo_ctrl + first solve_ik, cache warm",
+                    warm * 1e6, "us", None, f"<= {GOAL_FIRST_S:.0f} s", f"{warm:.2f} s"))
+    if not ctx.quick:
+        with tempfile.TemporaryDirectory() as tmp:
+            cold = first_use_s(tmp)
+        rows.append(Row("ik", "fresh process: the same, compiled cold (empty cache)",
+                        cold * 1e6, "us", None, "", f"{cold:.1f} s: the IK kernels only"))
     rows.append(Row("ik", f"exo_ctrl accuracy, {n_poses} poses x 8 branches: position",
                     exo_acc[0] * PICO, "pm", None, "<= 100 pm", f"q among branches: "
                     f"{exo_found:.1%}; max {exo_acc[0]:.2g} m"))
