@@ -23,7 +23,10 @@ from exo_ctrl.control import (
     EstimatorSwivel,
     FeasibleSwivelClamp,
     FixedSwivel,
+    Measurement,
     ReferenceSwivel,
+    RobotInterface,
+    SafetyLimits,
     SwivelContext,
     SwivelController,
     SwivelSource,
@@ -58,6 +61,7 @@ from exo_ctrl.estimation.reference import (
     reference_swivel_scalar,
 )
 from exo_ctrl.exceptions import (
+    BodyFrameMissing,
     DataFormatError,
     ExoCtrlError,
     FrameNotFound,
@@ -122,6 +126,7 @@ from exo_ctrl.mocap.score import score_center
 from exo_ctrl.mocap.ue_adl import load_participant_arm
 from exo_ctrl.screenshot import find_chromium, screenshot_page
 from exo_ctrl.simulation import (
+    EndStops,
     FixedPose,
     MinimumJerkPose,
     SimulationResult,
@@ -150,6 +155,7 @@ __all__ = [
     "ControllerGains",
     "DataFormatError",
     "ElbowCircle",
+    "EndStops",
     "Ellipsoid",
     "EstimatorSwivel",
     "ExoCtrlError",
@@ -168,8 +174,10 @@ __all__ = [
     "JointCenters",
     "JointLimitError",
     "JointNotFound",
+    "BodyFrameMissing",
     "MarkerMissing",
     "MarkerSet",
+    "Measurement",
     "MinimumJerkPose",
     "ModelError",
     "NameNotFound",
@@ -183,7 +191,9 @@ __all__ = [
     "QPIKWorkspace",
     "ReferenceFlag",
     "ReferenceSwivel",
+    "RobotInterface",
     "SimulationResult",
+    "SafetyLimits",
     "Simulator",
     "SolverError",
     "SwivelContext",
