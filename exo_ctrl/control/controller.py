@@ -313,12 +313,8 @@ class SwivelController:
                         ) -> tuple[float, tuple[float, ...], tuple[float, ...], bool]:
         """Swivel angle (Eq. 6 inverted) and its gradients in plain floats.
 
-        phi = atan2(w . v, w . u) with w = E - S, n = (W - S)/|W - S|,
-        u = (a - (a.n) n)/|a - (a.n) n| (Eq. 2), v = n x u. Its differential is
-        d phi = g_E . dE + g_W . dW with g_E = (x v - y u)/r^2 and
-        g_W = (I - n n^T) g_n / D, g_n = (x c_2 - y c_1)/r^2,
-        c_1 = -((w.n) a + (a.n)(w - x u))/k, c_2 = u x w - (a.n)/k (m - (m.u) u), m = w x n,
-        where x = w.u, y = w.v, r^2 = x^2 + y^2, k = |a - (a.n) n|, D = |W - S|.
+        :func:`exo_ctrl.control.swivel_gradient.swivel_gradient` (the compiled formula of
+        :func:`exo_ctrl.geometry.swivel_gradient`, shared with the QP IK).
 
         Args:
             p_world_elbow: Elbow centre E [m], three floats.

@@ -59,12 +59,13 @@ def default_ik() -> IKFunction | None:
 class FeasibleSwivelClamp:
     """Clamp into the feasible swivel arcs of the IK branch the arm is on (a :data:`ClampFunction`).
 
-    The arcs (:func:`exo_ctrl.ik.feasible.feasible_swivel_intervals`, about 0.3 ms) and
-    the branch of the measured q (the branch whose solution at the measured swivel is
-    nearest to q) are recomputed every ``period`` calls; in between, the call only
-    clamps to the cached arcs (a few us). At 1 kHz and ``period`` = 20 the arcs are at
-    most 20 ms old: the hand moves little in that time, and the soft stops take what
-    the stale arcs miss.
+    Each call runs one compiled kernel (:func:`exo_ctrl.ik._arcs.clamp_step`): the exact
+    feasible arcs of the measured hand pose (those of
+    :func:`exo_ctrl.ik.feasible.feasible_swivel_intervals`), the branch the measured q is
+    on (:func:`exo_ctrl.ik.feasible.branch_of`) and the nearest feasible swivel on it.
+    That costs the same every cycle (no refresh spikes), so by default (``period`` = 1)
+    the arcs are never stale; ``period`` > 1 reuses the arcs of the last refresh in
+    between (then only the clamp to the cached arcs runs).
 
     The arcs are shrunk by ``margin`` at both ends: an arc ends where a joint reaches a
     limit or where two IK branches merge, and a branch merge is a singularity of the
@@ -74,7 +75,7 @@ class FeasibleSwivelClamp:
     singular configuration.
 
     Args:
-        period: Calls between refreshes, >= 1.
+        period: Calls between refreshes of the arcs, >= 1.
         margin: Inward margin at each arc end [rad], >= 0.
 
     Raises:
@@ -82,13 +83,11 @@ class FeasibleSwivelClamp:
         InvalidInputError: ``period`` < 1 or a negative margin.
     """
 
-    def __init__(self, period: int = 20, margin: float = 0.05) -> None:
-        intervals = _find("exo_ctrl.ik.feasible:feasible_swivel_intervals")
-        branches = _find("exo_ctrl.ik.feasible:branch_configurations")
-        to_arcs = _find("exo_ctrl.ik.feasible:clamp_to_arcs")
-        if intervals is None or branches is None or to_arcs is None:
-            raise ModelError("FeasibleSwivelClamp needs exo_ctrl.ik.feasible "
-                             "(feasible_swivel_intervals, branch_configurations, clamp_to_arcs)")
+    def __init__(self, period: int = 1, margin: float = 0.05) -> None:
+        try:
+            from exo_ctrl.ik import _arcs, closed_form, feasible
+        except ImportError as err:
+            raise ModelError("FeasibleSwivelClamp needs exo_ctrl.ik.feasible") from err
         if not (isinstance(period, int) and period >= 1):
             raise InvalidInputError(f"period must be an int >= 1, got {period!r}",
                                     name="period", value=period)
@@ -97,16 +96,45 @@ class FeasibleSwivelClamp:
                                     name="margin", value=margin)
         self.period = period
         self.margin = float(margin)
-        self._intervals = intervals
-        self._branches = branches
-        self._to_arcs = to_arcs
+        self._step = _arcs.clamp_step
+        self._to_arcs = _arcs.clamp_to_arcs
+        self._constants = feasible._constants
+        self._labels = closed_form.BRANCHES
+        self._work = (np.empty((8, _arcs.MAX_ARCS, 2)), np.empty(8, dtype=np.int64),
+                      np.empty(4))
+        self._branch_arcs = np.empty((_arcs.MAX_ARCS, 2))
         self.reset()
 
     def reset(self) -> None:
         """Drop the cached arcs: the next call recomputes them."""
-        self._arcs: tuple[tuple[float, float], ...] | None = None
+        self._n: int | None = None
         self._count = 0
         self.branch: str | None = None
+
+    @property
+    def arcs(self) -> tuple[tuple[float, float], ...] | None:
+        """The branch's arcs after the margin, as of the last refresh (None before one)."""
+        if self._n is None:
+            return None
+        return tuple((a, b) for a, b in self._branch_arcs[:self._n].tolist())
+
+    def _run(self, arm: Arm, T_world_tool: FloatArray, phi: float, q: FloatArray) -> float:
+        c = self._constants(arm)
+        T = T_world_tool if T_world_tool.flags.c_contiguous else \
+            np.ascontiguousarray(T_world_tool)
+        qc = q if q.flags.c_contiguous else np.ascontiguousarray(q)
+        arcs, counts, info = self._work
+        status, b, n, out = self._step(c.ik, c.arcs, T, qc, float(phi), self.margin, arcs,
+                                       counts, info, self._branch_arcs)
+        if status == 1:
+            self._n = None
+            self.branch = None
+            from exo_ctrl.exceptions import UnreachableError
+
+            raise UnreachableError(float(info[2]), c.reach)
+        self.branch = self._labels[b]
+        self._n = n
+        return out
 
     def refresh(self, arm: Arm, T_world_tool: FloatArray, q: FloatArray) -> None:
         """Recompute the arcs of the pose and the branch of ``q``.
@@ -114,41 +142,23 @@ class FeasibleSwivelClamp:
         Raises:
             UnreachableError: The wrist is out of reach.
         """
-        from exo_ctrl.ik.closed_form import BRANCHES
-        from exo_ctrl.swivel import swivel_angle
-
-        self._arcs = None
-        result = self._intervals(arm, T_world_tool)
-        qs, exists = self._branches(arm, T_world_tool, float(swivel_angle(arm, q)))
-        x = qs[0] - q
-        x = x - _TWO_PI * np.ceil((x - math.pi) / _TWO_PI)
-        d = np.where(exists[0], np.einsum("bi,bi->b", x, x), np.inf)
-        label = BRANCHES[int(np.argmin(d))]
-        self.branch = label
-        m = self.margin
-        arcs = []
-        for a, b in result.intervals[label]:
-            if b - a >= _TWO_PI - 1e-12:  # the whole circle
-                arcs.append((a, b))
-            elif b - a > 2.0 * m:
-                arcs.append((a + m, b - m))
-            else:
-                arcs.append((0.5 * (a + b), 0.5 * (a + b)))
-        self._arcs = tuple(arcs)
+        self._run(arm, T_world_tool, 0.0, q)
+        self._count = 1
 
     def __call__(self, arm: Arm, T_world_tool: FloatArray, phi: float, q: FloatArray) -> float:
-        """The feasible swivel nearest to ``phi`` on the cached arcs [rad].
+        """The feasible swivel nearest to ``phi`` on the (cached) arcs [rad].
 
         Raises:
             UnreachableError: The wrist is out of reach (at a refresh).
             NoFeasibleSolution: The branch has no feasible swivel at this pose.
         """
-        if self._arcs is None or self._count % self.period == 0:
-            self._count = 0
-            self.refresh(arm, T_world_tool, q)
-        self._count += 1
-        out = self._to_arcs(self._arcs, phi)
-        if out is None:
+        if self._n is None or self._count % self.period == 0:
+            self._count = 1
+            out = self._run(arm, T_world_tool, phi, q)
+        else:
+            self._count += 1
+            out = self._to_arcs(self._branch_arcs, self._n, float(phi))
+        if self._n == 0:
             raise NoFeasibleSolution({self.branch or "?": []},
                                      f"IK branch {self.branch!r} has no feasible swivel angle "
                                      "at this hand pose")

@@ -321,3 +321,67 @@ def branch_indices(karr: np.ndarray, farr: np.ndarray, q: FloatArray, out: Float
     """:func:`branch_index` of every row of q (N, 7) into out (N,)."""
     for i in range(q.shape[0]):
         out[i] = branch_index(karr, farr, q[i])
+
+
+@jit
+def clamp_to_arcs(arcs: FloatArray, n: int, phi: float) -> float:
+    """The point of arcs[:n] (start, end) nearest to phi (angle-wrapped), in (-pi, pi].
+
+    ``phi`` itself when it is inside an arc; NaN when there are no arcs.
+    """
+    best = math.nan
+    best_d = math.inf
+    for i in range(n):
+        start, end = arcs[i, 0], arcs[i, 1]
+        if (phi - start) % TWO_PI <= end - start:
+            return phi
+        d0 = abs(geometry.wrap(phi - start))
+        d1 = abs(geometry.wrap(phi - end))
+        if d0 < best_d:
+            best, best_d = start, d0
+        if d1 < best_d:
+            best, best_d = end, d1
+    return best if n == 0 else geometry.wrap(best)
+
+
+@jit
+def shrink_arcs(arcs: FloatArray, n: int, margin: float, out: FloatArray) -> None:
+    """arcs[:n] shrunk by ``margin`` at both ends into out (a shorter arc becomes its midpoint).
+
+    The whole circle stays whole.
+    """
+    for i in range(n):
+        a, b = arcs[i, 0], arcs[i, 1]
+        if b - a >= TWO_PI - 1e-12:
+            out[i, 0], out[i, 1] = a, b
+        elif b - a > 2.0 * margin:
+            out[i, 0], out[i, 1] = a + margin, b - margin
+        else:
+            out[i, 0] = out[i, 1] = 0.5 * (a + b)
+
+
+@jit
+def clamp_step(karr: np.ndarray, farr: np.ndarray, T: FloatArray, q: FloatArray, phi: float,
+               margin: float, arcs: FloatArray, counts: FloatArray, info: FloatArray,
+               branch_arcs: FloatArray) -> tuple[int, int, int, float]:
+    """One controller clamp: the arcs of the pose, the branch of q, the clamped swivel.
+
+    Args:
+        karr, farr: The IK and arcs records.
+        T: The measured hand pose (4, 4) (FK of q).  q: The measured configuration (7,).
+        phi: The swivel target [rad].  margin: Inward margin at each arc end [rad].
+        arcs, counts, info: Work buffers as :func:`feasible_arcs`.
+        branch_arcs: Output (MAX_ARCS, 2): the branch's arcs after the margin.
+
+    Returns:
+        (status, branch, n_arcs, phi_out): status OK, UNREACHABLE or 2 (no feasible swivel
+        on the branch of q); phi_out the clamped target (NaN unless OK).
+    """
+    if feasible_arcs(karr, farr, T, arcs, counts, info) != OK:
+        return UNREACHABLE, -1, 0, math.nan
+    b = branch_index(karr, farr, q)
+    n = counts[b]
+    shrink_arcs(arcs[b], n, margin, branch_arcs)
+    if n == 0:
+        return 2, b, 0, math.nan
+    return OK, b, n, clamp_to_arcs(branch_arcs, n, phi)
