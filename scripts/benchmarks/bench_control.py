@@ -1,4 +1,4 @@
-"""Benchmarks of the controller: one SwivelController.step (goal <= 100 us median), dynamics."""
+"""Benchmarks of the controller: one SwivelController.step (goals: median <= 40 x FK, p99 <= 3 x median), dynamics."""
 
 from __future__ import annotations
 
@@ -12,15 +12,21 @@ from exo_ctrl import dynamics as dy
 from exo_ctrl.control import FixedSwivel, ReferenceSwivel, SwivelController
 
 
-def _step_times(ctl: SwivelController, q: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
-    """Per-call times [us] of n consecutive steps at one state (a 1 kHz loop's view)."""
+def _step_times(ctl: SwivelController, q: np.ndarray, v: np.ndarray, n: int,
+                clock=time.perf_counter) -> np.ndarray:
+    """Per-call times [us] of n consecutive steps at one state (a 1 kHz loop's view).
+
+    ``clock``: wall time (perf_counter), or the thread's CPU time (thread_time), which
+    leaves out the time the shared machine's scheduler gives to other processes: the
+    spikes of the code itself, which a loop on a dedicated core would see.
+    """
     out = np.empty(n)
     t = 0.0
     for k in range(n):
         t += 1e-3
-        t0 = time.perf_counter()
+        t0 = clock()
         ctl.step(q, v, t)
-        out[k] = time.perf_counter() - t0
+        out[k] = clock() - t0
     return out * 1e6
 
 
@@ -39,15 +45,29 @@ def run(ctx) -> list:
     p_target = arm.p_world_shoulder + np.array([-0.065, 0.18, 0.18])
     cases = [
         ("step: null-space law, phi_ref source, feasible clamp (default)",
-         SwivelController(arm, ReferenceSwivel.for_arm(arm, p_target)), "<= 100 us median"),
+         SwivelController(arm, ReferenceSwivel.for_arm(arm, p_target)), "<= 40 x FK median"),
         ("step: null-space law, fixed swivel, no clamp",
          SwivelController(arm, FixedSwivel(phi - 0.2), clamp=None), ""),
     ]
     for name, ctl, goal in cases:
         ts = _step_times(ctl, q, v, n)
         med = float(np.median(ts))
+        p99 = float(np.percentile(ts, 99))
         rows.append(Row("control", name, med, "us", ctx.ratio(med), goal,
-                        f"p90 {np.percentile(ts, 90):.0f} us, p99 {np.percentile(ts, 99):.0f} us"))
+                        f"p90 {np.percentile(ts, 90):.0f} us, p99 {p99:.0f} us"))
+        rows.append(Row("control", "  p99 / median of the same steps (wall)", p99 / med, "ratio",
+                        None, "", "includes the shared host's scheduling"))
+        cpu = _step_times(ctl, q, v, n, time.thread_time)
+        cmed, c99 = float(np.median(cpu)), float(np.percentile(cpu, 99))
+        rows.append(Row("control", "  p99 / median, thread CPU time", c99 / cmed, "ratio", None,
+                        "<= 3" if goal else "", f"median {cmed:.1f} us, p99 {c99:.1f} us"))
+    from exo_ctrl.control import FeasibleSwivelClamp
+
+    clamp = FeasibleSwivelClamp()
+    T = exo_ctrl.forward_kinematics(arm, q)
+    t = median_time_us(lambda: clamp(arm, T, phi + 0.3, q))
+    rows.append(Row("control", "  of which FeasibleSwivelClamp (exact arcs every call)", t, "us",
+                    ctx.ratio(t), "", "one compiled kernel: arcs, branch of q, clamp"))
     # the closed-form IK in the loop (status.q_desired, the joint-PD law)
     n_ik = 200 if ctx.quick else 1000
     ctl = SwivelController(arm, FixedSwivel(phi - 0.2), clamp=None, ik="auto")
