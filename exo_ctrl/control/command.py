@@ -9,12 +9,7 @@ from __future__ import annotations
 
 import math
 
-_TWO_PI = 2.0 * math.pi
-
-
-def wrap_angle(x: float) -> float:
-    """``x`` wrapped into [-pi, pi) [rad]."""
-    return (x + math.pi) % _TWO_PI - math.pi
+from exo_ctrl.geometry import wrap_angle as wrap_angle  # the package's one wrap, (-pi, pi]
 
 
 def shape_command(phi_cmd: float, phi_cmd_dot: float, phi_target: float,

@@ -42,6 +42,7 @@ from exo_ctrl.estimation.reference import (
     reference_swivel_scalar,
 )
 from exo_ctrl.exceptions import InvalidInputError, ParameterFileError
+from exo_ctrl.geometry import wrap_angle as wrap_angle  # re-exported (was defined here)
 from exo_ctrl.swivel import SwivelFlag, swivel_from_points
 
 FloatArray = npt.NDArray[np.float64]
@@ -54,13 +55,6 @@ FORMAT_TYPE = "SwivelEstimator"
 FORMAT_VERSION = 1
 _EXCLUDED_FLAGS = (SwivelFlag.ILL_CONDITIONED | SwivelFlag.AXIS_ALONG_DOWN
                    | SwivelFlag.WRIST_AT_SHOULDER | SwivelFlag.ELBOW_ON_AXIS)
-
-
-def wrap_angle(x: npt.ArrayLike) -> FloatArray:
-    """Angles wrapped to (-pi, pi] [rad]."""
-    a = np.asarray(x, dtype=np.float64)
-    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
-    return np.where(w == -np.pi, np.pi, w)
 
 
 def default_head_target() -> HeadTarget:

@@ -45,6 +45,7 @@ import numpy.typing as npt
 from exo_ctrl import _validate
 from exo_ctrl.estimation import _params
 from exo_ctrl.exceptions import InvalidInputError, SolverError
+from exo_ctrl.geometry import wrap_angle
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -70,13 +71,13 @@ def inverse_sigmoid(ratio: npt.ArrayLike) -> FloatArray:
 
 
 def _wrap(x: FloatArray) -> FloatArray:
-    """Angles wrapped to [-pi, pi)."""
-    return np.mod(x + np.pi, 2.0 * np.pi) - np.pi
+    """Angles wrapped to (-pi, pi] (:func:`exo_ctrl.geometry.wrap_angle`)."""
+    return np.asarray(wrap_angle(np.asarray(x, dtype=np.float64)))
 
 
 def _wrap1(x: float) -> float:
-    """One angle wrapped to [-pi, pi)."""
-    return (x + math.pi) % (2.0 * math.pi) - math.pi
+    """One angle wrapped to (-pi, pi]."""
+    return wrap_angle(float(x))
 
 
 def _wrist(theta: npt.ArrayLike, name: str = "theta_wrist") -> tuple[FloatArray, bool]:
