@@ -1,4 +1,7 @@
-"""Benchmarks of the controller: one SwivelController.step (goals: median <= 40 x FK, p99 <= 3 x median), dynamics."""
+"""Benchmarks of the controller: one SwivelController.step, dynamics.
+
+Goals: step median <= 40 x FK, p99 <= 3 x median.
+"""
 
 from __future__ import annotations
 

@@ -3,8 +3,9 @@
 Figures: scalar ``solve_ik`` (all 8 branches) per call, with and without q_ref;
 its compiled kernel alone; ``solve_ik_batch`` and ``solve_ik_branches_batch`` at
 N = 1,000,000 (``--quick``: 20,000) per pose; the first use in a fresh process, with
-the compiled code loaded from numba's cache and (not with ``--quick``) compiled cold; ssik's Python ``Manipulator.solve`` and its
-native ``self_motion(T)`` plus one chart evaluation ``chart.q(t)`` per pose
+the compiled code loaded from numba's cache and (not with ``--quick``) compiled cold;
+ssik's Python ``Manipulator.solve`` and its native ``self_motion(T)`` plus one chart
+evaluation ``chart.q(t)`` per pose
 (ssik's swivel is the paper's plus pi, except within ~8 deg of vertical shoulder-wrist
 axes where its reference switches to world x). Both libraries' accuracy is measured
 on the same poses through Pinocchio FK and exo_ctrl's swivel angle.
