@@ -23,7 +23,10 @@ from exo_ctrl.control import (
     EstimatorSwivel,
     FeasibleSwivelClamp,
     FixedSwivel,
+    Measurement,
     ReferenceSwivel,
+    RobotInterface,
+    SafetyLimits,
     SwivelContext,
     SwivelController,
     SwivelSource,
@@ -66,6 +69,7 @@ from exo_ctrl.estimation.reference import (
 )
 from exo_ctrl.estimation.registry import CONTENDERS, load_estimator, make_contender
 from exo_ctrl.exceptions import (
+    BodyFrameMissing,
     DataFormatError,
     EstimatorNotFound,
     ExoCtrlError,
@@ -132,6 +136,7 @@ from exo_ctrl.mocap.score import score_center
 from exo_ctrl.mocap.ue_adl import load_participant_arm
 from exo_ctrl.screenshot import find_chromium, screenshot_page
 from exo_ctrl.simulation import (
+    EndStops,
     FixedPose,
     MinimumJerkPose,
     SimulationResult,
@@ -171,6 +176,7 @@ __all__ = [
     "ControllerGains",
     "DataFormatError",
     "ElbowCircle",
+    "EndStops",
     "Ellipsoid",
     "EstimatorSwivel",
     "ExoCtrlError",
@@ -189,8 +195,10 @@ __all__ = [
     "JointCenters",
     "JointLimitError",
     "JointNotFound",
+    "BodyFrameMissing",
     "MarkerMissing",
     "MarkerSet",
+    "Measurement",
     "MinimumJerkPose",
     "ModelError",
     "NameNotFound",
@@ -204,7 +212,9 @@ __all__ = [
     "QPIKWorkspace",
     "ReferenceFlag",
     "ReferenceSwivel",
+    "RobotInterface",
     "SimulationResult",
+    "SafetyLimits",
     "Simulator",
     "SolverError",
     "SwivelContext",

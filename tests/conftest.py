@@ -19,7 +19,7 @@ if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
-#: The shared recordings beside the checkout; EXO_CTRL_DATA points elsewhere (a worktree).
+# EXO_CTRL_DATA points at the shared recordings when the checkout is not beside them
 DATA_DIR = Path(os.environ.get("EXO_CTRL_DATA", ROOT.parent / "shared" / "data"))
 
 

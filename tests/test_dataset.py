@@ -66,12 +66,12 @@ def test_protocol_masks(adl):
         ds.calibration_mask("half")
 
 
-def test_missing_sheet_row_and_folder_are_data_format_errors(data_dir, tmp_path):
-    """A participant without a sheet row, a missing folder or sheet: DataFormatError."""
-    with pytest.raises(exo_ctrl.DataFormatError, match="no row"):
+def test_missing_folder_and_bad_sheet_are_data_format_errors(data_dir, tmp_path):
+    """A missing participant folder or a malformed sheet: DataFormatError."""
+    with pytest.raises(exo_ctrl.DataFormatError, match="not found"):
         load_swivel_dataset(data_dir / "ue_adl", ["ADL099"])
     with pytest.raises(exo_ctrl.DataFormatError, match="participant sheet"):
-        load_swivel_dataset(tmp_path, ["ADL001"])
+        read_participants_csv(tmp_path / "participants.csv")
     (tmp_path / "participants.csv").write_text("participant,height_m,weight_kg\nX1,1.7,70\n")
     with pytest.raises(exo_ctrl.DataFormatError, match="not found"):
         load_swivel_dataset(tmp_path, ["X1"])

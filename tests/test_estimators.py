@@ -43,7 +43,7 @@ from exo_ctrl.estimation.interface import (
     model_from_dict,
     wrap_one,
 )
-from exo_ctrl.estimation.reference import HeadTarget, reference_swivel
+from exo_ctrl.estimation.reference import R_WORLD_CHEST_UPRIGHT, HeadTarget, reference_swivel
 from exo_ctrl.swivel import elbow_circle
 
 PEOPLE = ("P1", "P2", "P3")
@@ -94,6 +94,7 @@ def synthetic(rng: np.random.Generator, swivel, people=PEOPLE, frames: int = 300
             frame=frame.astype(np.int64), trial_frames=tf.astype(np.int64),
             sequence=sq.astype(np.int64), phi=phi, p_shoulder=S, p_elbow=E, p_wrist=W,
             p_chest=C, R_hand=R, theta_wrist=th,
+            R_chest=np.repeat(R_WORLD_CHEST_UPRIGHT[None], n, 0),
             persons={pid: Person(pid, U, L, 1.7, 70.0)}, dropped={pid: 0}))
     return SwivelDataset.concatenate(parts)
 

@@ -9,8 +9,14 @@ markers, height and weight from ``participants.csv``), beside the measured swive
 frame index). Models never see the labels: :meth:`SwivelDataset.inputs` is what
 an estimator gets.
 
-The arm's world frame is whatever :func:`~exo_ctrl.mocap.human_arm.to_arm_frame`
-produces (origin at the model's shoulder centre, x forward, y left, z up).
+Frame. The arm's world frame is the participant's body frame of
+:func:`~exo_ctrl.mocap.human_arm.to_arm_frame` (sternum and both acromion clusters,
+origin at the model's shoulder centre, x forward, y left, z up), levelled per frame
+(:meth:`~exo_ctrl.mocap.human_arm.ArmFrameTrajectory.levelling`: turned about the
+shoulder so that gravity is (0, 0, -1), which changes no swivel quantity), so every
+estimator works with a constant ``down``. Frames whose elbow is within 15 deg of
+straight (no elbow plane from the markers, ``ArmFrameTrajectory.straight``) are
+dropped like gaps, as in ``scripts/evaluate_swivel.py``.
 Loading one participant's arm (human IK of every frame) takes seconds; the arrays
 are cached as ``.npz`` under ``/tmp`` (never in the repository), keyed by the
 recordings' sizes and times and the source of the code that derives them.
@@ -20,6 +26,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import math
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, fields
@@ -35,10 +42,11 @@ FloatArray = npt.NDArray[np.float64]
 #: Where derived arrays are cached (override with EXO_CTRL_CACHE).
 DEFAULT_CACHE_DIR = Path(os.environ.get("EXO_CTRL_CACHE", "/tmp/exo_ctrl_cache"))
 #: Bumped when the arrays' meaning changes.
-DATASET_VERSION = 1
+DATASET_VERSION = 2
 #: Fraction of each recording that is the "first fifth" calibration (the paper's Eq. 39).
 FIRST_FIFTH = 0.2
 _CODE_FILES = ("estimation/dataset.py", "mocap/anatomy.py", "mocap/human_arm.py",
+               "mocap/body_frame.py", "mocap/elbow.py",
                "mocap/ue_adl.py", "mocap/gaps.py", "mocap/rigid.py", "mocap/score.py",
                "mocap/readers.py", "swivel.py", "ik/_batch.py", "ik/closed_form.py", "arm.py")
 
@@ -51,7 +59,8 @@ class Person:
         participant: Id (a label, never a model input).
         upper_arm_length: U [m] (the exoskeleton's adjusted link).
         forearm_length: L [m].
-        height: Body height [m].  weight: Body mass [kg].
+        height: Body height [m].  weight: Body mass [kg] (NaN: unknown; no contender
+            needs them).
     """
 
     participant: str
@@ -63,6 +72,8 @@ class Person:
     def __post_init__(self) -> None:
         for name in ("upper_arm_length", "forearm_length", "height", "weight"):
             v = getattr(self, name)
+            if name in ("height", "weight") and isinstance(v, float) and np.isnan(v):
+                continue
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise InvalidInputError(f"Person.{name} must be a positive finite number, got "
                                         f"{v!r}", name=name, value=v)
@@ -76,6 +87,8 @@ class SwivelInputs:
         p_shoulder, p_wrist, p_chest: Centres and chest marker [m], world, (N, 3).
         R_hand: Hand frame axes (columns) in the world frame, (N, 3, 3).
         theta_wrist: Wrist joints 5-7 of the subject-scaled arm [rad], (N, 3).
+        R_chest: The chest frame of Eq. 38 (the body frame, upright) in the world frame,
+            (N, 3, 3) (only the paper's phi_ref uses it).
         upper_arm_length, forearm_length, height, weight: The person's constants, (N,).
         sequence: Integer id of the continuous recording a frame belongs to, (N,) (frames of
             one sequence are consecutive and in time order; estimators that use the pose
@@ -87,6 +100,7 @@ class SwivelInputs:
     p_chest: FloatArray
     R_hand: FloatArray
     theta_wrist: FloatArray
+    R_chest: FloatArray
     upper_arm_length: FloatArray
     forearm_length: FloatArray
     height: FloatArray
@@ -115,7 +129,7 @@ class SwivelDataset:
         phi: Measured swivel [rad] in (-pi, pi], (N,) (Eq. 6 from the measured elbow).
         p_shoulder, p_elbow, p_wrist, p_chest: [m], world, (N, 3) (the elbow only for
             scoring and criteria fitted on data; not an input).
-        R_hand: (N, 3, 3).  theta_wrist: [rad], (N, 3).
+        R_hand: (N, 3, 3).  theta_wrist: [rad], (N, 3).  R_chest: (N, 3, 3).
         persons: Participant id -> :class:`Person`.
         dropped: Participant id -> frames not kept.
     """
@@ -134,6 +148,7 @@ class SwivelDataset:
     p_chest: FloatArray
     R_hand: FloatArray
     theta_wrist: FloatArray
+    R_chest: FloatArray
     persons: dict[str, Person]
     dropped: dict[str, int]
 
@@ -179,8 +194,8 @@ class SwivelDataset:
             return np.array([getattr(p, name) for p in pers], dtype=np.float64)
 
         return SwivelInputs(self.p_shoulder, self.p_wrist, self.p_chest, self.R_hand,
-                            self.theta_wrist, col("upper_arm_length"), col("forearm_length"),
-                            col("height"), col("weight"), self.sequence)
+                            self.theta_wrist, self.R_chest, col("upper_arm_length"),
+                            col("forearm_length"), col("height"), col("weight"), self.sequence)
 
     @staticmethod
     def concatenate(parts: Sequence[SwivelDataset]) -> SwivelDataset:
@@ -273,12 +288,13 @@ def _files_digest(folder: Path) -> str:
 
 
 _ARRAYS = ("task", "trial", "frame", "trial_frames", "sequence", "phi", "p_shoulder",
-           "p_elbow", "p_wrist", "p_chest", "R_hand", "theta_wrist")
+           "p_elbow", "p_wrist", "p_chest", "R_hand", "theta_wrist", "R_chest")
 
 
 def _load_one(data_dir: Path, participant: str, side: str, person_info: tuple[float, float]
               ) -> SwivelDataset:
     from exo_ctrl.arm import load_arm
+    from exo_ctrl.estimation.reference import R_WORLD_CHEST_UPRIGHT
     from exo_ctrl.mocap.human_arm import human_joint_angles, to_arm_frame
     from exo_ctrl.mocap.ue_adl import load_participant_arm
 
@@ -291,7 +307,19 @@ def _load_one(data_dir: Path, participant: str, side: str, person_info: tuple[fl
         fr = to_arm_frame(lt.arm, arm)
         h = human_joint_angles(arm, fr, respect_limits=False)
         T = fr.valid.shape[0]
-        use = fr.valid & h.solved & ~fr.ill_conditioned
+        G = fr.levelling()
+        S0 = np.asarray(arm.p_world_shoulder)
+
+        def level(p: FloatArray, G: FloatArray = G, S0: FloatArray = S0) -> FloatArray:
+            return np.einsum("nij,nj->ni", G, p - S0) + S0
+
+        R_body = (np.repeat(np.eye(3)[None], T, 0) if fr.R_world_body is None
+                  else fr.R_world_body)
+        R_chest = np.einsum("nij,njk,kl->nil", G, R_body, R_WORLD_CHEST_UPRIGHT)
+        use = (fr.valid & h.solved & ~fr.ill_conditioned
+               & np.all(np.isfinite(R_chest), axis=(1, 2)))
+        if fr.straight is not None:
+            use &= ~fr.straight
         dropped += int(T - use.sum())
         idx = np.flatnonzero(use)
         cols["task"].append(np.full(idx.size, lt.trial.task))
@@ -300,12 +328,13 @@ def _load_one(data_dir: Path, participant: str, side: str, person_info: tuple[fl
         cols["trial_frames"].append(np.full(idx.size, T, dtype=np.int64))
         cols["sequence"].append(np.full(idx.size, k, dtype=np.int64))
         cols["phi"].append(fr.swivel[idx])
-        cols["p_shoulder"].append(fr.p_world_shoulder[idx])
-        cols["p_elbow"].append(fr.p_world_elbow[idx])
-        cols["p_wrist"].append(fr.p_world_wrist[idx])
-        cols["p_chest"].append(fr.p_world_chest[idx])
-        cols["R_hand"].append(fr.R_world_hand[idx])
+        cols["p_shoulder"].append(level(fr.p_world_shoulder)[idx])
+        cols["p_elbow"].append(level(fr.p_world_elbow)[idx])
+        cols["p_wrist"].append(level(fr.p_world_wrist)[idx])
+        cols["p_chest"].append(level(fr.p_world_chest)[idx])
+        cols["R_hand"].append(np.einsum("nij,njk->nik", G, fr.R_world_hand)[idx])
         cols["theta_wrist"].append(h.q[idx, 4:7])
+        cols["R_chest"].append(R_chest[idx])
     arr = {k: np.concatenate(v) for k, v in cols.items()}
     n = arr["phi"].shape[0]
     person = Person(participant, float(U), float(L), *person_info)
@@ -343,20 +372,22 @@ def load_swivel_dataset(data_dir: str | Path, participants: Sequence[str], side:
     """Load participants of a UE-ADL-like folder into one :class:`SwivelDataset`.
 
     Args:
-        data_dir: Folder laid out like ``shared/data/ue_adl`` (with ``participants.csv``).
+        data_dir: Folder laid out like ``shared/data/ue_adl``; its ``participants.csv`` gives
+            height and weight (unknown, NaN, for a participant without a row or sheet).
         participants: Ids, e.g. ["ADL001", "ADL002"].
         side: "right" or "left".
         cache_dir: Folder for cached arrays (None: no cache).
         progress: tqdm progress bar over participants.
 
     Raises:
-        DataFormatError: Missing folder, sheet or participant row, malformed recordings.
+        DataFormatError: Missing participant folder, malformed sheet or recordings.
         InvalidInputError: No participant given.
     """
     if not participants:
         raise InvalidInputError("no participant given", name="participants")
     data_dir = Path(data_dir)
-    sheet = read_participants_csv(data_dir / "participants.csv")
+    sheet_path = data_dir / "participants.csv"
+    sheet = read_participants_csv(sheet_path) if sheet_path.exists() else {}
     code = _code_digest()
     parts = []
     it: Iterable[str] = participants
@@ -365,9 +396,7 @@ def load_swivel_dataset(data_dir: str | Path, participants: Sequence[str], side:
 
         it = tqdm(participants, desc="load participants", unit="person")
     for pid in it:
-        if pid not in sheet:
-            raise DataFormatError(f"{pid} has no row in {data_dir / 'participants.csv'}",
-                                  file=str(data_dir / "participants.csv"))
+        info = sheet.get(pid, (math.nan, math.nan))  # height, weight unknown without a row
         folder = data_dir / pid
         if not folder.is_dir():
             raise DataFormatError(f"participant folder not found: {folder}", file=str(folder))
@@ -379,11 +408,11 @@ def load_swivel_dataset(data_dir: str | Path, participants: Sequence[str], side:
             if cache.exists():
                 ds = _read_cache(cache, pid, side)
         if ds is None:
-            ds = _load_one(data_dir, pid, side, sheet[pid])
+            ds = _load_one(data_dir, pid, side, info)
             if cache is not None:
                 _save_cache(cache, ds)
         else:
-            h, w = sheet[pid]
+            h, w = info
             p = ds.persons[pid]
             ds = SwivelDataset(**{**{f.name: getattr(ds, f.name) for f in fields(ds)},
                                   "persons": {pid: Person(pid, p.upper_arm_length,

@@ -155,8 +155,9 @@ class SwivelModel(ABC):
                 "params": self.params(),
                 "person": None if p is None else {
                     "participant": p.participant, "upper_arm_length": p.upper_arm_length,
-                    "forearm_length": p.forearm_length, "height": p.height,
-                    "weight": p.weight},
+                    "forearm_length": p.forearm_length,
+                    "height": None if math.isnan(p.height) else p.height,
+                    "weight": None if math.isnan(p.weight) else p.weight},
                 "provenance": self.provenance}
 
     def save(self, path: str | Path) -> None:
@@ -193,8 +194,10 @@ def model_from_dict(d: Any, where: str = "model") -> SwivelModel:
             model.person = Person(_params.string(pd, "participant", w),
                                   _params.number(pd, "upper_arm_length", w, positive=True),
                                   _params.number(pd, "forearm_length", w, positive=True),
-                                  _params.number(pd, "height", w, positive=True),
-                                  _params.number(pd, "weight", w, positive=True))
+                                  _params.number(pd, "height", w, positive=True,
+                                                 allow_nan=True),
+                                  _params.number(pd, "weight", w, positive=True,
+                                                 allow_nan=True))
         except InvalidInputError as err:
             raise ParameterFileError(f"{w}: {err}") from err
     prov = d.get("provenance", {})

@@ -2,7 +2,8 @@
 
 Wraps :class:`~exo_ctrl.estimation.estimator.SwivelEstimator` with the choices of
 ``scripts/evaluate_swivel.py`` (head search region, elbow side "away", ||W|| <= 1,
-region rule on joint 5, lab-fixed chest frame).
+region rule on joint 5, the body frame as the chest frame of Eq. 38, per frame in
+the batched path; ``predict_one`` uses the fixed upright one of a restrained torso).
 
 - ``fit`` fits Po (and for ``variant="fin"`` delta_phi) on the population's frames with
   the median U and L of the people in it (one head target for everybody).
@@ -37,7 +38,7 @@ def _fit(data: SwivelDataset, variant: str, U: float, L: float) -> SwivelEstimat
           "region_joint": 0, "y_range": HEAD_Y_RANGE, "z_range": HEAD_Z_RANGE}
     try:
         est, _rep = SwivelEstimator.fit(data.p_shoulder, data.p_elbow, data.p_wrist,
-                                        data.p_chest, th, **kw)
+                                        data.p_chest, th, R_world_chest=data.R_chest, **kw)
     except (InvalidInputError, SolverError) as err:
         if th is None or (isinstance(err, InvalidInputError) and "region" not in str(err)
                           and "move" not in str(err)):
@@ -45,7 +46,7 @@ def _fit(data: SwivelDataset, variant: str, U: float, L: float) -> SwivelEstimat
         # too few frames on one side of phi_ref, or no residual to fit: no delta_phi
         # (phi_fin = phi_ref)
         est, _rep = SwivelEstimator.fit(data.p_shoulder, data.p_elbow, data.p_wrist,
-                                        data.p_chest, None, **kw)
+                                        data.p_chest, None, R_world_chest=data.R_chest, **kw)
     return est
 
 
@@ -100,13 +101,14 @@ class PaperModel(SwivelModel):
         """Batched estimate [rad] (the adapted U, L; before adapt the fitted ones)."""
         e = self.estimator
         th = inputs.theta_wrist if e.orientation is not None else None
-        return np.asarray(e.predict(inputs.p_shoulder, inputs.p_wrist, inputs.p_chest, th),
-                          dtype=np.float64)
+        return np.asarray(e.predict(inputs.p_shoulder, inputs.p_wrist, inputs.p_chest, th,
+                                    inputs.R_chest), dtype=np.float64)
 
     def predict_one(self, p_shoulder: Sequence[float], p_wrist: Sequence[float],
                     R_hand: Sequence[Sequence[float]], p_chest: Sequence[float] = (0, 0, 0),
                     theta_wrist: Sequence[float] = (0.0, 0.0, 0.0)) -> float:
-        """One estimate [rad] (chest marker and wrist joints used, hand frame not)."""
+        """One estimate [rad] (chest marker and wrist joints used, hand frame not; the chest
+        orientation is the head target's fixed upright one, the torso restrained)."""
         self._person()
         t5, t6, t7 = theta_wrist
         return self.estimator.predict_one(tuple(p_shoulder), tuple(p_wrist), tuple(p_chest),
