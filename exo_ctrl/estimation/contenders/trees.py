@@ -4,7 +4,7 @@ LightGBM (Ke et al. 2017) fits the trees: it handles 10^5 frames in seconds on o
 core and its histogram splits are robust to the features' scales. The fitted
 trees are stored as flat arrays (:class:`TreeEnsemble`) in the model's JSON, so
 that loading and predicting need neither LightGBM nor pickle; the evaluator is a
-numba kernel (a numpy fallback when numba is absent), checked against
+numba kernel (:mod:`exo_ctrl._jit`), checked against a numpy evaluator and
 LightGBM's own prediction in the tests.
 """
 
@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from exo_ctrl._jit import jit, jit_parallel, prange
 from exo_ctrl.estimation import _params
 from exo_ctrl.estimation.dataset import SwivelDataset, SwivelInputs
 from exo_ctrl.estimation.estimator import wrap_angle
@@ -34,33 +35,31 @@ from exo_ctrl.exceptions import OptionalDependencyError, ParameterFileError
 
 IntArray = npt.NDArray[np.int64]
 
-try:  # the compiled evaluator; the numpy one below gives the same numbers
-    import numba
 
-    @numba.njit(cache=True, nogil=True)
-    def _eval_one(x: FloatArray, nodes_i: IntArray, nodes_f: FloatArray,
-                  roots: IntArray) -> float:
+@jit
+def _eval_one(x: FloatArray, nodes_i: IntArray, nodes_f: FloatArray, roots: IntArray) -> float:
+    s = 0.0
+    for r in roots:
+        k = r
+        while nodes_i[k, 0] >= 0:
+            k = nodes_i[k, 1] if x[nodes_i[k, 0]] <= nodes_f[k, 0] else nodes_i[k, 2]
+        s += nodes_f[k, 1]
+    return s
+
+
+@jit_parallel
+def _eval_rows(X: FloatArray, nodes_i: IntArray, nodes_f: FloatArray,
+               roots: IntArray) -> FloatArray:
+    out = np.zeros(X.shape[0])
+    for i in prange(X.shape[0]):
         s = 0.0
         for r in roots:
             k = r
             while nodes_i[k, 0] >= 0:
-                k = nodes_i[k, 1] if x[nodes_i[k, 0]] <= nodes_f[k, 0] else nodes_i[k, 2]
+                k = nodes_i[k, 1] if X[i, nodes_i[k, 0]] <= nodes_f[k, 0] else nodes_i[k, 2]
             s += nodes_f[k, 1]
-        return s
-
-    @numba.njit(cache=True, nogil=True)
-    def _eval_rows(X: FloatArray, nodes_i: IntArray, nodes_f: FloatArray,
-                   roots: IntArray) -> FloatArray:
-        out = np.zeros(X.shape[0])
-        for i in range(X.shape[0]):
-            out[i] = _eval_one(X[i], nodes_i, nodes_f, roots)
-        return out
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - numba is a dependency
-    _eval_one = None
-    _eval_rows = None
-    HAVE_NUMBA = False
+        out[i] = s
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,15 +146,11 @@ class TreeEnsemble:
     def predict(self, X: FloatArray) -> FloatArray:
         """Sum of the trees' leaf values for each row of X, (N,)."""
         X = np.ascontiguousarray(X, dtype=np.float64)
-        if _eval_rows is not None:
-            return _eval_rows(X, self._nodes_i, self._nodes_f, self._roots)  # type: ignore
-        return self.predict_numpy(X)
+        return _eval_rows(X, self._nodes_i, self._nodes_f, self._roots)  # type: ignore
 
     def predict_row(self, x: FloatArray) -> float:
         """The sum for one feature vector x, (n_features,) (the control-cycle path)."""
-        if _eval_one is not None:
-            return float(_eval_one(x, self._nodes_i, self._nodes_f, self._roots))  # type: ignore
-        return float(self.predict_numpy(x[None, :])[0])
+        return float(_eval_one(x, self._nodes_i, self._nodes_f, self._roots))  # type: ignore
 
     def predict_numpy(self, X: FloatArray) -> FloatArray:
         """The same sum with numpy only (the reference for the compiled kernel)."""
