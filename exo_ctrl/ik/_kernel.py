@@ -44,6 +44,7 @@ UNREACHABLE = int(IKStatus.UNREACHABLE)
 LIMITS = int(IKStatus.LIMITS)
 ORIENTATION = 3  # solve_one only: in reach but no branch exists
 BAD_POSE = -1  # not a finite rigid transform (the caller raises the precise error)
+BAD_REF = -2  # q_ref not finite
 # solution flags (compile-time constants)
 STRETCHED = int(IKFlag.STRETCHED)
 ELBOW_FOLD = int(IKFlag.ELBOW_FOLD)
@@ -606,8 +607,8 @@ def solve_one(karr: np.ndarray, T: FloatArray, phi: float, q_ref: FloatArray, op
     Returns:
         status | best << 4 | keep_mask << 8 | near_mask << 16, with status OK, UNREACHABLE,
         ORIENTATION (no branch exists), LIMITS (none within the limits while respecting
-        them) or BAD_POSE (then -1), and the other fields as :func:`select` (best = 15
-        when there is no pick).
+        them), BAD_POSE or BAD_REF (then negative), and the other fields as
+        :func:`select` (best = 15 when there is no pick).
     """
     k = karr[0]
     q = out[OUT_Q:OUT_FLAGS].reshape((8, 7))
@@ -617,6 +618,9 @@ def solve_one(karr: np.ndarray, T: FloatArray, phi: float, q_ref: FloatArray, op
     near = np.empty(8, dtype=np.bool_)
     if not pose_ok(T):
         return BAD_POSE
+    for j in range(7):
+        if not -math.inf < q_ref[j] < math.inf:
+            return BAD_REF
     D, in_reach = branches(k, T, phi, q_ref, 0, 2, q, valid, flags, pts)
     out[OUT_D] = D
     for i in range(8):

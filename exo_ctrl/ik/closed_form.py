@@ -539,8 +539,6 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
                 raise InvalidInputError(f"q_ref must have shape (7,), got {qr.shape}",
                                         name="q_ref", value=q_ref)
             qr = np.ascontiguousarray(qr)
-        if not -_INF < qr.sum() < _INF:
-            _validate.check_finite(qr, "q_ref")
         has_ref = True
     c = _constants_fast(arm)
     out = np.empty(_kernel.OUT_SIZE)
@@ -550,6 +548,8 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
     if status == 0:  # OK
         return IKSolution(out, code >> 4 & 15, code >> 8 & 255, code >> 16 & 255,
                           respect_limits)
+    if code == _kernel.BAD_REF:
+        _validate.check_finite(qr, "q_ref")  # raises the precise error
     if code == _kernel.BAD_POSE:
         _validate.poses(T, "T_world_tool")  # raises the precise error
         raise InvalidInputError("T_world_tool must be a finite rigid transform",

@@ -43,11 +43,12 @@ Conventions:
 - A pose whose wrist centre is out of reach raises UnreachableError (as solve_ik);
   a branch that exists for no swivel angle (non-orthogonal axes) just has no arcs.
 
-Cost (scripts/benchmarks/bench_feasible.py, as multiples of one Pinocchio
-forwardKinematics call): :func:`feasible_swivel_intervals` ~450 (about 0.25 ms) per
-pose; :func:`clamp_swivel` ~100 (35-50 us) when the requested swivel is already
-feasible (one pure-math branch evaluation), else the intervals;
-:meth:`SwivelIntervals.clamp` on precomputed intervals ~2 (about 1 us).
+Implementation: one compiled kernel per pose (numba, :mod:`exo_ctrl.ik._arcs`): the
+roots above, then each cell between consecutive roots classified at its midpoint by
+the closed-form IK kernel itself (:mod:`exo_ctrl.ik._kernel`, the code
+:func:`~exo_ctrl.ik.closed_form.solve_ik` runs) and its limit check, so the arcs and
+the IK cannot disagree about which branch is where. Cost: scripts/bench.py
+``--only feasible`` (as multiples of one Pinocchio forwardKinematics call).
 """
 
 from __future__ import annotations
@@ -219,22 +220,15 @@ def arcs_contain(arcs: tuple[Arc, ...], swivel: float) -> bool:
 def clamp_to_arcs(arcs: tuple[Arc, ...], swivel: float) -> float | None:
     """The point of ``arcs`` nearest to ``swivel`` (angle-wrapped distance) [rad].
 
-    The per-cycle fast path once the arcs of a pose are known: pure Python, about
-    0.5 us per arc. Returns ``swivel`` unchanged when it is inside an arc, else the
-    nearer end of the nearest arc, wrapped into (-pi, pi]; None when ``arcs`` is empty.
+    The per-cycle fast path once the arcs of a pose are known (the compiled
+    :func:`exo_ctrl.ik._arcs.clamp_to_arcs` the controller's clamp runs). Returns
+    ``swivel`` unchanged when it is inside an arc, else the nearer end of the nearest
+    arc, wrapped into (-pi, pi]; None when ``arcs`` is empty.
     """
-    best = None
-    best_d = math.inf
-    for start, end in arcs:
-        if (swivel - start) % TWO_PI <= end - start:
-            return swivel
-        d0 = abs(math.remainder(swivel - start, TWO_PI))
-        d1 = abs(math.remainder(swivel - end, TWO_PI))
-        if d0 < best_d:
-            best, best_d = start, d0
-        if d1 < best_d:
-            best, best_d = end, d1
-    return None if best is None else _wrap(best)
+    if not arcs:
+        return None
+    a = np.array(arcs, dtype=np.float64).reshape(-1, 2)
+    return float(_arcs.clamp_to_arcs(a, a.shape[0], float(swivel)))
 
 
 def _check_branch(branch: str) -> str:
@@ -383,8 +377,7 @@ def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIn
     Analytic (Shimizu et al. 2008 style, on the decomposition of Eqs 7-23): the ends are
     closed-form roots of alpha cos(phi) + beta sin(phi) = gamma for each joint limit and
     each merge of two solutions (see the module docstring), so they are exact to
-    rounding. About 0.25 ms per pose, ~450 Pinocchio FK calls (see
-    scripts/benchmarks/bench_feasible.py).
+    rounding. One compiled kernel call (scripts/benchmarks/bench_feasible.py).
 
     Args:
         arm: The arm.
@@ -463,10 +456,9 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
     branch); else :meth:`SwivelIntervals.default_branch` (the natural branch, or the
     feasible branch that needs the smallest swivel change).
 
-    Cost: one pure-math branch evaluation (about 35-50 us, ~100 Pinocchio FK calls) when
-    ``swivel`` is feasible, else the full :func:`feasible_swivel_intervals` (about 0.25 ms,
-    ~450 FK calls). For several swivels of one pose, compute the intervals once and call
-    :meth:`SwivelIntervals.clamp` (about 1 us).
+    Cost: one compiled IK evaluation when ``swivel`` is feasible, else the full
+    :func:`feasible_swivel_intervals`. For several swivels of one pose, compute the
+    intervals once and call :meth:`SwivelIntervals.clamp`.
 
     Args:
         arm: The arm.
@@ -530,9 +522,9 @@ def clamp_swivel_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayL
                        ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
     """:func:`clamp_swivel` for many poses, e.g. along a recorded trajectory.
 
-    Rows whose requested swivel is already feasible are settled by one vectorised IK
-    call (:func:`~exo_ctrl.ik.closed_form.solve_ik_branches_batch`, about 1-2 us a row);
-    only the others compute their intervals (about 0.25 ms a row).
+    Rows whose requested swivel is already feasible are settled by one parallel IK
+    call (:func:`~exo_ctrl.ik.closed_form.solve_ik_branches_batch`); only the others
+    compute their intervals.
 
     Args:
         arm: The arm.
@@ -604,10 +596,9 @@ def branch_configurations(arm: Arm, T_world_tool: npt.ArrayLike,
                           swivel: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Every IK branch at many swivel angles of one tool pose, ignoring the joint limits.
 
-    The evaluator behind the intervals (vectorised over the swivel angles): the same
-    solutions as :func:`~exo_ctrl.ik.closed_form.solve_ik_branches_batch` away from the
-    singular sets, computed from the affine-in-(cos, sin) rotations of the module
-    docstring.
+    The evaluator behind the intervals: the closed-form IK kernel at each swivel angle
+    (the solutions of :func:`~exo_ctrl.ik.closed_form.solve_ik_branches_batch`, with 0 for
+    joints a singular pose leaves undetermined).
 
     Args:
         arm: The arm.
