@@ -124,7 +124,7 @@ from exo_ctrl.mocap.readers import read_c3d, read_markers, read_vicon_csv
 from exo_ctrl.mocap.rigid import register_cluster
 from exo_ctrl.mocap.score import score_center
 from exo_ctrl.mocap.ue_adl import load_participant_arm
-from exo_ctrl.screenshot import find_chromium, screenshot_page
+from exo_ctrl.viz.screenshot import find_chromium, screenshot_page
 from exo_ctrl.simulation import (
     EndStops,
     FixedPose,

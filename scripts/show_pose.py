@@ -328,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
             summary["html"] = str(args.html)
             print(f"page: {args.html}")
         if args.png is not None:
-            from exo_ctrl.screenshot import screenshot_page
+            from exo_ctrl.viz.screenshot import screenshot_page
 
             with tempfile.TemporaryDirectory() as tmp:
                 page = args.html if args.html is not None else viewer.save_html(
