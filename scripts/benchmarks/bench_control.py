@@ -71,6 +71,15 @@ def run(ctx) -> list:
     t = median_time_us(lambda: clamp(arm, T, phi + 0.3, q))
     rows.append(Row("control", "  of which FeasibleSwivelClamp (exact arcs every call)", t, "us",
                     ctx.ratio(t), "", "one compiled kernel: arcs, branch of q, clamp"))
+    ct = np.empty(n)
+    for k in range(n):
+        t0 = time.thread_time()
+        clamp(arm, T, phi + 0.3, q)
+        ct[k] = time.thread_time() - t0
+    rows.append(Row("control", "  FeasibleSwivelClamp p99 / median, thread CPU time",
+                    float(np.percentile(ct, 99) / np.median(ct)), "ratio", None, "",
+                    f"median {np.median(ct) * 1e6:.1f} us, "
+                    f"p99 {np.percentile(ct, 99) * 1e6:.1f} us"))
     # the closed-form IK in the loop (status.q_desired, the joint-PD law)
     n_ik = 200 if ctx.quick else 1000
     ctl = SwivelController(arm, FixedSwivel(phi - 0.2), clamp=None, ik="auto")

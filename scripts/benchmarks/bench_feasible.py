@@ -33,7 +33,7 @@ def run(ctx) -> list:
     rows = []
     t = per_pose(lambda i: exo_ctrl.feasible_swivel_intervals(arm, Ts[i]))
     rows.append(Row("feasible", "feasible_swivel_intervals, one pose", t, "us", ctx.ratio(t),
-                    "< 1000 us", f"{arcs / n:.1f} arcs per pose"))
+                    "<= 30 x FK", f"{arcs / n:.1f} arcs per pose"))
     t = per_pose(lambda i: exo_ctrl.clamp_swivel(arm, Ts[i], float(phis[i]),
                                                  branch=branches[i]))
     rows.append(Row("feasible", "clamp_swivel, swivel already feasible", t, "us", ctx.ratio(t),
@@ -57,7 +57,7 @@ def run(ctx) -> list:
     t = median_time_us(lambda: feasible.clamp_swivel_batch(arm, Tb, pb, q_ref=qb),
                        repeat=3) / nb
     rows.append(Row("feasible", f"clamp_swivel_batch N={nb}, feasible, per row", t,
-                    "us", ctx.ratio(t), "", "one vectorised IK call"))
+                    "us", ctx.ratio(t), "", "one parallel IK call"))
     pf = pb + ctx.rng.normal(0.0, 0.5, nb)
     _x, st = feasible.clamp_swivel_batch(arm, Tb, pf, q_ref=qb)
     inside = [r for r in range(nb) if _x[r] == pf[r]]
