@@ -14,7 +14,8 @@ over-speed, the largest excursion past a joint limit [rad], the peak joint speed
 multiple of its velocity limit, the controller step time (median, p99, p99.9, max;
 only the ``step`` call; wall clock, and the thread's CPU time, which a loaded machine
 disturbs less), the process memory (RSS, and tracemalloc with
-``--tracemalloc``) sampled along the run, and the count of every status flag. The
+``--tracemalloc``) sampled along the run with the same figures per stretch between
+samples, and the count of every status flag. The
 goals of issue 15: never more than 0.05 rad past a limit, never above 1.5 x a velocity
 limit, in a fault hold less than 1 % of the time, memory flat. Exit status 1 when a
 goal is missed.
@@ -110,6 +111,10 @@ def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: 
     sim.reset(q0)
     lower, upper, vlim = arm.lower, arm.upper, arm.velocity_limit
     holding, over_speed = int(ControlFlag.HOLDING), int(getattr(ControlFlag, "OVER_SPEED", 0))
+    braked = int(getattr(ControlFlag, "SPEED_LIMITED", 0))
+    soft, singular = int(ControlFlag.SOFT_STOP), int(ControlFlag.SINGULAR)
+    win = {"holding": 0, "braked": 0, "soft_stop": 0, "singular": 0, "steps": 0,
+           "speed": 0.0, "excess": 0.0}
     # written through now, so that their pages are resident before the first memory sample
     # (an np.empty array's pages would be touched one by one and look like a leak of
     # 16 bytes a step)
@@ -155,18 +160,33 @@ def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: 
             run = 0
         if flags & over_speed:
             n_stop += 1
+        win["steps"] += 1
+        win["holding"] += bool(flags & holding)
+        win["braked"] += bool(flags & braked)
+        win["soft_stop"] += bool(flags & soft)
+        win["singular"] += bool(flags & singular)
         sim.step(tau)
         qs, vs = sim.q, sim.v
         e = np.maximum(lower - qs, qs - upper)
         j = int(np.argmax(e))
+        win["excess"] = max(win["excess"], float(e[j]))
         if e[j] > excess:
             excess, worst_excess_joint, t_excess = float(e[j]), j, sim.t
         r = np.abs(vs) / vlim
         j = int(np.argmax(r))
+        win["speed"] = max(win["speed"], float(r[j]))
         if r[j] > speed:
             speed, worst_speed_joint, t_speed = float(r[j]), j, sim.t
         if k % every == 0 or k == steps - 1:
-            sample = {"step": k + 1, "rss_mib": _rss_mib()}
+            m = max(win["steps"], 1)
+            sample = {"step": k + 1, "rss_mib": _rss_mib(),
+                      "hold_fraction": win["holding"] / m,
+                      "speed_limited_fraction": win["braked"] / m,
+                      "soft_stop_fraction": win["soft_stop"] / m,
+                      "singular_fraction": win["singular"] / m,
+                      "peak_speed_ratio": win["speed"], "limit_excess_rad": max(win["excess"], 0.0)}
+            win = {"holding": 0, "braked": 0, "soft_stop": 0, "singular": 0, "steps": 0,
+                   "speed": 0.0, "excess": 0.0}
             if trace_memory:
                 sample["traced_mib"] = tracemalloc.get_traced_memory()[0] / 2**20
             memory.append(sample)
