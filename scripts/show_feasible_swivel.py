@@ -32,8 +32,8 @@ def _arc_text(arcs: tuple[tuple[float, float], ...]) -> str:
     return ", ".join(f"[{math.degrees(a):.3f}, {math.degrees(b):.3f}]" for a, b in arcs)
 
 
-def _plot(arm: exo_ctrl.Arm, T: np.ndarray, result: exo_ctrl.SwivelIntervals, phi0: float,
-          samples: int, path: Path) -> None:
+def _plot(arm: exo_ctrl.Arm, T: np.ndarray, result: exo_ctrl.ik.feasible.SwivelIntervals,
+          phi0: float, samples: int, path: Path) -> None:
     try:
         import matplotlib
 

@@ -126,7 +126,7 @@ def workspace_targets(arm: exo_ctrl.Arm, n: int, rng: np.random.Generator
     W = S + fwd[:, None] * B[0] + left[:, None] * B[1] + up[:, None] * B[2]
     lo, hi = SWIVEL_RANGE
     phi = rng.uniform(lo, hi, n) if mirror > 0 else -rng.uniform(lo, hi, n)
-    circle = exo_ctrl.elbow_circle(S, W, arm.upper_arm_length, arm.forearm_length, arm.down)
+    circle = exo_ctrl.swivel.elbow_circle(S, W, arm.upper_arm_length, arm.forearm_length, arm.down)
     E = circle.elbow(phi)
 
     # Forearm frame at the target and at the neutral pose (where the elbow is bent).

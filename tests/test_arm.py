@@ -136,7 +136,7 @@ def make_urdf_module():
 
 def test_missing_urdf_raises(tmp_path):
     """A URDF path that does not exist raises URDFError naming it."""
-    with pytest.raises(exo_ctrl.URDFError, match="not found"):
+    with pytest.raises(exo_ctrl.exceptions.URDFError, match="not found"):
         exo_ctrl.load_arm(tmp_path / "nope.urdf")
 
 
@@ -151,7 +151,7 @@ def test_malformed_urdf_raises(tmp_path, text, match):
     """Malformed URDFs raise URDFError with the reason."""
     p = tmp_path / "bad.urdf"
     p.write_text(text)
-    with pytest.raises(exo_ctrl.URDFError, match=match):
+    with pytest.raises(exo_ctrl.exceptions.URDFError, match=match):
         exo_ctrl.load_arm(p, joints=OTHER_JOINTS)
 
 
@@ -159,7 +159,7 @@ def test_unknown_joint_lists_valid_names():
     """An unknown joint name raises JointNotFound listing the URDF's joints."""
     joints = list(OTHER_JOINTS)
     joints[2] = "elbow"
-    with pytest.raises(exo_ctrl.JointNotFound) as info:
+    with pytest.raises(exo_ctrl.exceptions.JointNotFound) as info:
         exo_ctrl.load_arm(FIXTURES / "srs_other.urdf", joints=joints, tool_frame="tool")
     assert info.value.name == "elbow"
     assert "j3" in info.value.available and "torso_yaw" in info.value.available
@@ -168,7 +168,7 @@ def test_unknown_joint_lists_valid_names():
 
 def test_unknown_tool_frame_lists_valid_names():
     """An unknown tool frame raises FrameNotFound listing the frames."""
-    with pytest.raises(exo_ctrl.FrameNotFound) as info:
+    with pytest.raises(exo_ctrl.exceptions.FrameNotFound) as info:
         exo_ctrl.load_arm(tool_frame="gripper")
     assert "hand" in info.value.available
 
@@ -195,7 +195,7 @@ def test_repeated_joint_raises():
 
 def test_non_srs_arm_raises_with_axes_and_miss():
     """Shoulder axes that miss each other raise NotSRSError naming them and the miss distance."""
-    with pytest.raises(exo_ctrl.NotSRSError) as info:
+    with pytest.raises(exo_ctrl.exceptions.NotSRSError) as info:
         exo_ctrl.load_arm(FIXTURES / "non_srs.urdf", joints=OTHER_JOINTS, tool_frame="tool")
     err = info.value
     assert err.group == "shoulder"
@@ -206,7 +206,7 @@ def test_non_srs_arm_raises_with_axes_and_miss():
 
 def test_wrong_chain_is_not_srs():
     """Choosing the torso joint as the first shoulder joint breaks the S-R-S structure."""
-    with pytest.raises(exo_ctrl.NotSRSError):
+    with pytest.raises(exo_ctrl.exceptions.NotSRSError):
         exo_ctrl.load_arm(FIXTURES / "srs_other.urdf",
                           joints=["torso_yaw", "j1", "j2", "j3", "j4", "j5", "j6"])
 
@@ -255,7 +255,7 @@ def test_helpers_on_arm(arm, rng):
     assert not arm.within_limits(arm.upper + 0.1)
     assert arm.within_limits(arm.neutral())
     assert arm.frame_id("wrist_center") == arm.frame_ids["wrist_center"]
-    with pytest.raises(exo_ctrl.FrameNotFound):
+    with pytest.raises(exo_ctrl.exceptions.FrameNotFound):
         arm.frame_id("nose")
     assert arm.create_data() is not arm.create_data()
     assert arm.default_data() is arm.default_data()
@@ -267,7 +267,7 @@ def test_check_limits_raises_with_the_joint(arm):
     arm.check_limits(arm.random_configurations(5, np.random.default_rng(0)))
     q = arm.neutral()
     q[3] = arm.upper[3] + 0.2
-    with pytest.raises(exo_ctrl.JointLimitError) as info:
+    with pytest.raises(exo_ctrl.exceptions.JointLimitError) as info:
         arm.check_limits(np.stack([arm.neutral(), q]))
     err = info.value
     assert err.joint == "elbow_flexion" and err.value == pytest.approx(q[3])

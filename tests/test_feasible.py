@@ -620,8 +620,8 @@ def test_public_names_are_exported():
     """The feasible-swivel API is reachable from exo_ctrl and exo_ctrl.ik."""
     assert exo_ctrl.feasible_swivel_intervals is F.feasible_swivel_intervals
     assert exo_ctrl.clamp_swivel is F.clamp_swivel
-    assert exo_ctrl.SwivelIntervals is F.SwivelIntervals
-    assert exo_ctrl.clamp_swivel_batch is F.clamp_swivel_batch
+    assert exo_ctrl.ik.feasible.SwivelIntervals is F.SwivelIntervals
+    assert exo_ctrl.ik.feasible.clamp_swivel_batch is F.clamp_swivel_batch
     assert exo_ctrl.ik.clamp_to_arcs is F.clamp_to_arcs
 
 

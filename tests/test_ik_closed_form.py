@@ -9,7 +9,6 @@ import pytest
 import exo_ctrl
 from exo_ctrl import (
     BRANCHES,
-    IKFlag,
     IKStatus,
     InvalidInputError,
     NoFeasibleSolution,
@@ -22,6 +21,7 @@ from exo_ctrl import (
     solve_ik_branches_batch,
     swivel_angle,
 )
+from exo_ctrl.ik.closed_form import IKFlag
 from exo_ctrl.ik.subproblems import subproblem1, subproblem3
 
 N_ROUND_TRIP = 100_000
@@ -562,14 +562,14 @@ def test_parallel_subproblem_axes_raise_model_error(arm):
 @pytest.fixture(scope="module")
 def tilted_arm(tmp_path_factory):
     """The UL-EXO7 with its upper-arm rotation axis tilted off the upper arm (Pe0 off axis 3)."""
-    src = exo_ctrl.embedded_urdf_path("right").read_text()
+    src = exo_ctrl.arm.embedded_urdf_path("right").read_text()
     old = ('<origin xyz="0 0 0" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>\n'
            '    <limit lower="-1.57079632679"')
     assert src.count(old) == 1
     text = src.replace(old, old.replace('<axis xyz="0 0 1"/>', '<axis xyz="0.6 0 0.8"/>'))
     path = tmp_path_factory.mktemp("tilted") / "ul_exo7_tilted.urdf"
     path.write_text(text)
-    return exo_ctrl.load_arm(path, joints=exo_ctrl.UL_EXO7_JOINTS, tool_frame="hand")
+    return exo_ctrl.load_arm(path, joints=exo_ctrl.arm.UL_EXO7_JOINTS, tool_frame="hand")
 
 
 def test_round_trip_with_the_elbow_off_axis_3(tilted_arm, rng):

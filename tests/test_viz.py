@@ -532,7 +532,7 @@ def test_browser_renders_arm_circle_and_target_where_projected(arm, chromium, tm
         d = np.hypot(us - p[0], vs - p[1])
         assert d.min() < 5.0, f"no arm pixel at {frac:.0%} of segment {a}-{b} ({p})"
 
-    circ = exo_ctrl.elbow_circle(f["S"], f["W"], arm.upper_arm_length, arm.forearm_length,
+    circ = exo_ctrl.swivel.elbow_circle(f["S"], f["W"], arm.upper_arm_length, arm.forearm_length,
                                  arm.down)
     ring = viewer.project(circ.elbow(np.linspace(-math.pi, math.pi, 36, endpoint=False)),
                           width, height)

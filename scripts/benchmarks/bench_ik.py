@@ -227,7 +227,7 @@ def _ssik_swivel(arm: exo_ctrl.Arm, q: np.ndarray, phi: np.ndarray) -> tuple[np.
     |n_z| >= 0.99; with down = -z this is the paper's phi + pi away from that cone.
     """
     c = exo_ctrl.joint_centers(arm, q)
-    circle = exo_ctrl.elbow_circle(c.shoulder, c.wrist, arm.upper_arm_length,
+    circle = exo_ctrl.swivel.elbow_circle(c.shoulder, c.wrist, arm.upper_arm_length,
                                    arm.forearm_length, arm.down)
     n = circle.n
     e = np.cos(phi)[:, None] * circle.u + np.sin(phi)[:, None] * circle.v
