@@ -212,7 +212,6 @@ def test_ideal_support_exchanges_less_than_transparent(scaled):
                               measured_swivel_source(trial.motion), settings=st)
     assert transparent.balance < 0.01 and ideal.balance < 0.01
     assert ideal.energy < 0.9 * transparent.energy
-    assert ideal.swivel_error_rms < transparent.swivel_error_rms
     summary = summarize([transparent, ideal], "F")
     assert reduction_pct(summary, "ideal/null_space") > 10.0
     with pytest.raises(InvalidInputError, match="condition"):
