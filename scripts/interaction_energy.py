@@ -80,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "without this participant (leave-one-out)")
     p.add_argument("--loo-contender", default="gbm+offset",
                    help="contender refitted for --default-fit loo")
+    p.add_argument("--conditions", default="paper,default,ideal",
+                   help="supported conditions to run (transparent always runs)")
     p.add_argument("--laws", default="null_space,joint_pd",
                    help="support laws, comma-separated (first is the headline)")
     p.add_argument("--stiffness-scales", default="1",
@@ -232,14 +234,14 @@ def _per_frame_model(est: Any) -> bool:
 
 
 def _run_conditions(arm: Any, person: Any, motions: list[Any], sources: dict[str, Any],
-                    laws: list[str], settings: StudySettings, desc: str,
+                    laws: list[str], settings: StudySettings, desc: str, wanted: list[str],
                     traces: dict[str, dict[str, Any]] | None) -> list[Any]:
     from tqdm import tqdm
 
     jobs = [(m, "transparent", "null_space") for m in motions]
     for law in laws:
         for name in ("paper", "default", "ideal"):
-            if name in sources or name == "ideal":
+            if name in wanted and (name in sources or name == "ideal"):
                 jobs += [(m, name, law) for m in motions]
     outcomes = []
     bar = tqdm(total=sum(m.motion.duration for m, *_ in jobs), desc=desc, unit="sim s",
@@ -298,7 +300,10 @@ def _main(argv: list[str] | None) -> int:
         sources["paper"], notes["paper"] = _fit_paper(arm, calib, side)
     else:
         notes["paper"] = f"no calibration trial {args.calibration_trial}: skipped"
-    default, notes["default"] = _load_default(args, arm, anthro)
+    if "default" in args.conditions:
+        default, notes["default"] = _load_default(args, arm, anthro)
+    else:
+        default, notes["default"] = None, "not requested (--conditions)"
     if default is not None:
         sources["default"] = default
     for k, v in notes.items():
@@ -327,7 +332,9 @@ def _main(argv: list[str] | None) -> int:
             if first is not None:
                 traces[first.label] = {}
     t0 = time.perf_counter()
+    wanted = [x.strip() for x in args.conditions.split(",") if x.strip()]
     outcomes = _run_conditions(exo, person, motions, sources, laws, settings, "conditions",
+                               wanted,
                                traces if args.plots is not None else None)
     wall = time.perf_counter() - t0
     summary = summarize(outcomes, tasks)
@@ -355,7 +362,7 @@ def _main(argv: list[str] | None) -> int:
             st = StudySettings(strap=StrapParameters().scaled(s), force=settings.force,
                                gains=settings.gains, realistic_plant=settings.realistic_plant)
             oc = _run_conditions(exo, person, sweep_motions, sources, [head], st,
-                                 f"stiffness x{s:g}", None)
+                                 f"stiffness x{s:g}", wanted, None)
             sm = summarize(oc, tasks)
             sweep[f"{s:g}"] = {"energy_J": {k: v["energy_J"] for k, v in sm.items()},
                                "reduction_pct": {n: reduction_pct(sm, f"{n}/{head}")

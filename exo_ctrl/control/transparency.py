@@ -9,10 +9,11 @@ moves the robot's uncompensated inertia and friction with 1 / (1 + k_f) of the e
 With a support controller (a :class:`~exo_ctrl.control.controller.SwivelController`,
 whose torque already contains the same compensation) the force feedback is added to
 its torque. Near full elbow extension the elbow circle shrinks to a point and the swivel
-is undefined (the estimators' scoring excludes those frames too): the support's share
-of the torque (its torque minus the compensation) fades out with the elbow angle, by a
-smoothstep from full weight at ``support_full_elbow`` down to zero at
-``support_min_elbow``. The controller sees only
+is undefined, and so it is when the shoulder-wrist line runs along the swivel reference
+(|n . down| near 1; the estimators' scoring excludes both): the support's share of the
+torque (its torque minus the compensation) fades out by smoothsteps, from full weight
+at ``support_full_elbow`` to zero at ``support_min_elbow``, and from |n . down| = 0.90
+to 0.95. The controller sees only
 :class:`~exo_ctrl.control.hardware.Measurement`.
 """
 
@@ -114,6 +115,9 @@ class InteractionController:
                 raise InvalidInputError(f"cuff frame {name!r} is not in the model",
                                         name="cuff_frames", value=name)
             self._fids.append(fid)
+        self._f_wrist = arm.frame_ids["wrist_center"]
+        self._S = np.array(arm.p_world_shoulder, dtype=np.float64)
+        self._down = np.array(arm.down, dtype=np.float64)
         self._alpha = 1.0 - math.exp(-2.0 * math.pi * self.gains.filter_hz * self.dt)
         self._effort = np.array(arm.effort_limit)
         self._effort_list = [float(x) for x in arm.effort_limit]
@@ -125,12 +129,25 @@ class InteractionController:
         if self.support is not None:
             self.support.reset()
 
-    def support_weight(self, elbow: float) -> float:
-        """Weight of the support at elbow angle ``elbow`` [rad]: smoothstep, 0 near straight."""
+    def support_weight(self, elbow: float, n_dot_down: float = 0.0) -> float:
+        """Weight of the support in [0, 1] at elbow angle ``elbow`` [rad] and |n . down|.
+
+        0 near the straight elbow and where the shoulder-wrist line n is along the swivel
+        reference (smoothsteps; see the module docstring).
+        """
         x = (abs(elbow) - self.support_min_elbow) / (self.support_full_elbow
                                                        - self.support_min_elbow)
-        x = min(max(x, 0.0), 1.0)
-        return x * x * (3.0 - 2.0 * x)
+        y = (0.95 - abs(n_dot_down)) / 0.05
+        x, y = min(max(x, 0.0), 1.0), min(max(y, 0.0), 1.0)
+        return x * x * (3.0 - 2.0 * x) * y * y * (3.0 - 2.0 * y)
+
+    def _n_dot_down(self, q: FloatArray) -> float:
+        """|n . down| of the measured pose (n the unit shoulder -> wrist direction)."""
+        pin.forwardKinematics(self._model, self._data, q)
+        W = pin.updateFramePlacement(self._model, self._data, self._f_wrist).translation
+        d = W - self._S
+        n = float(np.linalg.norm(d))
+        return abs(float(d @ self._down)) / n if n > 1e-9 else 1.0
 
     def force_feedback(self, q: FloatArray, wrenches: FloatArray) -> FloatArray:
         """tau_ff = k_f sum_i J_i(q)^T W_i [N m] (7,) for wrenches in the cuff frames (C, 6)."""
@@ -163,7 +180,7 @@ class InteractionController:
                                   friction_gain=g.friction_gain, coriolis=g.coriolis,
                                   data=self._data)
         if self.support is not None:
-            tau = tau + self.support_weight(float(q[3])) * (tau_s - tau)
+            tau = tau + self.support_weight(float(q[3]), self._n_dot_down(q)) * (tau_s - tau)
         if self._w is not None and self.gains.force_gain > 0.0:
             tau = tau + self.force_feedback(q, self._w)
         tau, _ = saturate(tau, self._effort, self._effort_list, 0)
