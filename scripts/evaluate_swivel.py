@@ -316,7 +316,7 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
 def _validation(pa: Any) -> dict[str, Any]:
     """Our angles against the authors' ``...angles.csv`` (exo_ctrl.mocap.validation)."""
     from exo_ctrl.exceptions import ExoCtrlError
-    from exo_ctrl.mocap.validation import agreement, align_trial
+    from exo_ctrl.mocap.validation import MIN_SPEED_R, agreement, align_trial
 
     ours: dict[str, list[np.ndarray]] = {}
     theirs: dict[str, list[np.ndarray]] = {}
@@ -330,6 +330,10 @@ def _validation(pa: Any) -> dict[str, Any]:
             skipped.append(f"{lt.trial.label}: {err}")
             continue
         speed_r.append(al.speed_r)
+        if al.speed_r < MIN_SPEED_R:
+            skipped.append(f"{lt.trial.label}: finger speeds correlate at only "
+                           f"{al.speed_r:.2f} (< {MIN_SPEED_R}) at the best lag: not aligned")
+            continue
         for k, v in al.ours.items():
             ours.setdefault(k, []).append(v)
             theirs.setdefault(k, []).append(al.theirs[k])
@@ -340,10 +344,18 @@ def _validation(pa: Any) -> dict[str, Any]:
         a = agreement(np.concatenate(ours[k]), np.concatenate(theirs[k])).to_dict()
         a["trial_offset_sd_deg"] = float(np.std(per_trial[k])) if per_trial.get(k) else None
         out[k] = a
-    if "elbow_flexion" in out and pa.elbow is not None:
-        out["elbow_flexion"]["offset_minus_static_flexion_deg"] = (
-            out["elbow_flexion"]["offset_deg"] - math.degrees(pa.static_elbow_flexion()))
-    return {"vs_authors": out, "trials": len(speed_r),
+    if "elbow_flexion" in out:
+        # their zero: the regression theirs = slope * ours + b evaluated at our flexion of
+        # the static trial (0 when they measure from the static posture)
+        o, t = np.concatenate(ours["elbow_flexion"]), np.concatenate(theirs["elbow_flexion"])
+        ok = np.isfinite(o) & np.isfinite(t)
+        slope, b = np.polyfit(o[ok], t[ok], 1)
+        st = math.degrees(pa.static_elbow_flexion())
+        out["elbow_flexion"].update({
+            "static_flexion_deg": st, "offset_minus_static_flexion_deg":
+            out["elbow_flexion"]["offset_deg"] - st, "slope_theirs_vs_ours": float(slope),
+            "theirs_at_our_static_flexion_deg": float(slope * st + b)})
+    return {"vs_authors": out, "trials": len(speed_r) - sum("not aligned" in x for x in skipped),
             "finger_speed_r_min": min(speed_r) if speed_r else None, "skipped": skipped}
 
 

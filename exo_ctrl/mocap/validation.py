@@ -22,6 +22,15 @@ Mapped angles (ours <- theirs, degrees):
 
 Per angle: Pearson r, the RMS of the difference after removing its mean, and that
 mean (the constant offset, ours - theirs).
+
+Why the elbow offset differs between people (theirs): the authors measure elbow
+flexion from the static trial's posture, not from a straight elbow. Regressing
+theirs on ours over a participant's trials, theirs = slope * ours + b, their
+angle at our flexion of the static trial is -5..+3 deg (ADL001-ADL008), while
+that static flexion itself is 17-35 deg and accounts for the offsets of 10-31
+deg; the slope is about 1.1 (their angle grows 10-14 % faster than ours, as a
+flexion taken about another axis or from segment axes other than S-E and E-W
+would), so the mean offset also depends on the range of each task.
 """
 
 from __future__ import annotations
@@ -43,6 +52,9 @@ AUTHOR_COLUMNS = {"elbow_flexion": (7, 1.0), "forearm_pronation": (8, -1.0),
 FINGER_VELOCITY_COLUMN = 0
 #: The authors' low-pass filter (Butterworth, zero phase) [Hz].
 FILTER_HZ = 10.0
+#: A trial whose finger speeds correlate below this at the best lag is not aligned (left out
+#: of the comparison and listed): e.g. ADL004CR1 (0.21).
+MIN_SPEED_R = 0.9
 
 
 def authors_angles_path(trial_path: str | Path) -> Path:
