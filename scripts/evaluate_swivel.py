@@ -308,9 +308,28 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
     model["elbow"] = None if pa.elbow is None else {
         "flexion_axis_rms_deg": pa.elbow.rms_deg, "n_frames": pa.elbow.n_frames,
         "angle_to_epicondyle_line_deg": pa.elbow.epicondyle_angle_deg,
-        "static_flexion_deg": math.degrees(pa.static_elbow_flexion())}
+        "static_flexion_deg": math.degrees(pa.static_elbow_flexion()),
+        "carrying_angle_deg": _carrying_angle_deg(pa)}
     model["validation"] = _validation(pa)
     return pa, arm, out, model
+
+
+def _carrying_angle_deg(pa: Any) -> float | None:
+    """Median carrying angle over the frames within 30 deg of extension, or None without any."""
+    from exo_ctrl.exceptions import InvalidInputError as _Invalid
+    from exo_ctrl.mocap.elbow import carrying_angle
+
+    arms = [lt.arm for lt in pa.trials if lt.arm.lateral_axis() is not None]
+    if not arms:
+        return None
+    cat = np.concatenate
+    try:
+        return math.degrees(carrying_angle(cat([a.p_elbow for a in arms]),
+                                           cat([a.p_wrist for a in arms]),
+                                           cat([a.lateral_axis() for a in arms]),
+                                           cat([a.elbow_flexion() for a in arms])))
+    except _Invalid:
+        return None
 
 
 def _validation(pa: Any) -> dict[str, Any]:

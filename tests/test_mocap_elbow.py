@@ -11,7 +11,12 @@ from exo_ctrl.exceptions import InvalidInputError
 from exo_ctrl.ik import solve_ik_batch
 from exo_ctrl.kinematics import forward_kinematics, joint_centers
 from exo_ctrl.mocap.anatomy import ArmTrajectory
-from exo_ctrl.mocap.elbow import elbow_flexion, fit_flexion_axis, forearm_rotation
+from exo_ctrl.mocap.elbow import (
+    carrying_angle,
+    elbow_flexion,
+    fit_flexion_axis,
+    forearm_rotation,
+)
 from exo_ctrl.mocap.human_arm import R_ARM_LAB, human_joint_angles, to_arm_frame, tool_offset
 from exo_ctrl.mocap.validation import agreement, align_lag, lowpass
 from exo_ctrl.swivel import swivel_angle
@@ -73,6 +78,13 @@ def test_elbow_flexion_ignores_the_carrying_angle(rng):
     S = np.tile([0.0, 0.0, 0.3], (n, 1))
     E = np.zeros((n, 3))
     np.testing.assert_allclose(elbow_flexion(S, E, 0.25 * f, k), theta, atol=1e-12)
+    # a constant lateral tilt is the carrying angle, measured on the frames near extension
+    f2 = np.einsum("nij,j->ni", _rot([0.0, -1.0, 0.0], theta), [0.0, 0.0, -1.0])
+    f2 = np.cos(0.2) * f2 + np.sin(0.2) * k
+    flex = elbow_flexion(S, E, 0.25 * f2, k)
+    assert carrying_angle(E, 0.25 * f2, k, flex) == pytest.approx(0.2, abs=1e-12)
+    with pytest.raises(InvalidInputError, match="extension"):
+        carrying_angle(E, 0.25 * f2, k, flex + 1.0)
 
 
 def test_ik_elbow_plane_from_the_axis_is_defined_at_a_straight_elbow(arm, rng):

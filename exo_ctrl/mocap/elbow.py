@@ -174,12 +174,17 @@ def forearm_rotation(p_elbow: FloatArray, p_wrist: FloatArray, styloid_line: Flo
 
 
 def carrying_angle(p_elbow: FloatArray, p_wrist: FloatArray, k_lateral: FloatArray,
-                   flexion: FloatArray, side: str = "right",
-                   near_extension: float = np.radians(30.0)) -> float:
+                   flexion: FloatArray, near_extension: float = np.radians(30.0)) -> float:
     """Carrying angle [rad]: median of 90 deg - angle(lateral axis, forearm E -> W) near extension.
 
     Positive when the forearm points away from the body (laterally) as the elbow
     straightens (the usual valgus carrying angle).
+
+    Args:
+        p_elbow, p_wrist: Elbow and wrist centres [m], (N, 3).
+        k_lateral: The elbow's lateral axis (flexion axis pointing laterally), (N, 3).
+        flexion: Elbow flexion [rad] (:func:`elbow_flexion`), (N,).
+        near_extension: Frames with flexion below this [rad] are used.
 
     Raises:
         InvalidInputError: No frame within ``near_extension`` of full extension.
