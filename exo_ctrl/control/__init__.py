@@ -35,6 +35,7 @@ from exo_ctrl.control.safety import SafetyLimits
 from exo_ctrl.control.sources import (
     EstimatorSwivel,
     FixedSwivel,
+    ModelSwivel,
     ReferenceSwivel,
     SwivelContext,
     SwivelSource,
@@ -42,6 +43,7 @@ from exo_ctrl.control.sources import (
 )
 from exo_ctrl.control.status import FAULTS, INPUT_FAULTS, ControlFlag, ControlStatus
 from exo_ctrl.control.swivel_gradient import swivel_gradient
+from exo_ctrl.control.transparency import ForceFeedbackGains, InteractionController
 
 __all__ = [
     "FAULTS",
@@ -53,10 +55,13 @@ __all__ = [
     "ControllerGains",
     "EstimatorSwivel",
     "FeasibleSwivelClamp",
+    "ForceFeedbackGains",
     "FixedSwivel",
     "IKFunction",
+    "InteractionController",
     "Measurement",
     "MeasurementController",
+    "ModelSwivel",
     "ReferenceSwivel",
     "RobotInterface",
     "SafetyLimits",
