@@ -32,6 +32,7 @@ import os
 import sys
 import time
 import tracemalloc
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -97,8 +98,13 @@ def _flag_names(flags: int) -> list[str]:
 
 def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: float = 0.0,
          wearer: bool = False, end_stops: bool = True, trace_memory: bool = False,
-         memory_samples: int = 20, progress: bool = True) -> dict[str, Any]:
-    """Run the soak and return its figures (see the module docstring)."""
+         memory_samples: int = 20, progress: bool = True,
+         checkpoint: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """Run the soak and return its figures (see the module docstring).
+
+    ``checkpoint``, if given, receives the figures so far (``partial`` True) at every
+    memory sample, so that an interrupted long run keeps them.
+    """
     rng = np.random.default_rng(seed)
     arm = exo_ctrl.load_arm()
     source = RandomSwivelTargets(np.random.default_rng(seed + 1))
@@ -138,6 +144,38 @@ def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: 
         it = tqdm(it, desc="soak", unit="step", mininterval=1.0, smoothing=0.05)
     noise = rng.normal(0.0, noise_rad, size=(4096, 7)) if noise_rad > 0.0 else np.zeros((1, 7))
     wall0 = time.perf_counter()
+
+    def report(done: int) -> dict[str, Any]:
+        us = step_ns[:done] / 1e3
+        cpu_us = cpu_ns[:done] / 1e3
+        per_flag: dict[str, int] = {}
+        for flags, count in flag_counts.items():
+            for name in _flag_names(flags):
+                per_flag[name] = per_flag.get(name, 0) + count
+        rss = [m["rss_mib"] for m in memory]
+        # growth over the second half: the first samples include caches warming up
+        half = rss[len(rss) // 2:] if len(rss) > 1 else rss
+        return {
+            "steps": done, "steps_requested": steps, "partial": done < steps,
+            "simulated_s": done * DT, "seed": seed, "noise_rad": noise_rad,
+            "velocity_noise_rad_s": velocity_noise, "wearer": wearer, "end_stops": end_stops,
+            "target_draws": source.draws,
+            "hold_fraction": n_hold / done, "hold_episodes": hold_runs,
+            "longest_hold_s": longest_hold * DT,
+            "over_speed_fraction": n_stop / done,
+            "limit_excess_rad": max(excess, 0.0), "limit_excess_joint": worst_excess_joint + 1,
+            "limit_excess_t_s": t_excess,
+            "peak_speed_ratio": speed, "peak_speed_joint": worst_speed_joint + 1,
+            "peak_speed_t_s": t_speed,
+            "step_us": _percentiles(us),
+            "step_cpu_us": _percentiles(cpu_us),
+            "memory": list(memory),
+            "rss_growth_mib": (rss[-1] - rss[0]) if rss else 0.0,
+            "rss_growth_second_half_mib": (half[-1] - half[0]) if half else 0.0,
+            "flag_counts": dict(sorted(per_flag.items(), key=lambda kv: -kv[1])),
+            "wall_time_s": time.perf_counter() - wall0,
+        }
+
     perf, cpu = time.perf_counter_ns, time.thread_time_ns
     for k in it:
         if k % 4096 == 0 and noise_rad > 0.0:
@@ -187,40 +225,14 @@ def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: 
                       "peak_speed_ratio": win["speed"], "limit_excess_rad": max(win["excess"], 0.0)}
             win = {"holding": 0, "braked": 0, "soft_stop": 0, "singular": 0, "steps": 0,
                    "speed": 0.0, "excess": 0.0}
+            if checkpoint is not None and k < steps - 1:
+                checkpoint(report(k + 1))
             if trace_memory:
                 sample["traced_mib"] = tracemalloc.get_traced_memory()[0] / 2**20
             memory.append(sample)
-    wall = time.perf_counter() - wall0
     if trace_memory:
         tracemalloc.stop()
-    us = step_ns / 1e3
-    cpu_us = cpu_ns / 1e3
-    per_flag: dict[str, int] = {}
-    for flags, count in flag_counts.items():
-        for name in _flag_names(flags):
-            per_flag[name] = per_flag.get(name, 0) + count
-    rss = [m["rss_mib"] for m in memory]
-    # growth over the second half: the first samples include imports warming up caches
-    half = rss[len(rss) // 2:] if len(rss) > 1 else rss
-    return {
-        "steps": steps, "simulated_s": steps * DT, "seed": seed, "noise_rad": noise_rad,
-        "velocity_noise_rad_s": velocity_noise, "wearer": wearer, "end_stops": end_stops,
-        "target_draws": source.draws,
-        "hold_fraction": n_hold / steps, "hold_episodes": hold_runs,
-        "longest_hold_s": longest_hold * DT,
-        "over_speed_fraction": n_stop / steps,
-        "limit_excess_rad": max(excess, 0.0), "limit_excess_joint": worst_excess_joint + 1,
-        "limit_excess_t_s": t_excess,
-        "peak_speed_ratio": speed, "peak_speed_joint": worst_speed_joint + 1,
-        "peak_speed_t_s": t_speed,
-        "step_us": _percentiles(us),
-        "step_cpu_us": _percentiles(cpu_us),
-        "memory": memory,
-        "rss_growth_mib": (rss[-1] - rss[0]) if rss else 0.0,
-        "rss_growth_second_half_mib": (half[-1] - half[0]) if half else 0.0,
-        "flag_counts": dict(sorted(per_flag.items(), key=lambda kv: -kv[1])),
-        "wall_time_s": wall,
-    }
+    return report(steps)
 
 
 def _percentiles(x: np.ndarray) -> dict[str, float]:
@@ -295,7 +307,8 @@ def _main(argv: list[str] | None) -> int:
                         help="also trace Python allocations (slows the run)")
     parser.add_argument("--memory-samples", type=int, default=20,
                         help="memory samples along the run")
-    parser.add_argument("--json", type=Path, help="write the figures as JSON here")
+    parser.add_argument("--json", type=Path, help="write the figures as JSON here (also the "
+                        "figures so far at every memory sample, marked partial)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.steps < 1:
@@ -315,21 +328,28 @@ def _main(argv: list[str] | None) -> int:
     if args.json is not None and args.json.is_dir():
         raise InvalidInputError(f"--json {args.json} is a directory; give a file path",
                                 name="json", value=str(args.json))
-    report = soak(args.steps, seed=args.seed, noise_rad=args.noise_rad,
-                  velocity_noise=args.velocity_noise, wearer=args.wearer,
-                  end_stops=not args.no_end_stops,
-                  trace_memory=args.tracemalloc, memory_samples=args.memory_samples,
-                  progress=not args.no_progress)
-    report["goals"] = goals(report)
-    print(table(report))
-    print(f"\n({report['wall_time_s']:.1f} s wall time)")
-    if args.json is not None:
+    def write(report: dict[str, Any]) -> None:
+        if "hold_fraction" in report:
+            report["goals"] = goals(report)
+        if args.json is None:
+            return
         try:
             args.json.parent.mkdir(parents=True, exist_ok=True)
             args.json.write_text(json.dumps(report, indent=2))
         except OSError as err:
             raise InvalidInputError(f"cannot write --json {args.json}: {err.strerror}",
                                     name="json", value=str(args.json)) from err
+
+    if args.json is not None:
+        write({"steps": 0, "partial": True})  # an unwritable path fails now, not at the end
+    report = soak(args.steps, seed=args.seed, noise_rad=args.noise_rad,
+                  velocity_noise=args.velocity_noise, wearer=args.wearer,
+                  end_stops=not args.no_end_stops,
+                  trace_memory=args.tracemalloc, memory_samples=args.memory_samples,
+                  progress=not args.no_progress, checkpoint=write)
+    write(report)
+    print(table(report))
+    print(f"\n({report['wall_time_s']:.1f} s wall time)")
     return 0 if all(report["goals"].values()) else 1
 
 
