@@ -12,8 +12,8 @@ joint velocities (plus N(0, ``--velocity-noise``^2) if given).
 Reported: the fraction of steps in a fault hold (HOLDING), of steps stopping after an
 over-speed, the largest excursion past a joint limit [rad], the peak joint speed as a
 multiple of its velocity limit, the controller step time (median, p99, p99.9, max;
-only the ``step`` call; wall clock, and the thread's CPU time, which a loaded machine
-disturbs less), the process memory (RSS, and tracemalloc with
+only the ``step`` call, after 10 warm-up steps; wall clock, and the thread's CPU time,
+which a loaded machine disturbs less), the process memory (RSS, and tracemalloc with
 ``--tracemalloc``) sampled along the run with the same figures per stretch between
 samples, and the count of every status flag. The
 goals of issue 15: never more than 0.05 rad past a limit, never above 1.5 x a velocity
@@ -53,6 +53,8 @@ MAX_SPEED_RATIO = 1.5
 MAX_HOLD_FRACTION = 0.01
 #: RSS growth from the first to the last sample counted as "flat" [MiB].
 MAX_RSS_GROWTH_MIB = 16.0
+#: Steps left out of the step-time percentiles (compilation, cold caches).
+WARMUP_STEPS = 10
 
 
 class RandomSwivelTargets:
@@ -146,8 +148,10 @@ def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: 
     wall0 = time.perf_counter()
 
     def report(done: int) -> dict[str, Any]:
-        us = step_ns[:done] / 1e3
-        cpu_us = cpu_ns[:done] / 1e3
+        # the first steps compile and warm caches (numba, Pinocchio): reported apart
+        warm = min(WARMUP_STEPS, done - 1)
+        us = step_ns[warm:done] / 1e3
+        cpu_us = cpu_ns[warm:done] / 1e3
         per_flag: dict[str, int] = {}
         for flags, count in flag_counts.items():
             for name in _flag_names(flags):
@@ -169,6 +173,7 @@ def soak(steps: int, *, seed: int = 0, noise_rad: float = 1e-4, velocity_noise: 
             "peak_speed_t_s": t_speed,
             "step_us": _percentiles(us),
             "step_cpu_us": _percentiles(cpu_us),
+            "warmup_steps": warm, "first_step_us": float(step_ns[0] / 1e3),
             "memory": list(memory),
             "rss_growth_mib": (rss[-1] - rss[0]) if rss else 0.0,
             "rss_growth_second_half_mib": (half[-1] - half[0]) if half else 0.0,
