@@ -1,8 +1,24 @@
-"""Input validation shared by the public functions: shapes, finiteness, rotations."""
+"""The one validation boundary: public inputs are converted and checked here, once.
+
+One set of rules for every public function (the pattern of pink's ``Configuration``:
+check at the edge, trust inside):
+
+- numbers are real: Python ``int``/``float`` and numpy integer and floating types are
+  accepted; ``bool`` (where a number is meant), ``complex``, strings, ``None`` and other
+  objects are refused rather than converted;
+- values are finite and of a sane magnitude, ``|x| <= MAX_MAGNITUDE`` in SI units (no
+  quantity of this arm is near 1e9 m, rad, s, N or N m; beyond it squares overflow);
+  joint positions and swivel angles obey the tighter ``|x| <= MAX_ANGLE`` rad;
+- shapes are the stated ones.
+
+Every failure is an :class:`~exo_ctrl.exceptions.InvalidInputError` whose message says
+what was wrong and what is expected. Inner code receives float64 arrays that passed.
+"""
 
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 import numpy.typing as npt
@@ -11,51 +27,159 @@ from exo_ctrl.exceptions import InvalidInputError
 
 FloatArray = npt.NDArray[np.float64]
 
+#: Largest accepted magnitude of any input value, SI units.
+MAX_MAGNITUDE = 1e9
+#: Largest accepted magnitude of an angle [rad] (joint position, swivel): beyond it the
+#: float spacing of the angle exceeds 1e-12 rad, the accuracy the IK is checked to.
+MAX_ANGLE = 1e4
+#: Largest accepted distance of a point or tool position from the origin [m].
+MAX_LENGTH = 1e6
+
+_REAL_KINDS = frozenset("fiu")
+_KIND_NAMES = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes",
+               "M": "dates", "m": "time deltas", "V": "records", "O": "objects"}
+
+
+def _describe(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _is_real_number(x: object) -> bool:
+    return (isinstance(x, (numbers.Real, np.integer, np.floating))
+            and not isinstance(x, (bool, np.bool_)))
+
 
 def as_float_array(value: object, name: str) -> FloatArray:
-    """``value`` as a float64 array, or InvalidInputError if it is not numeric."""
+    """``value`` as a float64 array of real numbers (any shape; finiteness not checked).
+
+    Raises:
+        InvalidInputError: ``value`` holds booleans, complex numbers, strings, ``None`` or
+            other non-numbers, or is ragged.
+    """
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value
+    if isinstance(value, (str, bytes)) or value is None:
+        raise InvalidInputError(f"{name} must be real numbers, got {_describe(value)}",
+                                name=name, value=value)
     try:
-        arr = np.asarray(value, dtype=np.float64)
+        arr = np.asarray(value)
     except (TypeError, ValueError) as err:
-        raise InvalidInputError(f"{name} must be numeric, got {type(value).__name__}",
-                                name=name, value=value) from err
-    return arr
+        raise InvalidInputError(f"{name} must be a regular array of real numbers, got "
+                                f"{_describe(value)}", name=name, value=value) from err
+    kind = arr.dtype.kind
+    if kind not in _REAL_KINDS:
+        if kind == "O" and arr.size and all(_is_real_number(x) for x in arr.flat):
+            return arr.astype(np.float64)
+        what = _KIND_NAMES.get(kind, str(arr.dtype))
+        raise InvalidInputError(f"{name} must be real numbers (int or float), got {what}: "
+                                f"{_describe(value)}", name=name, value=value)
+    return arr.astype(np.float64, copy=False)
 
 
-def check_finite(arr: FloatArray, name: str) -> None:
-    """Raise InvalidInputError naming the first non-finite entry of ``arr``."""
-    if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        idx = tuple(int(i) for i in bad)
-        raise InvalidInputError(
-            f"{name} must be finite; entry {idx if len(idx) != 1 else idx[0]} is "
-            f"{arr[tuple(bad)]!r}", name=name, value=arr)
+def check_finite(arr: FloatArray, name: str, bound: float = MAX_MAGNITUDE,
+                 unit: str = "") -> None:
+    """Raise InvalidInputError naming the first entry of ``arr`` that is not finite or
+    exceeds ``bound`` in magnitude."""
+    ok = np.abs(arr) <= bound  # False for NaN
+    if ok.all():
+        return
+    bad = np.argwhere(~ok)[0]
+    idx = tuple(int(i) for i in bad)
+    where = "" if arr.ndim == 0 else f"; entry {idx if len(idx) != 1 else idx[0]} is"
+    x = arr[tuple(bad)]
+    u = f" {unit}" if unit else ""
+    raise InvalidInputError(
+        f"{name} must be finite with |x| <= {bound:g}{u}{where} {float(x)!r}",
+        name=name, value=arr)
 
 
-def vectors(value: object, name: str, dim: int) -> tuple[FloatArray, bool]:
+def real(value: object, name: str, *, bound: float = MAX_MAGNITUDE, unit: str = "",
+         positive: bool = False, nonnegative: bool = False) -> float:
+    """One real number as a Python float: finite, ``|x| <= bound``, optionally > 0 or >= 0.
+
+    Accepts int, float, numpy integers and floats, and 0-d real arrays; refuses bool,
+    complex, strings and everything else.
+    """
+    if type(value) is float:
+        x = value
+    elif _is_real_number(value):
+        x = float(value)  # type: ignore[arg-type]
+    elif (isinstance(value, np.ndarray) and value.ndim == 0
+          and value.dtype.kind in _REAL_KINDS):
+        x = float(value)
+    else:
+        raise InvalidInputError(f"{name} must be a real number{' [' + unit + ']' if unit else ''}"
+                                f", got {type(value).__name__} {_describe(value)}",
+                                name=name, value=value)
+    if not abs(x) <= bound:  # NaN fails
+        u = f" {unit}" if unit else ""
+        raise InvalidInputError(f"{name} must be finite with |x| <= {bound:g}{u}, got {x!r}",
+                                name=name, value=value)
+    if positive and not x > 0.0:
+        raise InvalidInputError(f"{name} must be > 0, got {x!r}", name=name, value=value)
+    if nonnegative and not x >= 0.0:
+        raise InvalidInputError(f"{name} must be >= 0, got {x!r}", name=name, value=value)
+    return x
+
+
+def angle(value: object, name: str) -> float:
+    """One angle [rad] as a float: real, finite, ``|x| <= MAX_ANGLE``."""
+    if type(value) is float and -MAX_ANGLE <= value <= MAX_ANGLE:
+        return value
+    return real(value, name, bound=MAX_ANGLE, unit="rad")
+
+
+def integer(value: object, name: str, *, minimum: int | None = None,
+            maximum: int | None = None) -> int:
+    """One integer (Python or numpy int, not bool) within [minimum, maximum]."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InvalidInputError(f"{name} must be an integer, got {type(value).__name__} "
+                                f"{_describe(value)}", name=name, value=value)
+    n = int(value)
+    if (minimum is not None and n < minimum) or (maximum is not None and n > maximum):
+        lo = "-inf" if minimum is None else minimum
+        hi = "inf" if maximum is None else maximum
+        raise InvalidInputError(f"{name} must be an integer in [{lo}, {hi}], got {n}",
+                                name=name, value=value)
+    return n
+
+
+def vectors(value: object, name: str, dim: int, *, bound: float = MAX_MAGNITUDE,
+            unit: str = "") -> tuple[FloatArray, bool]:
     """Validate a vector (dim,) or batch (N, dim); return (N, dim) and whether it was batched."""
     arr = as_float_array(value, name)
     if arr.ndim == 1 and arr.shape[0] == dim:
-        check_finite(arr, name)
+        check_finite(arr, name, bound, unit)
         return arr[None, :], False
     if arr.ndim == 2 and arr.shape[1] == dim:
-        check_finite(arr, name)
+        check_finite(arr, name, bound, unit)
         return arr, True
     raise InvalidInputError(f"{name} must have shape ({dim},) or (N, {dim}), got {arr.shape}",
                             name=name, value=value)
 
 
-def joint_vectors(value: object, nq: int, name: str = "q") -> tuple[FloatArray, bool]:
-    """Validate joint positions of shape (nq,) or (N, nq)."""
-    return vectors(value, name, nq)
+def points(value: object, name: str) -> tuple[FloatArray, bool]:
+    """Points [m] of shape (3,) or (N, 3), each coordinate within ``MAX_LENGTH``."""
+    return vectors(value, name, 3, bound=MAX_LENGTH, unit="m")
+
+
+def joint_vectors(value: object, nq: int, name: str = "q", *, bound: float = MAX_ANGLE,
+                  unit: str = "rad") -> tuple[FloatArray, bool]:
+    """Validate joint vectors of shape (nq,) or (N, nq): positions [rad] within
+    ``MAX_ANGLE`` by default; velocities and torques pass ``bound=MAX_MAGNITUDE``."""
+    return vectors(value, name, nq, bound=bound, unit=unit)
+
+
+_MAX_ANGLE_SQ = MAX_ANGLE * MAX_ANGLE
 
 
 def joint_vector_fast(value: object, nq: int, name: str = "q") -> FloatArray:
     """Validate one joint vector (nq,) cheaply (the control-loop path); same errors as vectors()."""
     if (type(value) is np.ndarray and value.shape == (nq,) and value.dtype == np.float64
-            and math.isfinite(value.dot(value))):
+            and value.dot(value) <= _MAX_ANGLE_SQ):  # False for NaN and inf
         return value
-    arr, batched = vectors(value, name, nq)
+    arr, batched = joint_vectors(value, nq, name)
     if batched:
         raise InvalidInputError(f"{name} must have shape ({nq},), got {arr.shape}", name=name,
                                 value=value)
@@ -77,20 +201,17 @@ def unit_vector(value: object, name: str) -> FloatArray:
 
 
 def positive_length(value: object, name: str) -> float:
-    """A finite, strictly positive length [m]."""
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as err:
-        raise InvalidInputError(f"{name} must be a number, got {value!r}", name=name,
-                                value=value) from err
-    if not np.isfinite(x) or x <= 0.0:
-        raise InvalidInputError(f"{name} must be a finite length > 0 m, got {value!r}",
-                                name=name, value=value)
-    return x
+    """A finite, strictly positive length [m] (at most ``MAX_LENGTH``)."""
+    return real(value, name, bound=MAX_LENGTH, unit="m", positive=True)
 
 
 def poses(value: object, name: str = "T", *, tol: float = 1e-6) -> tuple[FloatArray, bool]:
-    """Validate transforms (4, 4) or (N, 4, 4): finite, orthonormal rotation, last row 0 0 0 1."""
+    """Validate transforms (4, 4) or (N, 4, 4): finite, orthonormal rotation, last row 0 0 0 1.
+
+    Translations are only checked to be finite and within ``MAX_MAGNITUDE``; callers for
+    which a far position means "unreachable" check it against their reach (see
+    :func:`far_translation`).
+    """
     arr = as_float_array(value, name)
     if arr.shape == (4, 4):
         batched = False
@@ -100,7 +221,7 @@ def poses(value: object, name: str = "T", *, tol: float = 1e-6) -> tuple[FloatAr
     else:
         raise InvalidInputError(f"{name} must have shape (4, 4) or (N, 4, 4), got {arr.shape}",
                                 name=name, value=value)
-    check_finite(arr, name)
+    check_finite(arr, name, math.inf)
     R = arr[:, :3, :3]
     ortho = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max(axis=(1, 2))
     det = np.linalg.det(R)
@@ -116,3 +237,14 @@ def poses(value: object, name: str = "T", *, tol: float = 1e-6) -> tuple[FloatAr
         raise InvalidInputError(f"{name}[{i}] last row must be [0, 0, 0, 1], got "
                                 f"{arr[i, 3].tolist()}", name=name, value=value)
     return arr, batched
+
+
+def far_translation(T: FloatArray) -> tuple[int, float] | None:
+    """The first pose of T (N, 4, 4) whose position is beyond ``MAX_LENGTH`` m, with its
+    distance from the origin [m] (computed without overflow), or None."""
+    t = np.abs(T[:, :3, 3])
+    far = ~(t.max(axis=1) <= MAX_LENGTH)
+    if not far.any():
+        return None
+    i = int(np.argmax(far))
+    return i, float(math.hypot(*T[i, :3, 3]))

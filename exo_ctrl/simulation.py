@@ -271,13 +271,13 @@ class Simulator:
             InvalidInputError: Wrong shapes or non-finite values.
         """
         qs, bq = _validate.joint_vectors(q, 7)
-        vs, bv = _validate.joint_vectors(np.zeros(7) if v is None else v, 7, "v")
+        vs, bv = _validate.joint_vectors(np.zeros(7) if v is None else v, 7, "v",
+                                         bound=_validate.MAX_MAGNITUDE, unit="rad/s")
         if bq or bv:
             raise InvalidInputError("reset takes one state: q and v of shape (7,)", name="q",
                                     value=q)
-        if not math.isfinite(t):
-            raise InvalidInputError(f"t must be finite, got {t!r}", name="t", value=t)
-        self.q, self.v, self.t = qs[0].copy(), vs[0].copy(), float(t)
+        t = _validate.real(t, "t", unit="s")
+        self.q, self.v, self.t = qs[0].copy(), vs[0].copy(), t
 
     def energy(self, q: FloatArray | None = None, v: FloatArray | None = None) -> float:
         """Kinetic plus gravitational potential energy of the arm [J] (current state by default)."""
@@ -320,7 +320,8 @@ class Simulator:
                 is a controller bug; the plant refuses it).
             SolverError: The integration diverged (the state is no longer finite).
         """
-        ts, batched = _validate.joint_vectors(tau, 7, "tau")
+        ts, batched = _validate.joint_vectors(tau, 7, "tau", bound=_validate.MAX_MAGNITUDE,
+                                              unit="N m")
         if batched:
             raise InvalidInputError(f"tau must have shape (7,), got {np.shape(tau)}", name="tau",
                                     value=tau)

@@ -175,9 +175,18 @@ def test_bad_arguments_raise(arm):
 
 def test_divergence_raises_solver_error(arm):
     """A torque that blows the state up raises SolverError instead of returning NaN."""
-    sim = Simulator(arm, friction=None)
+    sim = Simulator(arm, dt=10.0, friction=None)
     sim.reset(arm.neutral())
     with pytest.raises(SolverError, match="diverged"):
+        for _ in range(50):
+            sim.step(np.full(7, 1e9))
+
+
+def test_absurd_torque_is_refused_at_the_boundary(arm):
+    """A torque beyond the magnitude rule (1e300 N m) raises InvalidInputError, not a NaN state."""
+    sim = Simulator(arm, friction=None)
+    sim.reset(arm.neutral())
+    with pytest.raises(InvalidInputError, match="tau must be finite"):
         sim.step(np.full(7, 1e300))
 
 
