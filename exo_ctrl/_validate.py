@@ -109,7 +109,7 @@ def real(value: object, name: str, *, bound: float = MAX_MAGNITUDE, unit: str = 
           and value.dtype.kind in _REAL_KINDS):
         x = float(value)
     else:
-        raise InvalidInputError(f"{name} must be a real number{' [' + unit + ']' if unit else ''}"
+        raise InvalidInputError(f"{name} must be a real scalar{' [' + unit + ']' if unit else ''}"
                                 f", got {type(value).__name__} {_describe(value)}",
                                 name=name, value=value)
     if not abs(x) <= bound:  # NaN fails
@@ -171,13 +171,10 @@ def joint_vectors(value: object, nq: int, name: str = "q", *, bound: float = MAX
     return vectors(value, name, nq, bound=bound, unit=unit)
 
 
-_MAX_ANGLE_SQ = MAX_ANGLE * MAX_ANGLE
-
-
 def joint_vector_fast(value: object, nq: int, name: str = "q") -> FloatArray:
     """Validate one joint vector (nq,) cheaply (the control-loop path); same errors as vectors()."""
     if (type(value) is np.ndarray and value.shape == (nq,) and value.dtype == np.float64
-            and value.dot(value) <= _MAX_ANGLE_SQ):  # False for NaN and inf
+            and -MAX_ANGLE <= value.min() and value.max() <= MAX_ANGLE):  # False for NaN
         return value
     arr, batched = joint_vectors(value, nq, name)
     if batched:
@@ -248,3 +245,92 @@ def far_translation(T: FloatArray) -> tuple[int, float] | None:
         return None
     i = int(np.argmax(far))
     return i, float(math.hypot(*T[i, :3, 3]))
+
+
+def _unreachable(distance: float, reach: tuple[float, float]) -> Exception:
+    from exo_ctrl.exceptions import UnreachableError
+
+    return UnreachableError(distance, reach)
+
+
+def pose(value: object, name: str = "T_world_tool", *,
+         reach: tuple[float, float] | None = None, tol: float = 1e-6) -> list[list[float]]:
+    """One rigid transform (4, 4) as nested Python floats, checked as :func:`poses` does.
+
+    A float64 (4, 4) array is checked on floats in one pass: every comparison is written
+    so that a NaN or an infinity fails it (a non-finite rotation entry makes its column's
+    norm non-finite), and anything that fails goes through :func:`poses` for the precise
+    message.
+
+    Args:
+        value: The pose.
+        name: Its name in messages.
+        reach: For an IK target: the arm's (min, max) shoulder-wrist distance [m]; a
+            position farther than ``MAX_LENGTH`` m from the origin then raises
+            UnreachableError (an absurd target is unreachable, not an overflow).
+        tol: Tolerance of the orthonormality and last-row checks.
+
+    Raises:
+        InvalidInputError: Not a finite (4, 4) rigid transform.
+        UnreachableError: ``reach`` given and the position is beyond ``MAX_LENGTH``.
+    """
+    if type(value) is np.ndarray and value.shape == (4, 4) and value.dtype.char == "d":
+        rows = value.tolist()
+        (a0, b0, c0, t0), (a1, b1, c1, t1), (a2, b2, c2, t2), r3 = rows
+        m = MAX_LENGTH
+        if (abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) <= tol
+                and abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) <= tol
+                and abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0) <= tol
+                and abs(a0 * b0 + a1 * b1 + a2 * b2) <= tol
+                and abs(a0 * c0 + a1 * c1 + a2 * c2) <= tol
+                and abs(b0 * c0 + b1 * c1 + b2 * c2) <= tol
+                and ((a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1
+                     + (a0 * b1 - a1 * b0) * c2) >= 0.0
+                and -m <= t0 <= m and -m <= t1 <= m and -m <= t2 <= m
+                and abs(r3[0]) <= tol and abs(r3[1]) <= tol and abs(r3[2]) <= tol
+                and abs(r3[3] - 1.0) <= tol):
+            return rows
+    arr = as_float_array(value, name)
+    if arr.shape != (4, 4):
+        raise InvalidInputError(f"{name} must be one pose of shape (4, 4), got {arr.shape}",
+                                name=name, value=value)
+    T, _ = poses(arr, name, tol=tol)
+    far = far_translation(T)
+    if far is not None:
+        if reach is not None:
+            raise _unreachable(far[1], reach)
+        raise InvalidInputError(f"{name} position must be within {MAX_LENGTH:g} m of the "
+                                f"origin, got {T[0, :3, 3].tolist()}", name=name, value=value)
+    return T[0].tolist()
+
+
+def ik_poses(value: object, name: str = "T_world_tool") -> tuple[FloatArray, bool]:
+    """Batched IK targets (4, 4) or (N, 4, 4) as :func:`poses`; positions beyond
+    ``MAX_LENGTH`` are pulled in along their direction to ``MAX_LENGTH`` (still far out of
+    any reach, so such rows come out unreachable rather than as an overflow)."""
+    T, batched = poses(value, name)
+    t = T[:, :3, 3]
+    big = np.abs(t).max(axis=1)
+    far = big > MAX_LENGTH
+    if far.any():
+        T = T.copy()
+        T[far, :3, 3] = t[far] * (MAX_LENGTH / big[far])[:, None]
+    return T, batched
+
+
+def point(value: object, name: str, bound: float = MAX_LENGTH,
+          unit: str = "m") -> tuple[float, float, float]:
+    """One 3-vector as three Python floats, each finite with ``|x| <= bound`` (a point [m]
+    by default); the per-cycle path for tuples of floats, numpy (3,) arrays otherwise."""
+    if type(value) is tuple and len(value) == 3:
+        x, y, z = value
+        if (type(x) is float and type(y) is float and type(z) is float
+                and -bound <= x <= bound and -bound <= y <= bound and -bound <= z <= bound):
+            return value  # type: ignore[return-value]
+    arr = as_float_array(value, name)
+    if arr.shape != (3,):
+        raise InvalidInputError(f"{name} must be three numbers, shape (3,), got shape "
+                                f"{arr.shape}", name=name, value=value)
+    check_finite(arr, name, bound, unit)
+    x, y, z = arr.tolist()
+    return x, y, z

@@ -170,19 +170,22 @@ class SwivelEstimator:
         """phi_fin [rad] for one sample, plain floats (the control-cycle path; fixed chest).
 
         Raises:
-            InvalidInputError: Non-finite values.
+            InvalidInputError: Non-finite or non-real values (points [m], angles [rad]).
         """
         R = self.head_target.R_world_chest
         y, z = self.head_target.y, self.head_target.z
-        cx, cy, cz = (float(c) for c in p_chest)
+        cx, cy, cz = _validate.point(p_chest, "p_chest")
         pm = (cx + y * R[0, 1] + z * R[0, 2], cy + y * R[1, 1] + z * R[1, 2],
               cz + y * R[2, 1] + z * R[2, 2])
         phi, _flags = reference_swivel_scalar(p_shoulder, p_wrist, pm, self.upper_arm_length,
                                               self.forearm_length, self.down,
                                               elbow_side=self.elbow_side)
+        t5 = _validate.angle(theta5, "theta5")
+        t6 = _validate.angle(theta6, "theta6")
+        t7 = _validate.angle(theta7, "theta7")
         if self.orientation is None:
             return phi
-        out = phi + self.orientation.predict_one(phi, theta5, theta6, theta7)
+        out = phi + self.orientation.predict_one(phi, t5, t6, t7)
         if out > math.pi:
             out -= 2.0 * math.pi
         elif out <= -math.pi:

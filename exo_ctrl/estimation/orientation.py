@@ -340,9 +340,15 @@ class OrientationOffset:
         return out if batched else out[0]
 
     def predict_one(self, phi_ref: float, theta5: float, theta6: float, theta7: float) -> float:
-        """delta_phi [rad] for one sample, in plain floats (the control-cycle path)."""
+        """delta_phi [rad] for one sample, in plain floats (the control-cycle path).
+
+        Raises:
+            InvalidInputError: An angle that is not a finite real number [rad].
+        """
         n, h = self.wrist_range.neutral, self.wrist_range.half_range
-        t = (theta5, theta6, theta7)
+        phi_ref = _validate.angle(phi_ref, "phi_ref")
+        t = (_validate.angle(theta5, "theta5"), _validate.angle(theta6, "theta6"),
+             _validate.angle(theta7, "theta7"))
         above = self.rule.sign * _wrap1(t[self.rule.joint] - n[self.rule.joint]) > 0.0
         w = self.above.weights if above else self.below.weights
         c = 0.0

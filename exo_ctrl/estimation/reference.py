@@ -316,23 +316,17 @@ def reference_swivel_scalar(p_shoulder: Sequence[float], p_wrist: Sequence[float
             ``elbow_side``.
     """
     criterion = True if elbow_side == "criterion" else _elbow_side(elbow_side)
-    try:
-        sx, sy, sz = p_shoulder.tolist() if isinstance(p_shoulder, np.ndarray) else p_shoulder
-        wx, wy, wz = p_wrist.tolist() if isinstance(p_wrist, np.ndarray) else p_wrist
-        px, py, pz = p_target.tolist() if isinstance(p_target, np.ndarray) else p_target
-        ax, ay, az = down.tolist() if isinstance(down, np.ndarray) else down
-        U, L = float(upper_arm_length), float(forearm_length)
-        # one test for all: x - x is 0 for finite x, nan for nan and inf
-        total = float(sx + sy + sz + wx + wy + wz + px + py + pz + ax + ay + az + U + L)
-    except (TypeError, ValueError) as err:
-        raise InvalidInputError(f"reference_swivel_scalar takes three 3-vectors of floats and "
-                                f"two lengths: {err}") from err
-    if total - total != 0.0:
-        raise InvalidInputError("reference_swivel_scalar inputs must be finite, got "
-                                f"S={p_shoulder}, W={p_wrist}, Pm={p_target}, down={down}, "
-                                f"U={U!r}, L={L!r}")
-    if not (U > 0.0 and L > 0.0):
-        raise InvalidInputError(f"lengths must be finite and > 0 m, got U={U!r}, L={L!r}")
+    sx, sy, sz = _validate.point(p_shoulder, "p_shoulder")
+    wx, wy, wz = _validate.point(p_wrist, "p_wrist")
+    px, py, pz = _validate.point(p_target, "p_target")
+    ax, ay, az = _validate.point(down, "down", _validate.MAX_MAGNITUDE, "")
+    if type(upper_arm_length) is float and type(forearm_length) is float \
+            and 0.0 < upper_arm_length <= _validate.MAX_LENGTH \
+            and 0.0 < forearm_length <= _validate.MAX_LENGTH:
+        U, L = upper_arm_length, forearm_length
+    else:
+        U = _validate.positive_length(upper_arm_length, "upper_arm_length")
+        L = _validate.positive_length(forearm_length, "forearm_length")
     na = math.sqrt(ax * ax + ay * ay + az * az)
     if na < 1e-12:
         raise InvalidInputError(f"down must be a non-zero vector, got {down}")

@@ -362,7 +362,7 @@ def _swivels(swivel: npt.ArrayLike, n: int) -> FloatArray:
     if phi.shape != (n,):
         raise InvalidInputError(f"swivel must be a scalar or have shape ({n},), got {phi.shape}",
                                 name="swivel", value=swivel)
-    _validate.check_finite(phi, "swivel")
+    _validate.check_finite(phi, "swivel", _validate.MAX_ANGLE, "rad")
     return phi
 
 
@@ -433,9 +433,11 @@ def _solve_rows(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
     T = _validate.as_float_array(T_world_tool, "T_world_tool")
     if T.shape == (4, 4):
         T = T[None]
-    if not (T.ndim == 3 and T.shape[1:] == (4, 4) and _batch.poses_ok(T)):
-        # the checks of _validate.poses, vectorised above; it raises the precise error
-        T, _batched = _validate.poses(T_world_tool, "T_world_tool")
+    if not (T.ndim == 3 and T.shape[1:] == (4, 4) and _batch.poses_ok(T)
+            and np.abs(T[:, :3, 3]).max(initial=0.0) <= _validate.MAX_LENGTH):
+        # the checks of _validate.poses, vectorised above; it raises the precise error and
+        # pulls absurdly far targets in to MAX_LENGTH (they stay unreachable)
+        T, _batched = _validate.ik_poses(T_world_tool, "T_world_tool")
     n = T.shape[0]
     if n == 1 and np.ndim(swivel) == 1 and np.shape(swivel)[0] > 1:
         n = np.shape(swivel)[0]  # one pose, many swivel angles (a self-motion scan)
@@ -489,39 +491,6 @@ def solve_ik_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
     return out, status
 
 
-_INF = math.inf
-
-
-def _fast_pose(T_world_tool: object) -> list | None:
-    """T as nested float lists if it is a finite rigid (4, 4) float64 array, else None.
-
-    The checks of ``_validate.poses`` on floats: every comparison is written so that a
-    NaN or an infinity fails it (a non-finite rotation entry makes its column's norm
-    non-finite), so one pass checks finiteness, orthonormality and the last row.
-    """
-    if (type(T_world_tool) is not np.ndarray or T_world_tool.shape != (4, 4)
-            or T_world_tool.dtype.char != "d"):
-        return None
-    rows = T_world_tool.tolist()
-    r0, r1, r2, r3 = rows
-    a0, b0, c0, t0 = r0
-    a1, b1, c1, t1 = r1
-    a2, b2, c2, t2 = r2
-    tol = 1e-6
-    if (abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) <= tol
-            and abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) <= tol
-            and abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0) <= tol
-            and abs(a0 * b0 + a1 * b1 + a2 * b2) <= tol and abs(a0 * c0 + a1 * c1 + a2 * c2) <= tol
-            and abs(b0 * c0 + b1 * c1 + b2 * c2) <= tol
-            and ((a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1
-                 + (a0 * b1 - a1 * b0) * c2) >= 0.0
-            and -_INF < t0 < _INF and -_INF < t1 < _INF and -_INF < t2 < _INF
-            and abs(r3[0]) <= tol and abs(r3[1]) <= tol and abs(r3[2]) <= tol
-            and abs(r3[3] - 1.0) <= tol):
-        return rows
-    return None
-
-
 _LAST: list = [None, None]  # [weakref to the last arm, its (IKConstants, flat constants)]
 
 
@@ -559,36 +528,18 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
 
     Raises:
         InvalidInputError: T is not a (4, 4) rigid transform (shape, NaN/inf, rotation
-            not orthonormal), swivel not a finite number, q_ref not (7,) finite.
-        UnreachableError: The wrist centre is outside the reach [min, max] of the arm.
+            not orthonormal), swivel not a finite real number within 1e4 rad, q_ref
+            not (7,) finite.
+        UnreachableError: The wrist centre is outside the reach [min, max] of the arm
+            (also for a position beyond ``_validate.MAX_LENGTH``, 1e6 m).
         OrientationUnreachableError: The wrist centre is in reach but no shoulder or wrist
             rotation reproduces the pose at this swivel (non-orthogonal shoulder/wrist axes).
         NoFeasibleSolution: Solutions exist but none is within the joint limits; carries,
             per branch, the violated joints and by how much.
         ModelError: The arm's axes defeat the closed form (parallel axes in a subproblem).
     """
-    rows = _fast_pose(T_world_tool)
-    if rows is None:
-        T = _validate.as_float_array(T_world_tool, "T_world_tool")
-        if T.shape != (4, 4):
-            raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T.shape}",
-                                    name="T_world_tool", value=T_world_tool)
-        T, _ = _validate.poses(T, "T_world_tool")
-        rows = T[0].tolist()
-    if type(swivel) is float:
-        phi = swivel
-        bad = not -_INF < phi < _INF
-    else:
-        try:
-            phi = float(swivel)
-        except (TypeError, ValueError) as err:
-            raise InvalidInputError(f"swivel must be a number [rad], got {swivel!r}",
-                                    name="swivel", value=swivel) from err
-        bad = not math.isfinite(phi) or isinstance(swivel, (np.ndarray, list, tuple)) and \
-            np.ndim(swivel) != 0
-    if bad:
-        raise InvalidInputError(f"swivel must be a finite number [rad], got {swivel!r}",
-                                name="swivel", value=swivel)
+    rows = _validate.pose(T_world_tool, "T_world_tool", reach=arm.reach)
+    phi = _validate.angle(swivel, "swivel")
     if q_ref is None:
         qr = None
         q_def: list | tuple = (0.0,) * 7
@@ -597,9 +548,8 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
         if qa.shape != (7,):
             raise InvalidInputError(f"q_ref must have shape (7,), got {qa.shape}",
                                     name="q_ref", value=q_ref)
+        _validate.check_finite(qa, "q_ref", _validate.MAX_ANGLE, "rad")
         qr = qa.tolist()
-        if not math.isfinite(sum(qr)):
-            _validate.check_finite(qa, "q_ref")
         q_def = qr
     c, k = _scalar_constants(arm)
     q, valid, flags, D, in_reach, W, Pe = _scalar.branches(k, rows, phi, q_def)

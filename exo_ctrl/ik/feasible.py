@@ -601,31 +601,6 @@ def _decompose_scalar(k: tuple, X: tuple[tuple[float, ...], ...],
     return t1, t2, t3
 
 
-def _quick_pose(T_world_tool: object) -> list[list[float]] | None:
-    """The pose as nested floats when it is plainly a finite rigid (4, 4) transform, else None."""
-    try:
-        T = T_world_tool.tolist() if isinstance(T_world_tool, np.ndarray) else None
-    except (TypeError, ValueError):
-        return None
-    if T is None or len(T) != 4 or any(len(row) != 4 for row in T):
-        return None
-    try:
-        flat = [float(x) for row in T for x in row]
-    except (TypeError, ValueError):
-        return None
-    if not all(math.isfinite(x) for x in flat) or T[3] != [0.0, 0.0, 0.0, 1.0]:
-        return None
-    R = (T[0][:3], T[1][:3], T[2][:3])
-    for i in range(3):
-        for j in range(i, 3):
-            g = R[0][i] * R[0][j] + R[1][i] * R[1][j] + R[2][i] * R[2][j]
-            if abs(g - (1.0 if i == j else 0.0)) > 1e-6:
-                return None
-    if _dot(_cross3(R[0], R[1]), R[2]) < 0.0:
-        return None
-    return T
-
-
 def _branch_at(const: _ArmConstants, T: list[list[float]], phi: float,
                branch: int) -> tuple[list[float], bool] | None:
     """Joint angles of one branch at one swivel angle (pure math), and whether within limits.
@@ -758,7 +733,8 @@ class SwivelIntervals:
         Raises:
             InvalidInputError: Unknown branch label.
         """
-        return arcs_contain(self.intervals[_check_branch(branch)], float(swivel))
+        return arcs_contain(self.intervals[_check_branch(branch)],
+                            _validate.angle(swivel, "swivel"))
 
     def measure(self, branch: str) -> float:
         """Total length [rad] of the feasible arcs of ``branch``.
@@ -775,7 +751,11 @@ class SwivelIntervals:
         whose nearest feasible swivel is closest to ``swivel`` (first in ``BRANCHES`` order
         on ties), as :func:`~exo_ctrl.ik.closed_form.solve_ik` falls back from the
         natural branch to the available one nearest to it.
+
+        Raises:
+            InvalidInputError: ``swivel`` is not a finite real angle [rad].
         """
+        swivel = _validate.angle(swivel, "swivel")
         if self.intervals[self.natural]:
             return self.natural
         best, best_d = None, math.inf
@@ -803,7 +783,7 @@ class SwivelIntervals:
             NoFeasibleSolution: No swivel angle is feasible on ``branch`` (on any branch
                 when ``branch`` is None); ``violations`` maps the branch(es) to [].
         """
-        phi = float(swivel)
+        phi = _validate.angle(swivel, "swivel")
         label = self.default_branch(phi) if branch is None else _check_branch(branch)
         out = None if label is None else clamp_to_arcs(self.intervals[label], phi)
         if out is None:
@@ -817,20 +797,6 @@ def _no_swivel_message(branch: str | None, feasible: tuple[str, ...]) -> str:
     which = f"IK branch {branch!r} has" if branch else "no IK branch has"
     return (f"{which} no swivel angle within the joint limits for this pose (branches with "
             f"feasible swivel angles: {', '.join(feasible) or 'none'})")
-
-
-def _pose_list(T_world_tool: npt.ArrayLike) -> list[list[float]]:
-    """The validated pose as nested floats (a quick math check, else exo_ctrl._validate)."""
-    T = _quick_pose(T_world_tool)
-    return T if T is not None else _pose(T_world_tool).tolist()
-
-
-def _pose(T_world_tool: npt.ArrayLike) -> FloatArray:
-    T = _validate.as_float_array(T_world_tool, "T_world_tool")
-    if T.shape != (4, 4):
-        raise InvalidInputError(f"T_world_tool must be one pose of shape (4, 4), got {T.shape}",
-                                name="T_world_tool", value=T_world_tool)
-    return _validate.poses(T, "T_world_tool")[0][0]
 
 
 def _arcs_from_cells(cuts: list[float], feasible: list[bool]) -> tuple[Arc, ...]:
@@ -922,19 +888,8 @@ def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIn
             and the reach interval), as for :func:`~exo_ctrl.ik.closed_form.solve_ik`.
     """
     const = _constants(arm)
-    sm = _self_motion(const, _pose_list(T_world_tool))
+    sm = _self_motion(const, _validate.pose(T_world_tool, "T_world_tool", reach=arm.reach))
     return _intervals(arm, const, sm)
-
-
-def _scalar(x: object, name: str) -> float:
-    if isinstance(x, float | int) and math.isfinite(x):
-        return float(x)
-    arr = _validate.as_float_array(x, name)
-    if arr.shape != ():
-        raise InvalidInputError(f"{name} must be a scalar angle [rad], got shape {arr.shape}",
-                                name=name, value=x)
-    _validate.check_finite(arr, name)
-    return float(arr)
 
 
 def _violations(arm: Arm, const: _ArmConstants, q: FloatArray,
@@ -969,7 +924,7 @@ def branch_of(arm: Arm, q: npt.ArrayLike) -> str:
     qa = _validate.as_float_array(q, "q")
     if qa.shape != (7,):
         raise InvalidInputError(f"q must have shape (7,), got {qa.shape}", name="q", value=q)
-    _validate.check_finite(qa, "q")
+    _validate.check_finite(qa, "q", _validate.MAX_ANGLE, "rad")
     return BRANCHES[_branch_index(_constants(arm), qa.tolist())]
 
 
@@ -1015,7 +970,7 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
             ``violations`` lists, per branch, the joints violating a limit at ``swivel``
             and by how much ([] where the branch does not exist at ``swivel``).
     """
-    phi = _scalar(swivel, "swivel")
+    phi = _validate.angle(swivel, "swivel")
     const = _constants(arm)
     if branch is not None:
         index = BRANCHES.index(_check_branch(branch))
@@ -1024,11 +979,11 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
         if qr.shape != (7,):
             raise InvalidInputError(f"q_ref must have shape (7,), got {qr.shape}",
                                     name="q_ref", value=q_ref)
-        _validate.check_finite(qr, "q_ref")
+        _validate.check_finite(qr, "q_ref", _validate.MAX_ANGLE, "rad")
         index = _branch_index(const, qr.tolist())
     else:
         index = -1  # the natural branch when it is feasible here, else default_branch
-    T = _pose_list(T_world_tool)
+    T = _validate.pose(T_world_tool, "T_world_tool", reach=arm.reach)
     # fast path: the requested swivel is feasible on the branch (pure math, ~15 us)
     first = BRANCHES.index(natural_branch(arm)) if index < 0 else index
     now = _branch_at(const, T, phi, first)
@@ -1086,7 +1041,7 @@ def clamp_swivel_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayL
     """
     from exo_ctrl.ik.closed_form import IKStatus, solve_ik_branches_batch
 
-    T, _batched = _validate.poses(T_world_tool, "T_world_tool")
+    T, _batched = _validate.ik_poses(T_world_tool, "T_world_tool")
     n = T.shape[0]
     phi = _validate.as_float_array(swivel, "swivel")
     if phi.ndim == 0:
@@ -1094,7 +1049,7 @@ def clamp_swivel_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayL
     if phi.shape != (n,):
         raise InvalidInputError(f"swivel must be a scalar or have shape ({n},), got "
                                 f"{phi.shape}", name="swivel", value=swivel)
-    _validate.check_finite(phi, "swivel")
+    _validate.check_finite(phi, "swivel", _validate.MAX_ANGLE, "rad")
     const = _constants(arm)
     natural = BRANCHES.index(natural_branch(arm))
     if branch is not None:
@@ -1155,7 +1110,7 @@ def branch_configurations(arm: Arm, T_world_tool: npt.ArrayLike,
         InvalidInputError: Bad pose or swivel values.
         UnreachableError: The wrist centre is out of reach.
     """
-    T = _pose_list(T_world_tool)
+    T = _validate.pose(T_world_tool, "T_world_tool", reach=arm.reach)
     phi = _validate.as_float_array(swivel, "swivel").reshape(-1)
     _validate.check_finite(phi, "swivel")
     const = _constants(arm)

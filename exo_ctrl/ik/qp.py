@@ -414,67 +414,13 @@ def _default_workspace(arm: Arm) -> QPIKWorkspace:
 
 
 
-def _pose(value: object) -> FloatArray:
-    """A desired pose (4, 4), checked as _validate.poses does (cheaply for a float64 array)."""
-    if type(value) is np.ndarray and value.shape == (4, 4) and value.dtype == np.float64:
-        (r00, r01, r02, p0), (r10, r11, r12, p1), (r20, r21, r22, p2), last = value.tolist()
-        if math.isfinite(r00 + r01 + r02 + p0 + r10 + r11 + r12 + p1 + r20 + r21 + r22 + p2
-                         + sum(last)):
-            ortho = max(abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0),
-                        abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
-                        abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0),
-                        abs(r00 * r01 + r10 * r11 + r20 * r21),
-                        abs(r00 * r02 + r10 * r12 + r20 * r22),
-                        abs(r01 * r02 + r11 * r12 + r21 * r22))
-            det = (r00 * (r11 * r22 - r12 * r21) - r01 * (r10 * r22 - r12 * r20)
-                   + r02 * (r10 * r21 - r11 * r20))
-            l0, l1, l2, l3 = last
-            if ortho <= _POSE_TOL and det >= 0.0 and max(abs(l0), abs(l1), abs(l2),
-                                                         abs(l3 - 1.0)) <= _POSE_TOL:
-                return value
-    T, batched = _validate.poses(value, "T_world_tool", tol=_POSE_TOL)  # raises if bad
-    if batched:
-        raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T.shape}",
-                                name="T_world_tool", value=value)
-    return T[0]
-
-
-def _angle(value: object) -> float:
-    """The desired swivel angle as a finite float [rad]."""
-    if type(value) is float or isinstance(value, np.floating):
-        x = float(value)
-        if math.isfinite(x):
-            return x
-    arr = _validate.as_float_array(value, "swivel")
-    if arr.shape != ():
-        raise InvalidInputError(f"swivel must be a scalar angle [rad], got shape "
-                                f"{arr.shape}", name="swivel", value=value)
-    _validate.check_finite(arr, "swivel")
-    return float(arr)
-
-
 def _joint_vector(value: object) -> FloatArray:
     """A copy of the start configuration q0, a finite (7,) vector [rad]."""
-    if type(value) is np.ndarray and value.shape == (7,) and value.dtype == np.float64 \
-            and math.isfinite(value.dot(value)):
-        return value.copy()
-    qs, batched = _validate.joint_vectors(value, 7, "q0")
-    if batched:
-        raise InvalidInputError(f"q0 must have shape (7,), got {np.shape(value)}", name="q0",
-                                value=value)
-    return qs[0].copy()
+    return _validate.joint_vector_fast(value, 7, "q0").copy()
 
 
 def _check_positive(value: float, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as err:
-        raise InvalidInputError(f"{name} must be a number, got {value!r}", name=name,
-                                value=value) from err
-    if not math.isfinite(x) or x <= 0.0:
-        raise InvalidInputError(f"{name} must be finite and > 0, got {value!r}", name=name,
-                                value=value)
-    return x
+    return _validate.real(value, name, positive=True)
 
 
 def solve_ik_qp(
@@ -547,25 +493,17 @@ def solve_ik_qp(
             ``q0`` not a finite (7,) vector, or a bad option value.
         SolverError: proxsuite did not solve a step QP (its status is attached).
     """
-    T_des = _pose(T_world_tool)
-    phi_des = _angle(swivel)
+    T_des = np.array(_validate.pose(T_world_tool, "T_world_tool", reach=arm.reach))
+    phi_des = _validate.angle(swivel, "swivel")
     q = _joint_vector(q0)
-    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) \
-            or max_iterations < 1:
-        raise InvalidInputError(f"max_iterations must be an integer >= 1, got "
-                                f"{max_iterations!r}", name="max_iterations",
-                                value=max_iterations)
+    _validate.integer(max_iterations, "max_iterations", minimum=1)
     tol = _check_positive(tolerance, "tolerance")
     step = _check_positive(max_step, "max_step")
     w_p = _check_positive(position_weight, "position_weight") / arm.reach[1]
     w_r = _check_positive(rotation_weight, "rotation_weight")
     w_s = _check_positive(swivel_weight, "swivel_weight")
-    lam0 = float(damping)
-    lam1 = float(adaptive_damping)
-    if not (math.isfinite(lam0) and math.isfinite(lam1) and lam0 >= 0.0 and lam1 >= 0.0):
-        raise InvalidInputError(f"damping and adaptive_damping must be finite and >= 0, got "
-                                f"{damping!r}, {adaptive_damping!r}", name="damping",
-                                value=(damping, adaptive_damping))
+    lam0 = _validate.real(damping, "damping", nonnegative=True)
+    lam1 = _validate.real(adaptive_damping, "adaptive_damping", nonnegative=True)
     ws = _default_workspace(arm) if workspace is None else workspace
     if ws.arm is not arm:
         raise InvalidInputError("workspace was built for another arm", name="workspace",
