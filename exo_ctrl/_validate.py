@@ -174,7 +174,7 @@ def joint_vectors(value: object, nq: int, name: str = "q", *, bound: float = MAX
 def joint_vector_fast(value: object, nq: int, name: str = "q") -> FloatArray:
     """Validate one joint vector (nq,) cheaply (the control-loop path); same errors as vectors()."""
     if (type(value) is np.ndarray and value.shape == (nq,) and value.dtype == np.float64
-            and -MAX_ANGLE <= value.min() and value.max() <= MAX_ANGLE):  # False for NaN
+            and value.min() >= -MAX_ANGLE and value.max() <= MAX_ANGLE):  # False for NaN
         return value
     arr, batched = joint_vectors(value, nq, name)
     if batched:

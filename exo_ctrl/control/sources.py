@@ -14,6 +14,7 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
+from exo_ctrl import _validate
 from exo_ctrl.arm import Arm
 from exo_ctrl.exceptions import InvalidInputError
 
@@ -61,6 +62,9 @@ class FixedSwivel:
 
     phi: float
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "phi", _validate.angle(self.phi, "phi"))
+
     def __call__(self, ctx: SwivelContext) -> float:
         """The constant target."""
         return self.phi
@@ -75,6 +79,12 @@ class SwivelTrajectory:
     """
 
     function: Callable[[float], float]
+
+    def __post_init__(self) -> None:
+        if not callable(self.function):
+            raise InvalidInputError(f"function must be callable t -> phi [s -> rad], got "
+                                    f"{type(self.function).__name__}", name="function",
+                                    value=self.function)
 
     def __call__(self, ctx: SwivelContext) -> float:
         """``function(ctx.t)``."""
@@ -103,13 +113,14 @@ class ReferenceSwivel:
     down: tuple[float, float, float] = (0.0, 0.0, -1.0)
 
     def __post_init__(self) -> None:
-        p = np.asarray(self.p_world_target, dtype=np.float64)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise InvalidInputError(f"p_world_target must be a finite (3,) point [m], got "
-                                    f"{self.p_world_target!r}", name="p_world_target",
-                                    value=self.p_world_target)
-        object.__setattr__(self, "p_world_target", tuple(p.tolist()))
-        object.__setattr__(self, "down", tuple(float(x) for x in self.down))
+        object.__setattr__(self, "p_world_target",
+                           _validate.point(self.p_world_target, "p_world_target"))
+        object.__setattr__(self, "upper_arm_length",
+                           _validate.positive_length(self.upper_arm_length, "upper_arm_length"))
+        object.__setattr__(self, "forearm_length",
+                           _validate.positive_length(self.forearm_length, "forearm_length"))
+        object.__setattr__(self, "down",
+                           tuple(_validate.unit_vector(self.down, "down").tolist()))
         from exo_ctrl.estimation.reference import reference_swivel_scalar
 
         object.__setattr__(self, "_phi_ref", reference_swivel_scalar)
@@ -117,12 +128,12 @@ class ReferenceSwivel:
     @classmethod
     def for_arm(cls, arm: Arm, p_world_target: npt.ArrayLike) -> ReferenceSwivel:
         """The reference swivel with the arm's U, L and down."""
-        return cls(tuple(np.asarray(p_world_target, dtype=np.float64).tolist()),
+        return cls(_validate.point(p_world_target, "p_world_target"),
                    arm.upper_arm_length, arm.forearm_length, tuple(arm.down.tolist()))
 
     def with_target(self, p_world_target: npt.ArrayLike) -> ReferenceSwivel:
         """The same law toward another head target Pm [m]."""
-        return ReferenceSwivel(tuple(np.asarray(p_world_target, dtype=np.float64).tolist()),
+        return ReferenceSwivel(_validate.point(p_world_target, "p_world_target"),
                                self.upper_arm_length, self.forearm_length, self.down)
 
     def __call__(self, ctx: SwivelContext) -> float:
@@ -155,12 +166,8 @@ class EstimatorSwivel:
             raise InvalidInputError("estimator must have predict_one(p_shoulder, p_wrist, "
                                     "p_chest, theta5, theta6, theta7)", name="estimator",
                                     value=self.estimator)
-        p = np.asarray(self.p_world_chest, dtype=np.float64)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise InvalidInputError(f"p_world_chest must be a finite (3,) point [m], got "
-                                    f"{self.p_world_chest!r}", name="p_world_chest",
-                                    value=self.p_world_chest)
-        object.__setattr__(self, "p_world_chest", tuple(p.tolist()))
+        object.__setattr__(self, "p_world_chest",
+                           _validate.point(self.p_world_chest, "p_world_chest"))
 
     def __call__(self, ctx: SwivelContext) -> float:
         """phi_fin [rad] for the measured centres and wrist joints."""
