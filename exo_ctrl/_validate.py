@@ -334,3 +334,15 @@ def point(value: object, name: str, bound: float = MAX_LENGTH,
     check_finite(arr, name, bound, unit)
     x, y, z = arr.tolist()
     return x, y, z
+
+
+def check_gappy(arr: FloatArray, name: str, bound: float = MAX_LENGTH, unit: str = "m") -> None:
+    """Like :func:`check_finite` where NaN marks a gap (marker data): NaN passes, an
+    infinity or a magnitude beyond ``bound`` does not."""
+    with np.errstate(invalid="ignore"):
+        bad = np.abs(arr) > bound  # False for NaN, True for inf
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise InvalidInputError(f"{name} must be finite with |x| <= {bound:g} {unit} (NaN "
+                                f"marks a gap); entry {idx} is {float(arr[idx])!r}",
+                                name=name, value=arr)

@@ -435,7 +435,7 @@ def load_arm(
     W, miss_w = _common_point(points[4:], axes[4:])
     for group, miss, names in (("shoulder", miss_s, joint_names[:3]),
                                ("wrist", miss_w, joint_names[4:])):
-        if miss > srs_tolerance:
+        if miss > _validate.real(srs_tolerance, "srs_tolerance", unit="m", positive=True):
             raise NotSRSError(
                 f"not an S-R-S arm: the {group} axes {', '.join(names)} do not meet in a point "
                 f"(largest miss {miss:.3g} m > tolerance {srs_tolerance:.3g} m)",

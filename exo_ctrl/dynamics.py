@@ -111,7 +111,7 @@ class FrictionModel:
             raise InvalidInputError(f"friction coefficients must be >= 0, got damping "
                                     f"{b.tolist()} and coulomb {c.tolist()}", name="damping",
                                     value=b)
-        vs = float(self.smoothing_velocity)
+        vs = _validate.real(self.smoothing_velocity, "smoothing_velocity", unit="rad/s")
         if not math.isfinite(vs) or vs <= 0.0:
             raise InvalidInputError(f"smoothing_velocity must be a finite velocity > 0 rad/s, "
                                     f"got {self.smoothing_velocity!r}", name="smoothing_velocity",
@@ -302,7 +302,8 @@ def compensation_torque(model: ModelLike, q: npt.ArrayLike, v: npt.ArrayLike, *,
         ModelError: ``model`` is not an Arm or a model with nq == nv.
     """
     m = model_of(model)
-    if not (0.0 <= float(friction_gain) <= 1.0):
+    friction_gain = _validate.real(friction_gain, "friction_gain")
+    if not (0.0 <= friction_gain <= 1.0):
         raise InvalidInputError(f"friction_gain must be in [0, 1], got {friction_gain!r}",
                                 name="friction_gain", value=friction_gain)
     fr = FrictionModel.from_model(m) if friction is None else friction

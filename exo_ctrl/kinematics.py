@@ -23,7 +23,8 @@ class JointCenters(NamedTuple):
 
 
 def _is_single(q: npt.ArrayLike) -> bool:
-    return np.ndim(q) == 1
+    return type(q) is np.ndarray and q.ndim == 1 or isinstance(q, (list, tuple)) and (
+        not q or not isinstance(q[0], (list, tuple, np.ndarray)))
 
 
 def forward_kinematics(arm: Arm, q: npt.ArrayLike, *, data: pin.Data | None = None) -> FloatArray:

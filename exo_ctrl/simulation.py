@@ -108,12 +108,9 @@ class MinimumJerkPose:
     def __post_init__(self) -> None:
         Ts, _ = _validate.poses(self.T_start, "T_start")
         Te, _ = _validate.poses(self.T_end, "T_end")
-        if not (math.isfinite(self.duration) and self.duration > 0.0):
-            raise InvalidInputError(f"duration must be a finite time > 0 s, got {self.duration!r}",
-                                    name="duration", value=self.duration)
-        if not math.isfinite(self.t_start):
-            raise InvalidInputError(f"t_start must be finite, got {self.t_start!r}",
-                                    name="t_start", value=self.t_start)
+        object.__setattr__(self, "duration", _validate.real(self.duration, "duration",
+                                                            unit="s", positive=True))
+        object.__setattr__(self, "t_start", _validate.real(self.t_start, "t_start", unit="s"))
         object.__setattr__(self, "T_start", _readonly(Ts[0]))
         object.__setattr__(self, "T_end", _readonly(Te[0]))
         omega = pin.log3(Ts[0, :3, :3].T @ Te[0, :3, :3])  # body-frame rotation vector
@@ -154,10 +151,8 @@ class WearerModel:
 
     def __post_init__(self) -> None:
         for name in ("stiffness", "damping", "rotational_stiffness", "rotational_damping"):
-            x = getattr(self, name)
-            if not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0.0):
-                raise InvalidInputError(f"{name} must be a finite number >= 0, got {x!r}",
-                                        name=name, value=x)
+            object.__setattr__(self, name, _validate.real(getattr(self, name), name,
+                                                          nonnegative=True))
         if not callable(self.target):
             raise InvalidInputError("target must be callable t -> (T_world_target, twist)",
                                     name="target", value=self.target)
@@ -238,12 +233,8 @@ class Simulator:
     def __init__(self, arm: Arm, *, dt: float = 1e-3, substeps: int = 1,
                  integrator: str = "rk4", friction: FrictionModel | None | str = _URDF,
                  wearer: WearerModel | None = None) -> None:
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
-            raise InvalidInputError(f"dt must be a finite period > 0 s, got {dt!r}", name="dt",
-                                    value=dt)
-        if not (isinstance(substeps, int) and substeps >= 1):
-            raise InvalidInputError(f"substeps must be an int >= 1, got {substeps!r}",
-                                    name="substeps", value=substeps)
+        dt = _validate.real(dt, "dt", bound=1e6, unit="s", positive=True)
+        substeps = _validate.integer(substeps, "substeps", minimum=1, maximum=1_000_000)
         if integrator not in INTEGRATORS:
             raise InvalidInputError(f"integrator must be one of {INTEGRATORS}, got "
                                     f"{integrator!r}", name="integrator", value=integrator)

@@ -73,6 +73,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from exo_ctrl import _validate
 from exo_ctrl.arm import Arm
 from exo_ctrl.control.command import shape_command, wrap_angle
 from exo_ctrl.control.gains import ControllerGains
@@ -164,12 +165,8 @@ class SwivelController:
                                     value=law)
         for name, x in (("dt", dt), ("jump_margin", jump_margin),
                         ("velocity_margin", velocity_margin), ("fade_time", fade_time)):
-            if not (isinstance(x, (int, float)) and math.isfinite(x) and x > 0.0):
-                raise InvalidInputError(f"{name} must be a finite number > 0, got {x!r}",
-                                        name=name, value=x)
-        if not (math.isfinite(range_tolerance) and range_tolerance >= 0.0):
-            raise InvalidInputError(f"range_tolerance must be >= 0 rad, got {range_tolerance!r}",
-                                    name="range_tolerance", value=range_tolerance)
+            _validate.real(x, name, bound=1e6, positive=True)
+        _validate.real(range_tolerance, "range_tolerance", unit="rad", nonnegative=True)
         if not callable(source):
             raise InvalidInputError("source must be callable: SwivelContext -> phi [rad]",
                                     name="source", value=source)

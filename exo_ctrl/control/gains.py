@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+from exo_ctrl import _validate
 from exo_ctrl.exceptions import InvalidInputError
 
 
@@ -53,10 +53,8 @@ class ControllerGains:
                      "swivel_command_bandwidth", "joint_stiffness",
                      "joint_damping", "soft_stop_margin", "soft_stop_stiffness",
                      "soft_stop_damping", "friction_gain"):
-            x = getattr(self, name)
-            if not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0.0):
-                raise InvalidInputError(f"{name} must be a finite number >= 0, got {x!r}",
-                                        name=name, value=x)
+            object.__setattr__(self, name, _validate.real(getattr(self, name), name,
+                                                          nonnegative=True))
         if self.friction_gain > 1.0:
             raise InvalidInputError(f"friction_gain must be in [0, 1], got {self.friction_gain}",
                                     name="friction_gain", value=self.friction_gain)

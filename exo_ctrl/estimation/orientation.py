@@ -98,9 +98,13 @@ class WristRange:
     source: str = "limits"
 
     def __post_init__(self) -> None:
-        if len(self.neutral) != 3 or len(self.half_range) != 3:
-            raise InvalidInputError("neutral and half_range need 3 entries (joints 5-7)",
-                                    name="half_range")
+        for name in ("neutral", "half_range"):
+            arr = _validate.as_float_array(getattr(self, name), name)
+            if arr.shape != (3,):
+                raise InvalidInputError(f"{name} needs 3 entries (joints 5-7), got shape "
+                                        f"{arr.shape}", name=name)
+            _validate.check_finite(arr, name, _validate.MAX_ANGLE, "rad")
+            object.__setattr__(self, name, tuple(arr.tolist()))
         if not all(math.isfinite(x) for x in (*self.neutral, *self.half_range)) or min(
                 self.half_range) <= 0:
             raise InvalidInputError(f"wrist range must be finite with half ranges > 0, got "
@@ -168,6 +172,7 @@ def availability(theta_wrist: npt.ArrayLike, weights: npt.ArrayLike,
     w = _validate.as_float_array(weights, "weights")
     if w.shape != (3,):
         raise InvalidInputError(f"weights must have shape (3,), got {w.shape}", name="weights")
+    _validate.check_finite(w, "weights")
     return wrist_range.normalized(theta_wrist) @ w
 
 

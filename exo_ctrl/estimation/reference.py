@@ -428,7 +428,7 @@ def reference_swivel_numeric(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
             _validate.vectors(p_wrist, "p_wrist", 3), _validate.vectors(p_target, "p_target", 3)]
     U = _validate.positive_length(upper_arm_length, "upper_arm_length")
     L = _validate.positive_length(forearm_length, "forearm_length")
-    if int(grid) < 8:
+    if _validate.integer(grid, "grid", minimum=8, maximum=100_000) < 8:
         raise InvalidInputError(f"grid must be >= 8 points, got {grid}", name="grid", value=grid)
     if not (tol > 0.0):
         raise InvalidInputError(f"tol must be > 0 rad, got {tol}", name="tol", value=tol)
@@ -612,6 +612,10 @@ def _rotations(R: npt.ArrayLike, name: str) -> tuple[FloatArray, bool]:
     return arr, batched
 
 
+#: Largest accepted |y|, |z| of a head target Po from the chest marker [m] (Eq. 38).
+MAX_HEAD_OFFSET = 2.0
+
+
 @dataclass(frozen=True, eq=False)
 class HeadTarget:
     """The virtual target at the head, Pm(t) = Pch(t) + R_world_chest(t) Po (Eq. 38).
@@ -644,15 +648,10 @@ class HeadTarget:
 
     def __post_init__(self) -> None:
         for name in ("y", "z"):
-            val = getattr(self, name)
-            try:
-                fval = float(val)
-            except (TypeError, ValueError) as err:
-                raise InvalidInputError(f"HeadTarget.{name} must be a number [m], got {val!r}",
-                                        name=name, value=val) from err
-            if not math.isfinite(fval):
-                raise InvalidInputError(f"HeadTarget.{name} must be finite [m], got {val!r}",
-                                        name=name, value=val)
+            # Po is the head target's offset from the chest marker: a head is within
+            # MAX_HEAD_OFFSET of the sternum, so anything farther is a bad value
+            fval = _validate.real(getattr(self, name), f"HeadTarget.{name}",
+                                  bound=MAX_HEAD_OFFSET, unit="m")
             object.__setattr__(self, name, fval)
         R, batched = _rotations(self.R_world_chest, "R_world_chest")
         if batched:
@@ -913,6 +912,7 @@ def fit_head_target(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike, p_wrist: 
         if len(rng_) != 2 or not all(map(math.isfinite, rng_)) or not rng_[0] < rng_[1]:
             raise InvalidInputError(f"{name} must be (min, max) with min < max [m], got {rng_}",
                                     name=name, value=rng_)
+    grid_step = _validate.real(grid_step, "grid_step", unit="m", positive=True)
     if not (grid_step > 0.0 and math.isfinite(grid_step)):
         raise InvalidInputError(f"grid_step must be > 0 m, got {grid_step}", name="grid_step",
                                 value=grid_step)

@@ -439,8 +439,9 @@ def _solve_rows(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
         # pulls absurdly far targets in to MAX_LENGTH (they stay unreachable)
         T, _batched = _validate.ik_poses(T_world_tool, "T_world_tool")
     n = T.shape[0]
-    if n == 1 and np.ndim(swivel) == 1 and np.shape(swivel)[0] > 1:
-        n = np.shape(swivel)[0]  # one pose, many swivel angles (a self-motion scan)
+    swivel = _validate.as_float_array(swivel, "swivel")
+    if n == 1 and swivel.ndim == 1 and swivel.shape[0] > 1:
+        n = swivel.shape[0]  # one pose, many swivel angles (a self-motion scan)
         T = np.broadcast_to(T, (n, 4, 4))
     phi = _swivels(swivel, n)
     qr = _q_ref_rows(q_ref, n)

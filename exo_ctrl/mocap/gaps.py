@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from exo_ctrl import _validate
 from exo_ctrl.exceptions import InvalidInputError
 from exo_ctrl.mocap.markers import MarkerSet
 
@@ -82,9 +83,7 @@ def fill_gaps(markers: MarkerSet, max_gap_frames: int = DEFAULT_MAX_GAP_FRAMES,
     """
     from scipy.interpolate import CubicSpline
 
-    if int(max_gap_frames) != max_gap_frames or max_gap_frames < 0:
-        raise InvalidInputError(f"max_gap_frames must be an integer >= 0, got {max_gap_frames!r}",
-                                name="max_gap_frames", value=max_gap_frames)
+    max_gap_frames = _validate.integer(max_gap_frames, "max_gap_frames", minimum=0)
     if method not in METHODS:
         raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}",
                                 name="method", value=method)

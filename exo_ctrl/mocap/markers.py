@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from exo_ctrl.exceptions import DataFormatError, MarkerMissing
+from exo_ctrl import _validate
+from exo_ctrl.exceptions import DataFormatError, InvalidInputError, MarkerMissing
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -35,9 +36,18 @@ class MarkerSet:
     subject: str = ""
 
     def __post_init__(self) -> None:
-        pos = np.asarray(self.positions, dtype=np.float64)
-        t = np.asarray(self.time, dtype=np.float64)
         where = f" ({self.source})" if self.source else ""
+        if not (isinstance(self.names, (tuple, list))
+                and all(isinstance(n, str) for n in self.names)):
+            raise DataFormatError(f"names must be a sequence of marker names (str), got "
+                                  f"{self.names!r:.60}{where}", file=self.source or None)
+        try:
+            pos = _validate.as_float_array(self.positions, "positions")
+            t = _validate.as_float_array(self.time, "time")
+            rate = _validate.real(self.rate, "rate", unit="Hz", positive=True)
+        except InvalidInputError as err:
+            raise DataFormatError(f"{err}{where}", file=self.source or None) from err
+        object.__setattr__(self, "rate", rate)
         if pos.ndim != 3 or pos.shape[2] != 3 or pos.shape[1] != len(self.names):
             raise DataFormatError(f"positions must have shape (T, {len(self.names)}, 3), got "
                                   f"{pos.shape}{where}", file=self.source or None)
@@ -47,9 +57,16 @@ class MarkerSet:
         if len(set(self.names)) != len(self.names):
             dup = sorted({n for n in self.names if self.names.count(n) > 1})
             raise DataFormatError(f"duplicate marker names {dup}{where}", file=self.source or None)
-        if not (np.isfinite(self.rate) and self.rate > 0):
-            raise DataFormatError(f"rate must be > 0 Hz, got {self.rate}{where}",
-                                  file=self.source or None)
+        if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
+            k = int(np.argmax(~np.isfinite(t))) if not np.all(np.isfinite(t)) else \
+                int(np.argmax(np.diff(t) <= 0.0)) + 1
+            raise DataFormatError(f"time must be finite and strictly increasing; sample {k} "
+                                  f"is {float(t[k])!r} s after {float(t[k - 1]) if k else 'none'}"
+                                  f"{where}", file=self.source or None)
+        try:
+            _validate.check_gappy(pos, "positions")
+        except InvalidInputError as err:
+            raise DataFormatError(f"{err}{where}", file=self.source or None) from err
         pos = pos.copy()
         t = t.copy()
         pos.setflags(write=False)

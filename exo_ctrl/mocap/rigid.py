@@ -91,6 +91,7 @@ def register_cluster(p_ref: npt.ArrayLike, p: npt.ArrayLike) -> RigidFit:
         raise InvalidInputError(f"p_ref must have shape (M, 3) with M >= 3, got {ref.shape}",
                                 name="p_ref")
     _validate.check_finite(ref, "p_ref")
+    _validate.check_gappy(cur, "p")
     if cur.ndim == 2:
         cur = cur[None]
     if cur.ndim != 3 or cur.shape[1:] != ref.shape:

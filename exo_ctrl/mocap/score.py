@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from exo_ctrl import _validate
 from exo_ctrl.exceptions import InvalidInputError, SolverError
 
 FloatArray = npt.NDArray[np.float64]
@@ -62,8 +63,8 @@ def score_center(T_world_a: npt.ArrayLike, T_world_b: npt.ArrayLike) -> ScoreRes
         SolverError: The segments do not rotate enough about each other (condition number
             above :data:`MAX_CONDITION`): the centre is not defined by the data.
     """
-    Ta = np.asarray(T_world_a, dtype=np.float64)
-    Tb = np.asarray(T_world_b, dtype=np.float64)
+    Ta = _validate.as_float_array(T_world_a, "T_world_a")
+    Tb = _validate.as_float_array(T_world_b, "T_world_b")
     if Ta.ndim != 3 or Ta.shape[1:] != (4, 4) or Ta.shape != Tb.shape:
         raise InvalidInputError(f"T_world_a and T_world_b must both have shape (N, 4, 4), got "
                                 f"{Ta.shape} and {Tb.shape}", name="T_world_a")
@@ -101,8 +102,8 @@ def carry_center(result: ScoreResult, T_world_a: npt.ArrayLike,
     Returns:
         Joint centre [m], shape (N, 3).
     """
-    Ta = np.asarray(T_world_a, dtype=np.float64)
-    Tb = np.asarray(T_world_b, dtype=np.float64)
+    Ta = _validate.as_float_array(T_world_a, "T_world_a")
+    Tb = _validate.as_float_array(T_world_b, "T_world_b")
     pa = np.einsum("nij,j->ni", Ta[:, :3, :3], result.c_a) + Ta[:, :3, 3]
     pb = np.einsum("nij,j->ni", Tb[:, :3, :3], result.c_b) + Tb[:, :3, 3]
     return 0.5 * (pa + pb)
