@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from exo_ctrl.exceptions import InvalidInputError, MarkerMissing, SolverError
+from exo_ctrl.exceptions import DataFormatError, InvalidInputError, MarkerMissing, SolverError
 from exo_ctrl.mocap.body_frame import (
     BODY_MARKERS,
     BodyCalibration,
@@ -396,11 +396,21 @@ class SegmentLengths:
     n_frames: int
 
 
+#: Accepted median upper-arm length U [m] (adults: about 0.25-0.38 m).
+UPPER_ARM_RANGE = (0.15, 0.45)
+#: Accepted median forearm length L [m] (adults: about 0.22-0.32 m).
+FOREARM_RANGE = (0.15, 0.40)
+
+
 def segment_lengths(trajectories: Sequence[ArmTrajectory]) -> SegmentLengths:
     """U and L of one participant's arm from its reconstructed trials.
 
+    The medians must be human (:data:`UPPER_ARM_RANGE`, :data:`FOREARM_RANGE`): a 272 m
+    forearm means millimetre values under a units row that says "m".
+
     Raises:
         InvalidInputError: No valid frame in the trajectories.
+        DataFormatError: A median length outside its human range; names the files.
     """
     u, ell = [], []
     for tr in trajectories:
@@ -417,5 +427,15 @@ def segment_lengths(trajectories: Sequence[ArmTrajectory]) -> SegmentLengths:
         q1, q3 = np.percentile(x, [25, 75])
         return float(q3 - q1)
 
-    return SegmentLengths(float(np.median(uu)), float(np.median(ll)), float(np.std(uu)),
-                          float(np.std(ll)), iqr(uu), iqr(ll), int(uu.size))
+    U, L = float(np.median(uu)), float(np.median(ll))
+    for what, x, (lo, hi), ends in (("upper arm", U, UPPER_ARM_RANGE, "shoulder-elbow"),
+                                     ("forearm", L, FOREARM_RANGE, "elbow-wrist")):
+        if not lo <= x <= hi:
+            files = sorted({tr.source for tr in trajectories if tr.source}) or ["(in memory)"]
+            raise DataFormatError(
+                f"{', '.join(files)}: the {what} ({ends} centres from the markers) is "
+                f"{x:.4g} m, outside the human range {lo}-{hi} m: the file's length unit "
+                "(units row or POINT:UNITS) contradicts its values, or the markers are "
+                "mislabelled", file=files[0])
+    return SegmentLengths(U, L, float(np.std(uu)), float(np.std(ll)), iqr(uu), iqr(ll),
+                          int(uu.size))

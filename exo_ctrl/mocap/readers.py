@@ -10,12 +10,21 @@ a negative residual or NaN) become NaN. Marker names lose the subject prefix
 from __future__ import annotations
 
 import math
+import signal
+import stat
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from exo_ctrl import _validate
 from exo_ctrl.exceptions import DataFormatError
 from exo_ctrl.mocap.markers import MarkerSet
+
+#: Largest Vicon CSV file read [bytes].
+CSV_MAX_BYTES = 1 << 30
 
 #: Length units accepted in files, with their factor to metres.
 UNIT_TO_M: dict[str, float] = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "dm": 0.1}
@@ -58,12 +67,14 @@ def read_vicon_csv(path: str | Path) -> MarkerSet:
             a row of the wrong length (truncated file), or a non-numeric cell.
     """
     path = Path(path)
+    _regular_file_size(path, CSV_MAX_BYTES)
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError as err:
         raise DataFormatError(f"recording not found: {path}", file=str(path)) from err
     except (OSError, UnicodeDecodeError) as err:
-        raise DataFormatError(f"cannot read {path}: {err}", file=str(path)) from err
+        raise DataFormatError(f"cannot read {path} as UTF-8 text: {err}",
+                              file=str(path)) from err
     lines = text.splitlines()
     if len(lines) < 5 or lines[0].split(",")[0].strip() != "Trajectories":
         first = lines[0][:40] if lines else ""
@@ -113,73 +124,174 @@ def read_vicon_csv(path: str | Path) -> MarkerSet:
         rows.append(cells)
     if not rows:
         raise DataFormatError(f"{path}: no data rows after the units line", file=str(path))
-    try:
-        data = np.array([[float(c) if c.strip() else math.nan for c in r] for r in rows])
-    except ValueError as err:
-        raise DataFormatError(f"{path}: non-numeric cell in the data rows ({err})",
-                              file=str(path)) from err
+    data = np.empty((len(rows), ncol))
+    for k, r in enumerate(rows):
+        try:
+            data[k] = [float(c) if c.strip() else math.nan for c in r]
+        except ValueError as err:
+            raise DataFormatError(f"{path}: line {k + 6}: non-numeric cell ({err})",
+                                  file=str(path)) from err
+        if not math.isfinite(sum(x for x in data[k] if x == x)):  # a written inf or nan
+            col = next(j for j, c in enumerate(r) if c.strip() and not math.isfinite(float(c)))
+            what = "Frame" if col == 0 else "Sub Frame" if col == 1 else \
+                f"marker {names[(col - 2) // 3]} {'XYZ'[(col - 2) % 3]}"
+            raise DataFormatError(f"{path}: line {k + 6}, column {col + 1} ({what}): the cell "
+                                  f"{r[col].strip()!r} is not a finite number (empty cells "
+                                  "mark gaps)", file=str(path))
     frame = data[:, 0]
     if not np.all(np.isfinite(frame)):
-        raise DataFormatError(f"{path}: the Frame column has empty cells", file=str(path))
+        k = int(np.argmax(~np.isfinite(frame)))
+        raise DataFormatError(f"{path}: line {k + 6}: the Frame column has an empty cell",
+                              file=str(path))
+    step = np.diff(frame)
+    if np.any(step <= 0.0) or np.any(frame != np.round(frame)):
+        k = int(np.argmax(step <= 0.0)) + 1 if np.any(step <= 0.0) else \
+            int(np.argmax(frame != np.round(frame)))
+        raise DataFormatError(f"{path}: line {k + 6}: frame number {frame[k]:g} after "
+                              f"{frame[k - 1] if k else float('nan'):g}; frame numbers must be "
+                              "integers increasing without repeats", file=str(path))
     positions = data[:, 2:].reshape(len(rows), n_markers, 3) * factor
+    too_far = np.abs(positions) > _validate.MAX_LENGTH
+    if too_far.any():
+        k, m, _c = (int(i) for i in np.argwhere(too_far)[0])
+        raise DataFormatError(f"{path}: line {k + 6}: marker {names[m]} is "
+                              f"{float(np.abs(positions[k, m]).max()):.3g} m from the origin "
+                              f"(more than {_validate.MAX_LENGTH:g} m): wrong unit or corrupt "
+                              "cell", file=str(path))
     subject = subjects.pop() if len(subjects) == 1 else ""
     return MarkerSet(tuple(names), (frame - frame[0]) / rate, positions, rate, str(path),
                      subject)
 
 
-def read_c3d(path: str | Path) -> MarkerSet:
-    """Read the 3-D points of a C3D file with ``ezc3d``.
+#: Longest time a C3D parse may take [s] before it counts as a hang.
+C3D_TIMEOUT_S = 60.0
+#: Largest C3D file read [bytes].
+C3D_MAX_BYTES = 2 << 30
+_C3D_CHILD = Path(__file__).with_name("_c3d_child.py")
 
-    Points with a negative residual (the C3D convention for an invalid sample) or
-    non-finite coordinates are gaps. Units come from ``POINT:UNITS``.
+
+def _parse_c3d_isolated(path: Path, timeout_s: float) -> dict[str, np.ndarray]:
+    """ezc3d's arrays of ``path``, parsed in a child process (a crash ends only the child)."""
+    with tempfile.TemporaryDirectory(prefix="exo_ctrl_c3d_") as tmp:
+        out = Path(tmp) / "c3d.npz"
+        try:
+            proc = subprocess.run([sys.executable, str(_C3D_CHILD), str(path), str(out)],
+                                  capture_output=True, text=True, timeout=timeout_s,
+                                  stdin=subprocess.DEVNULL, check=False)
+        except subprocess.TimeoutExpired as err:
+            raise DataFormatError(f"{path}: the C3D parser did not finish within "
+                                  f"{timeout_s:g} s (malformed file?)", file=str(path)) from err
+        except OSError as err:
+            raise DataFormatError(f"{path}: cannot start the C3D parser: {err}",
+                                  file=str(path)) from err
+        if proc.returncode < 0:
+            try:
+                sig = signal.Signals(-proc.returncode).name
+            except ValueError:
+                sig = f"signal {-proc.returncode}"
+            raise DataFormatError(f"{path} is not a readable C3D file: the parser crashed "
+                                  f"({sig})", file=str(path))
+        if proc.returncode != 0 or not out.is_file():
+            why = (proc.stderr.strip().splitlines() or ["unknown error"])[-1]
+            raise DataFormatError(f"{path} is not a readable C3D file: {why}", file=str(path))
+        try:
+            with np.load(out, allow_pickle=False) as z:
+                return {k: z[k] for k in z.files}
+        except (OSError, ValueError) as err:
+            raise DataFormatError(f"{path}: the C3D parser's output is unreadable: {err}",
+                                  file=str(path)) from err
+
+
+def read_c3d(path: str | Path, *, timeout_s: float = C3D_TIMEOUT_S) -> MarkerSet:
+    """Read the 3-D points of a C3D file with ``ezc3d``, parsed in a child process.
+
+    ezc3d is C++: a malformed file can crash it, so it runs in a child process and a
+    crash or a parse longer than ``timeout_s`` is a DataFormatError, never the end of
+    the caller's process. The frame count of the header is checked against the frames
+    read and the file size against what the header announces, so a truncated file is
+    an error (not a recording with fewer or no frames). Points with a negative residual
+    (the C3D convention for an invalid sample) or non-finite coordinates are gaps.
+    Units come from ``POINT:UNITS``.
 
     Args:
         path: The C3D file.
+        timeout_s: Longest parse [s].
 
     Returns:
         The :class:`MarkerSet` in the file's frame, in metres; time from the first frame.
 
     Raises:
-        DataFormatError: The file is missing or not a C3D file ezc3d can read, or its
-            point unit is missing or unknown.
+        DataFormatError: The file is missing, not a regular file, larger than
+            :data:`C3D_MAX_BYTES`, not a C3D file ezc3d can read (or crashes it, or takes
+            longer than ``timeout_s``), truncated, without frames, or its point unit or
+            rate is missing or unknown.
     """
-    import ezc3d
-
     path = Path(path)
-    if not path.is_file():
-        raise DataFormatError(f"recording not found: {path}", file=str(path))
-    try:
-        c3d = ezc3d.c3d(str(path))
-    except (RuntimeError, ValueError, OSError) as err:
-        raise DataFormatError(f"{path} is not a readable C3D file: {err}", file=str(path)) from err
-    point = c3d["parameters"].get("POINT", {})
-    try:
-        labels = list(point["LABELS"]["value"])
-        rate = float(np.ravel(point["RATE"]["value"])[0])
-    except (KeyError, IndexError) as err:
-        raise DataFormatError(f"{path}: C3D POINT group lacks LABELS or RATE", file=str(path)) \
-            from err
-    units = point.get("UNITS", {}).get("value", [])
-    if not len(units):
+    size = _regular_file_size(path, C3D_MAX_BYTES)
+    arr = _parse_c3d_isolated(path, timeout_s)
+    labels = [str(x) for x in arr["labels"]]
+    if not labels or not arr["rate"].size:
+        raise DataFormatError(f"{path}: C3D POINT group lacks LABELS or RATE", file=str(path))
+    rate = float(arr["rate"][0])
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise DataFormatError(f"{path}: C3D POINT:RATE must be > 0 Hz, got {rate}",
+                              file=str(path))
+    if not arr["units"].size:
         raise DataFormatError(f"{path}: C3D POINT:UNITS is missing; cannot tell the length unit",
                               file=str(path))
-    factor = _unit_factor(str(units[0]), path)
-    pts = np.asarray(c3d["data"]["points"], dtype=np.float64)  # (4, M, T)
+    factor = _unit_factor(str(arr["units"][0]), path)
+    pts = arr["points"]  # (4, M, T)
     if pts.ndim != 3 or pts.shape[1] != len(labels):
         raise DataFormatError(f"{path}: points have shape {pts.shape} for {len(labels)} labels",
                               file=str(path))
+    n_points, first, last, n_analog = (int(x) for x in arr["header"])
+    expected = last - first + 1
+    if pts.shape[2] == 0 or expected <= 0:
+        raise DataFormatError(f"{path}: the C3D file has no frames (header frames {first}.."
+                              f"{last}, {pts.shape[2]} read): truncated or empty",
+                              file=str(path))
+    if pts.shape[2] != expected:
+        raise DataFormatError(f"{path}: the header announces {expected} frames, {pts.shape[2]} "
+                              "were read (truncated or inconsistent file)", file=str(path))
+    if arr["data_start"].size and arr["scale"].size:
+        word = 4 if float(arr["scale"][0]) < 0.0 else 2
+        need = ((int(arr["data_start"][0]) - 1) * 512
+                + expected * (4 * n_points + max(n_analog, 0)) * word)
+        if size < need:
+            raise DataFormatError(f"{path}: the file has {size} bytes, its header announces "
+                                  f"{need} ({expected} frames of {n_points} points): truncated",
+                                  file=str(path))
     positions = np.transpose(pts[:3], (2, 1, 0)) * factor
-    meta = c3d["data"].get("meta_points", {})
-    residuals = meta.get("residuals") if isinstance(meta, dict) else None
-    if residuals is not None:
-        res = np.transpose(np.asarray(residuals, dtype=np.float64)[0], (1, 0))
-        positions[res < 0] = np.nan
+    res = arr["residuals"]
+    if res.ndim == 3 and res.shape[1:] == pts.shape[1:]:
+        positions[np.transpose(res[0], (1, 0)) < 0] = np.nan
     positions[~np.all(np.isfinite(positions), axis=2)] = np.nan
-    split = [_split_name(str(label)) for label in labels]
+    split = [_split_name(label) for label in labels]
     subjects = {s for s, _n in split}
+    names = tuple(n for _s, n in split)
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise DataFormatError(f"{path}: duplicate marker labels {dup}", file=str(path))
     time = np.arange(positions.shape[0]) / rate
-    return MarkerSet(tuple(n for _s, n in split), time, positions, rate, str(path),
+    return MarkerSet(names, time, positions, rate, str(path),
                      subjects.pop() if len(subjects) == 1 else "")
+
+
+def _regular_file_size(path: Path, limit: int) -> int:
+    """Size [bytes] of a regular file at most ``limit``; FIFOs, devices, folders refused."""
+    try:
+        st = path.stat()
+    except FileNotFoundError as err:
+        raise DataFormatError(f"recording not found: {path}", file=str(path)) from err
+    except OSError as err:
+        raise DataFormatError(f"cannot read {path}: {err}", file=str(path)) from err
+    if not stat.S_ISREG(st.st_mode):
+        raise DataFormatError(f"{path} is not a regular file (a folder, FIFO or device); "
+                              "expected a recording file", file=str(path))
+    if st.st_size > limit:
+        raise DataFormatError(f"{path} has {st.st_size} bytes, more than the {limit} accepted",
+                              file=str(path))
+    return int(st.st_size)
 
 
 def read_markers(path: str | Path) -> MarkerSet:
