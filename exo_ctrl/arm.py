@@ -11,6 +11,8 @@ segments, so the triangle S-E-W keeps its sides U and L in every configuration.
 
 from __future__ import annotations
 
+import math
+import stat
 import threading
 import warnings
 import xml.etree.ElementTree as ET
@@ -196,7 +198,105 @@ class Arm:
 # --- loading ----------------------------------------------------------------
 
 
+#: Largest URDF file read [bytes].
+URDF_MAX_BYTES = 64 << 20
+#: Relative tolerance of the inertia checks (positive definite, triangle inequality).
+INERTIA_TOLERANCE = 1e-9
+
+
+def _urdf_number(elem: ET.Element, attr: str, where: str, path: Path, *,
+                 positive: bool = False, nonnegative: bool = False) -> float | None:
+    """A numeric attribute of a URDF element (None if absent), finite and signed as asked."""
+    raw = elem.get(attr)
+    if raw is None:
+        return None
+    try:
+        x = float(raw)
+    except ValueError:
+        x = math.nan
+    ok = math.isfinite(x) and (not positive or x > 0.0) and (not nonnegative or x >= 0.0)
+    if not ok:
+        want = "a finite number > 0" if positive else \
+            "a finite number >= 0" if nonnegative else "a finite number"
+        raise URDFError(f"URDF {path}: {where} {attr}={raw!r}; expected {want}", path=str(path))
+    return x
+
+
+def _check_urdf_physics(root: ET.Element, path: Path) -> None:
+    """Masses, inertias and joint limits of a URDF, from the raw XML.
+
+    urdfdom drops an inertial it cannot parse without a word (a mass "nan" makes a 3 kg
+    link massless) and accepts negative masses, so the values are read here: a mass is
+    finite and > 0 (0 only with a zero inertia: a massless placeholder link), an
+    inertia finite, symmetric positive definite and with principal moments obeying the
+    triangle inequality; joint effort and velocity limits finite and > 0, position
+    limits finite, damping and friction finite and >= 0.
+
+    Raises:
+        URDFError: The first offending value, naming the link or joint.
+    """
+    for link in root.iter("link"):
+        name = link.get("name", "?")
+        for inertial in link.findall("inertial"):
+            where = f"link {name!r}"
+            mass_el = inertial.find("mass")
+            if mass_el is None or mass_el.get("value") is None:
+                raise URDFError(f"URDF {path}: {where} has an <inertial> without <mass value>",
+                                path=str(path))
+            m = _urdf_number(mass_el, "value", f"{where} mass", path, nonnegative=True)
+            inertia = inertial.find("inertia")
+            keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+            vals = {k: 0.0 for k in keys}
+            if inertia is not None:
+                for k in keys:
+                    x = _urdf_number(inertia, k, f"{where} inertia", path)
+                    vals[k] = 0.0 if x is None else x
+            inertia_matrix = np.array([[vals["ixx"], vals["ixy"], vals["ixz"]],
+                                       [vals["ixy"], vals["iyy"], vals["iyz"]],
+                                       [vals["ixz"], vals["iyz"], vals["izz"]]])
+            if m == 0.0:
+                if np.any(inertia_matrix != 0.0):
+                    raise URDFError(f"URDF {path}: {where} has mass 0 but a non-zero inertia; "
+                                    "expected a mass > 0", path=str(path))
+                continue
+            ev = np.linalg.eigvalsh(inertia_matrix)
+            scale = max(float(np.abs(ev).max()), 1e-300)
+            tol = INERTIA_TOLERANCE * scale
+            if ev[0] <= tol:
+                raise URDFError(f"URDF {path}: {where} inertia is not positive definite "
+                                f"(principal moments {ev.tolist()} kg m^2)", path=str(path))
+            if ev[0] + ev[1] < ev[2] - tol:
+                raise URDFError(f"URDF {path}: {where} principal moments {ev.tolist()} kg m^2 "
+                                "violate the triangle inequality (I1 + I2 >= I3): no rigid "
+                                "body has this inertia", path=str(path))
+    for joint in root.iter("joint"):
+        name, kind = joint.get("name", "?"), joint.get("type", "")
+        where = f"joint {name!r}"
+        limit = joint.find("limit")
+        if limit is not None and kind in ("revolute", "prismatic", "continuous"):
+            for attr in ("effort", "velocity"):
+                if kind != "continuous" and limit.get(attr) is None:
+                    raise URDFError(f"URDF {path}: {where} <limit> lacks {attr}=; expected a "
+                                    "finite number > 0", path=str(path))
+                _urdf_number(limit, attr, f"{where} limit", path, positive=True)
+            for attr in ("lower", "upper"):
+                _urdf_number(limit, attr, f"{where} limit", path)
+        dyn = joint.find("dynamics")
+        if dyn is not None:
+            for attr in ("damping", "friction"):
+                _urdf_number(dyn, attr, f"{where} dynamics", path, nonnegative=True)
+
+
 def _read_urdf(path: Path) -> str:
+    try:
+        st = path.stat()
+    except FileNotFoundError as err:
+        raise URDFError(f"URDF file not found: {path}", path=str(path)) from err
+    except OSError as err:
+        raise URDFError(f"cannot read URDF file {path}: {err}", path=str(path)) from err
+    if not stat.S_ISREG(st.st_mode) or st.st_size > URDF_MAX_BYTES:
+        raise URDFError(f"URDF {path} is not a regular file of at most {URDF_MAX_BYTES} bytes "
+                        "(a folder, FIFO, device or an oversized file)", path=str(path))
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError as err:
@@ -210,6 +310,7 @@ def _read_urdf(path: Path) -> str:
     if root.tag != "robot":
         raise URDFError(f"URDF file {path} has root element <{root.tag}>, expected <robot>",
                         path=str(path))
+    _check_urdf_physics(root, path)
     return text
 
 
