@@ -56,6 +56,10 @@ _EXCLUDED_FLAGS = (SwivelFlag.ILL_CONDITIONED | SwivelFlag.AXIS_ALONG_DOWN
                    | SwivelFlag.WRIST_AT_SHOULDER | SwivelFlag.ELBOW_ON_AXIS)
 
 
+#: Largest upper-arm or forearm length accepted from a parameter file [m].
+MAX_SEGMENT_LENGTH = 1.0
+
+
 def wrap_angle(x: npt.ArrayLike) -> FloatArray:
     """Angles wrapped to (-pi, pi] [rad]."""
     a = np.asarray(x, dtype=np.float64)
@@ -307,8 +311,10 @@ class SwivelEstimator:
                                      f"{FORMAT_VERSION}, got {d.get('type')!r} version "
                                      f"{d.get('version')!r}")
         side = _params.string(d, "side", where, choices=("right", "left"))
-        U = _params.number(d, "upper_arm_length", where, positive=True)
-        L = _params.number(d, "forearm_length", where, positive=True)
+        U = _params.number(d, "upper_arm_length", where, positive=True,
+                           bound=MAX_SEGMENT_LENGTH)
+        L = _params.number(d, "forearm_length", where, positive=True,
+                           bound=MAX_SEGMENT_LENGTH)
         down = _params.vector(d, "down", where, 3)
         elbow_side = _params.string(d, "elbow_side", where, choices=ELBOW_SIDES)
         if np.linalg.norm(down) < 1e-12:
@@ -324,26 +330,28 @@ class SwivelEstimator:
                    side, elbow_side)
 
     def save(self, path: str | Path) -> None:
-        """Write the parameters as JSON."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
+        """Write the parameters as JSON.
+
+        Raises:
+            ParameterFileError: The path cannot be written (a folder, no permission, ...).
+        """
+        try:
+            Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n",
+                                  encoding="utf-8")
+        except OSError as err:
+            raise ParameterFileError(f"cannot write estimator parameters to {path}: {err}",
+                                     file=str(path)) from err
 
     @classmethod
     def load(cls, path: str | Path) -> SwivelEstimator:
-        """Read parameters written by :meth:`save`.
+        """Read parameters written by :meth:`save` (see :func:`_params.read_json`).
 
         Raises:
-            ParameterFileError: Missing file, not JSON, or invalid fields.
+            ParameterFileError: Missing file, not a regular file, over 1 MB, not UTF-8,
+                not JSON, nested too deep, or invalid or out-of-range fields.
         """
         p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as err:
-            raise ParameterFileError(f"cannot read estimator parameters {p}: {err}",
-                                     file=str(p)) from err
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise ParameterFileError(f"{p} is not valid JSON: {err}", file=str(p)) from err
+        d = _params.read_json(p, "estimator parameters")
         try:
             return cls.from_dict(d)
         except ParameterFileError as err:

@@ -369,7 +369,8 @@ class OrientationOffset:
         """JSON-ready dictionary."""
         def fit(f: WeightFit) -> dict[str, Any]:
             return {"weights": list(f.weights), "lam": f.lam, "norm": f.norm,
-                    "residual_rms": f.residual_rms, "n_samples": f.n_samples}
+                    "residual_rms": None if math.isnan(f.residual_rms) else f.residual_rms,
+                    "n_samples": f.n_samples}
 
         return {"wrist_range": self.wrist_range.to_dict(),
                 "rule": {"joint": self.rule.joint, "sign": self.rule.sign,
