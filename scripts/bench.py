@@ -11,7 +11,6 @@ through ``run(ctx)``; ``--only TOPIC`` runs one.
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import json
 import sys
@@ -30,6 +29,7 @@ import pinocchio as pin  # noqa: E402
 sys.modules.setdefault("bench", sys.modules[__name__])
 
 import exo_ctrl  # noqa: E402
+from exo_ctrl import cli  # noqa: E402
 
 BENCH_DIR = Path(__file__).resolve().parent / "benchmarks"
 
@@ -110,12 +110,18 @@ def format_table(rows: list[Row], fk_us: float) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", help="run one topic (the part after bench_ in the file name)")
+def topics() -> list[str]:
+    """The benchmark topics: the part after ``bench_`` of scripts/benchmarks/bench_*.py."""
+    return [p.stem.removeprefix("bench_") for p in sorted(BENCH_DIR.glob("bench_*.py"))]
+
+
+def _main(argv: list[str] | None = None) -> int:
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=topics(),
+                        help="run one topic (the part after bench_ in the file name)")
     parser.add_argument("--quick", action="store_true", help="smaller sizes, for a smoke test")
-    parser.add_argument("--json", type=Path, help="write the rows as JSON here")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", type=cli.output_file, help="write the rows as JSON here")
+    parser.add_argument("--seed", type=cli.integer(0, 2**32 - 1), default=0)
     args = parser.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     arm = exo_ctrl.load_arm()
@@ -130,6 +136,11 @@ def main(argv: list[str] | None = None) -> int:
         args.json.write_text(json.dumps({"fk_us": fk_us, "rows": [asdict(r) for r in rows]},
                                         indent=2))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmarks; exit status 2 for a bad option or a project error."""
+    return cli.run_cli(_main, argv)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ argmax of Eq. 26 moves when the exoskeleton's own ellipsoid replaces the wearer'
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -29,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 from tqdm import tqdm  # noqa: E402
 
 import exo_ctrl  # noqa: E402
+from exo_ctrl import cli  # noqa: E402
 from exo_ctrl.estimation.reference import (  # noqa: E402
     ReferenceFlag,
     reference_swivel,
@@ -288,14 +288,16 @@ def _plots(sw: dict, ex: dict, xr: dict, out: Path) -> list[Path]:
 
 
 def _main(argv: list[str] | None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--n", type=int, default=10000, help="number of geometries")
-    parser.add_argument("--grid", type=int, default=36, help="numeric search grid points")
-    parser.add_argument("--exo-configs", type=int, default=5000,
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=cli.integer(1, 10**7), default=10000,
+                        help="number of geometries")
+    parser.add_argument("--grid", type=cli.integer(8, 100_000), default=36,
+                        help="numeric search grid points")
+    parser.add_argument("--exo-configs", type=cli.integer(1, 10**7), default=5000,
                         help="exoskeleton configurations for the ellipsoid comparison")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", type=Path, help="write the statistics here")
-    parser.add_argument("--plots", type=Path, help="write PNG figures into this folder")
+    parser.add_argument("--seed", type=cli.integer(0, 2**32 - 1), default=0)
+    parser.add_argument("--json", type=cli.output_file, help="write the statistics here")
+    parser.add_argument("--plots", type=cli.output_dir, help="write PNG figures into this folder")
     args = parser.parse_args(argv)
     if args.n < len(ARM_SIZES) or args.exo_configs < 1:
         parser.error(f"--n must be >= {len(ARM_SIZES)} and --exo-configs >= 1")

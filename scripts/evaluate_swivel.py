@@ -46,7 +46,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from exo_ctrl import load_arm  # noqa: E402
+from exo_ctrl import cli, load_arm  # noqa: E402
 from exo_ctrl.estimation.estimator import (  # noqa: E402
     SwivelEstimator,
     default_head_target,
@@ -113,21 +113,36 @@ def _circular_mean(phi: np.ndarray) -> float:
     return float(np.angle(np.mean(np.exp(1j * phi))))
 
 
+def _trial_list(text: str) -> list[int]:
+    """--trials: comma-separated trial numbers >= 1."""
+    parse = cli.integer(1, 1000)
+    return [parse(x.strip()) for x in text.split(",")]
+
+
+def _task_letters(text: str) -> str:
+    """--tasks: letters of TASKS, at least one, no others."""
+    bad = sorted(set(text) - set(TASKS))
+    if not text or bad:
+        raise argparse.ArgumentTypeError(f"expected task letters from {''.join(TASKS)}, got "
+                                         f"{text!r}")
+    return text
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
-    p = argparse.ArgumentParser(description=__doc__,
+    p = cli.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "ue_adl",
                    help="folder laid out like shared/data/ue_adl (default: %(default)s)")
     p.add_argument("--participant", required=True, help="participant id, e.g. ADL001")
     p.add_argument("--side", choices=("right", "left"), default="right")
-    p.add_argument("--calibrate-on-trials", type=int, default=None, metavar="N",
+    p.add_argument("--calibrate-on-trials", type=cli.integer(1, 1000), default=None, metavar="N",
                    help="calibrate on whole trial N of every task and score the others "
                         "(default: the first fifth of every recording, the paper's protocol)")
-    p.add_argument("--tasks", default="".join(TASKS),
+    p.add_argument("--tasks", default="".join(TASKS), type=_task_letters,
                    help="task letters to load (F forward reach, A reach across, D drinking, "
                         "C comb hair; default %(default)s)")
-    p.add_argument("--trials", default=None,
+    p.add_argument("--trials", default=None, type=_trial_list,
                    help="comma-separated trial numbers to load (default: all)")
     p.add_argument("--wrist-range", choices=("data", "limits"), default="data",
                    help="neutral and range of joints 5-7 in Eq. 29: from the calibration "
@@ -136,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="phi_ref: always on the side of f' (Eq. 28 as printed, continuous; "
                         "default) or the elbow maximising Eq. 26 (flips by pi when the hand "
                         "passes the head target, e.g. comb hair)")
-    p.add_argument("--exclude-extended-deg", type=float, default=0.0, metavar="DEG",
+    p.add_argument("--exclude-extended-deg", type=cli.real(0.0, 180.0), default=0.0, metavar="DEG",
                    help="also leave out frames whose elbow angle 180 - angle(S, E, W) is below "
                         "DEG (near full extension the swivel is set by the carrying angle; "
                         "default 0: none left out)")
@@ -164,12 +179,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "paper's Table 1 and the ktk head markers, see "
                         "exo_ctrl.estimation.reference.HEAD_Y_RANGE) or wide: y -0.30..0.10, "
                         "z 0..0.50 m (the earlier default)")
-    p.add_argument("--max-gap-frames", type=int, default=DEFAULT_MAX_GAP_FRAMES,
+    p.add_argument("--max-gap-frames", type=cli.integer(0, 10**6), default=DEFAULT_MAX_GAP_FRAMES,
                    help="longest marker gap filled by a cubic spline [frames]")
-    p.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
-    p.add_argument("--save-params", type=Path, default=None,
+    p.add_argument("--json", type=cli.output_file, default=None,
+                   help="write the results as JSON here")
+    p.add_argument("--save-params", type=cli.output_file, default=None,
                    help="write the fitted estimator's JSON parameters here")
-    p.add_argument("--plots", type=Path, default=None,
+    p.add_argument("--plots", type=cli.output_dir, default=None,
                    help="write PNG figures like the paper's Fig. 8 into this folder")
     return p
 
@@ -177,7 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str, Any]]:
     from tqdm import tqdm
 
-    trials = None if args.trials is None else [int(x) for x in args.trials.split(",")]
+    trials = args.trials
     tasks = [t for t in args.tasks if t in TASKS]
     pa = load_participant_arm(args.data, args.participant, args.side, tasks=tasks,
                               trials=trials, max_gap_frames=args.max_gap_frames,

@@ -13,13 +13,17 @@ so edit this table, run the script, commit both.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-URDF_DIR = Path(__file__).resolve().parent.parent / "exo_ctrl" / "urdf"
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from exo_ctrl import cli  # noqa: E402
+
+URDF_DIR = ROOT / "exo_ctrl" / "urdf"
 
 # --- segment lengths [m] (adjustable on the robot; load_arm rescales them) ---
 UPPER_ARM = 0.30  # shoulder centre -> elbow centre (EXO-UL8 model: 0.302)
@@ -376,11 +380,16 @@ def same_xml(text_a: str, text_b: str, *, atol: float = 1e-12, rtol: float = 1e-
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    """Write (or with --check compare) both URDFs; exit 2 for a bad option."""
+    return cli.run_cli(_main, argv)
+
+
+def _main(argv: list[str] | None = None) -> int:
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--check", action="store_true", help="only check that the files are current"
     )
-    parser.add_argument("--out-dir", type=Path, default=URDF_DIR)
+    parser.add_argument("--out-dir", type=cli.output_dir, default=URDF_DIR)
     args = parser.parse_args(argv)
     stale = []
     for side in ("right", "left"):

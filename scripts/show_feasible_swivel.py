@@ -11,7 +11,6 @@ and the arcs shaded, from the IK sampled densely (an independent check of the ar
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -23,6 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import exo_ctrl  # noqa: E402
+from exo_ctrl import cli  # noqa: E402
 from exo_ctrl.ik.closed_form import BRANCHES, solve_ik_branches_batch  # noqa: E402
 
 
@@ -74,15 +74,17 @@ def _plot(arm: exo_ctrl.Arm, T: np.ndarray, result: exo_ctrl.SwivelIntervals, ph
 
 
 def _main(argv: list[str] | None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--q", type=float, nargs=7, metavar="RAD",
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--q", type=cli.real(-1e3, 1e3), nargs=7, metavar="RAD",
                         help="configuration [rad] whose tool pose is used")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random configuration")
+    parser.add_argument("--seed", type=cli.integer(0, 2**32 - 1), default=0,
+                        help="seed of the random configuration")
     parser.add_argument("--side", choices=("right", "left"), default="right")
-    parser.add_argument("--samples", type=int, default=3601,
+    parser.add_argument("--samples", type=cli.integer(2, 10**7), default=3601,
                         help="swivel samples of the plot (IK reference)")
-    parser.add_argument("--json", type=Path, help="write the arcs as JSON here")
-    parser.add_argument("--plots", type=Path, help="write feasible_swivel.png into this folder")
+    parser.add_argument("--json", type=cli.output_file, help="write the arcs as JSON here")
+    parser.add_argument("--plots", type=cli.output_dir,
+                        help="write feasible_swivel.png into this folder")
     args = parser.parse_args(argv)
 
     arm = exo_ctrl.load_arm(side=args.side)

@@ -45,7 +45,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import exo_ctrl  # noqa: E402
-from exo_ctrl.exceptions import DataFormatError, ExoCtrlError, InvalidInputError  # noqa: E402
+from exo_ctrl import cli  # noqa: E402
+from exo_ctrl.exceptions import DataFormatError, InvalidInputError  # noqa: E402
 
 #: Default head target relative to the shoulder centre [m]: behind, medial, above.
 HEAD_BEHIND = 0.05
@@ -184,69 +185,67 @@ def _table(rows: list[dict[str, Any]]) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
-    p = argparse.ArgumentParser(description=__doc__,
+    p = cli.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--q", type=float, nargs=7, metavar="DEG", help="joint angles [deg]")
-    src.add_argument("--target", type=float, nargs=3, metavar=("X", "Y", "Z"),
+    src.add_argument("--q", type=cli.real(-1e5, 1e5), nargs=7, metavar="DEG",
+                     help="joint angles [deg]")
+    src.add_argument("--target", type=cli.real(-1e3, 1e3), nargs=3, metavar=("X", "Y", "Z"),
                      help="wrist-centre target in the world frame [m] (with --swivel-deg)")
-    src.add_argument("--trajectory", type=Path, metavar="FILE", help="recording (.npz) to play")
-    p.add_argument("--swivel-deg", type=float, help="swivel angle for --target [deg]")
-    p.add_argument("--tool-rpy-deg", type=float, nargs=3, metavar=("R", "P", "Y"),
+    src.add_argument("--trajectory", type=Path, metavar="FILE",
+                     help="recording (.npz) to play")
+    p.add_argument("--swivel-deg", type=cli.real(-1e5, 1e5), help="swivel angle for --target [deg]")
+    p.add_argument("--tool-rpy-deg", type=cli.real(-1e5, 1e5), nargs=3, metavar=("R", "P", "Y"),
                    help="tool orientation for --target, roll-pitch-yaw [deg] "
                         "(default: wrist joints at mid-range)")
     p.add_argument("--side", choices=("right", "left"), default="right", help="which arm")
-    p.add_argument("--upper-arm-m", type=float, help="scale the upper arm to this U [m]")
-    p.add_argument("--forearm-m", type=float, help="scale the forearm to this L [m]")
-    p.add_argument("--head-target", type=float, nargs=3, metavar=("X", "Y", "Z"),
+    p.add_argument("--upper-arm-m", type=cli.real(0.0, 10.0, above=True),
+                   help="scale the upper arm to this U [m]")
+    p.add_argument("--forearm-m", type=cli.real(0.0, 10.0, above=True),
+                   help="scale the forearm to this L [m]")
+    p.add_argument("--head-target", type=cli.real(-1e3, 1e3), nargs=3, metavar=("X", "Y", "Z"),
                    help="head target Pm [m] (default: behind, medial of, above the shoulder)")
-    p.add_argument("--po-m", type=float, nargs=2, metavar=("Y", "Z"),
+    p.add_argument("--po-m", type=cli.real(-2.0, 2.0), nargs=2, metavar=("Y", "Z"),
                    help="head target as Eq. 38: Po forward and up of the chest marker [m]")
-    p.add_argument("--chest-m", type=float, nargs=3, metavar=("X", "Y", "Z"),
+    p.add_argument("--chest-m", type=cli.real(-1e3, 1e3), nargs=3, metavar=("X", "Y", "Z"),
                    help="chest marker Pch [m] for --po-m (a trajectory's p_world_chest "
                         "otherwise)")
     p.add_argument("--no-head-target", action="store_true", help="draw no head target")
     p.add_argument("--no-ellipsoid", action="store_true", help="draw no wrist ellipsoid")
-    p.add_argument("--marker-offset-m", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+    p.add_argument("--marker-offset-m", type=cli.real(-10.0, 10.0), nargs=3, default=(0.0, 0.0,
+                   0.0),
                    metavar=("X", "Y", "Z"), help="shift of measured joint centres [m]")
-    p.add_argument("--camera-dir", type=float, nargs=3, metavar=("X", "Y", "Z"),
+    p.add_argument("--camera-dir", type=cli.real(-1e3, 1e3), nargs=3, metavar=("X", "Y", "Z"),
                    help="world direction from the scene to the camera (default: front, outer "
                         "side, above)")
-    p.add_argument("--fps", type=float, default=30.0, help="animation frame rate [Hz]")
-    p.add_argument("--html", type=Path, help="write a static self-contained page here")
-    p.add_argument("--png", type=Path, help="screenshot of the page (headless Chromium)")
-    p.add_argument("--width", type=int, default=900, help="screenshot width [px]")
-    p.add_argument("--height", type=int, default=700, help="screenshot height [px]")
-    p.add_argument("--json", type=Path, help="write the shown configurations as JSON")
-    p.add_argument("--serve-for-s", type=float, default=None,
+    p.add_argument("--fps", type=cli.real(0.0, 1000.0, above=True), default=30.0,
+                   help="animation frame rate [Hz]")
+    p.add_argument("--html", type=cli.output_file, help="write a static self-contained page here")
+    p.add_argument("--png", type=cli.output_file, help="screenshot of the page (headless Chromium)")
+    p.add_argument("--width", type=cli.integer(16, 8192), default=900, help="screenshot width [px]")
+    p.add_argument("--height", type=cli.integer(16, 8192), default=700,
+                   help="screenshot height [px]")
+    p.add_argument("--json", type=cli.output_file, help="write the shown configurations as JSON")
+    p.add_argument("--serve-for-s", type=cli.real(0.0, 1e7), default=None,
                    help="live mode: serve this long [s] (default: until Ctrl-C)")
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the script; returns the exit status."""
+def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from exo_ctrl.viz import ArmViewer
 
     if args.target is not None and args.swivel_deg is None:
         print("error: --target needs --swivel-deg", file=sys.stderr)
         return 2
-    try:
-        traj = None if args.trajectory is None else load_trajectory(args.trajectory)
-        U = args.upper_arm_m if args.upper_arm_m is not None else (
-            traj and traj["upper_arm_length"])
-        L = args.forearm_m if args.forearm_m is not None else (traj and traj["forearm_length"])
-        arm = exo_ctrl.load_arm(side=args.side, upper_arm_length=U, forearm_length=L)
-    except ExoCtrlError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 1
+    traj = None if args.trajectory is None else load_trajectory(args.trajectory)
+    U = args.upper_arm_m if args.upper_arm_m is not None else (
+        traj and traj["upper_arm_length"])
+    L = args.forearm_m if args.forearm_m is not None else (traj and traj["forearm_length"])
+    arm = exo_ctrl.load_arm(side=args.side, upper_arm_length=U, forearm_length=L)
     branches: list[str] = []
     pick = 0
-    try:
-        target = head_target(arm, args, traj)
-    except ExoCtrlError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 1
+    target = head_target(arm, args, traj)
     live = args.html is None and args.png is None
     viewer = ArmViewer(arm, serve=live)
     summary: dict[str, Any] = {"side": args.side, "configurations": [],
@@ -349,12 +348,14 @@ def main(argv: list[str] | None = None) -> int:
                     time.sleep(max(0.0, args.serve_for_s))
             except KeyboardInterrupt:
                 pass
-    except (ExoCtrlError, InvalidInputError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 1
     finally:
         viewer.close()
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the script; returns the exit status (2 for a bad option or a project error)."""
+    return cli.run_cli(_main, argv)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,6 @@ Scenarios (issue 7), all on the UL-EXO7 simulated with ABA and RK4 at 1 kHz:
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -36,6 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import exo_ctrl  # noqa: E402
+from exo_ctrl import cli  # noqa: E402
 from exo_ctrl import dynamics as dy  # noqa: E402
 from exo_ctrl.control import (  # noqa: E402
     ControlFlag,
@@ -687,27 +687,27 @@ def write_plots(directory: Path, swivel_runs: list, curves: dict, traces: dict) 
 
 
 def _main(argv: list[str] | None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
                         help="short runs and few cases (a smoke test; the goals may not all be "
                         "met with the reduced sizes)")
-    parser.add_argument("--seed", type=int, default=7)
-    parser.add_argument("--configs", type=int, default=None,
+    parser.add_argument("--seed", type=cli.integer(0, 2**32 - 1), default=7)
+    parser.add_argument("--configs", type=cli.integer(1, 10**5), default=None,
                         help="configurations for gravity/passive/swivel (default 20/5/8)")
-    parser.add_argument("--duration-s", type=float, default=2.0,
+    parser.add_argument("--duration-s", type=cli.real(0.0, 3600.0, above=True), default=2.0,
                         help="gravity and passive run length [s]")
-    parser.add_argument("--faults-per-kind", type=int, default=None,
+    parser.add_argument("--faults-per-kind", type=cli.integer(1, 10**6), default=None,
                         help="injected fault cycles of each kind (default 1000)")
-    parser.add_argument("--joint-pd", type=int, default=2,
+    parser.add_argument("--joint-pd", type=cli.integer(0, 10**5), default=2,
                         help="swivel cases also run with the joint-space PD law (IK each step)")
-    parser.add_argument("--any-pose", type=int, default=12,
+    parser.add_argument("--any-pose", type=cli.integer(0, 10**5), default=12,
                         help="extra swivel cases drawn without the regular-pose condition")
     parser.add_argument("--estimator", type=Path,
                         help="a saved SwivelEstimator JSON for the tracking scenario (its world "
                         "frame must be the arm's: x forward, y left, z up, origin at the "
                         "shoulder's world frame); default: unfitted, phi_fin = phi_ref")
-    parser.add_argument("--json", type=Path, help="write the figures as JSON here")
-    parser.add_argument("--plots", type=Path, help="write PNG figures into this folder")
+    parser.add_argument("--json", type=cli.output_file, help="write the figures as JSON here")
+    parser.add_argument("--plots", type=cli.output_dir, help="write PNG figures into this folder")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     args = parser.parse_args(argv)
     progress = not args.no_progress

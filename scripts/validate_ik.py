@@ -47,6 +47,7 @@ import pinocchio as pin  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import exo_ctrl  # noqa: E402
+from exo_ctrl import cli  # noqa: E402
 from exo_ctrl.ik import IKStatus, solve_ik, solve_ik_batch, solve_ik_branches_batch  # noqa: E402
 from exo_ctrl.ik.qp import QPIKWorkspace, solve_ik_qp  # noqa: E402
 
@@ -558,24 +559,24 @@ def _nearest_branch(q: FloatArray, branches: FloatArray, valid: FloatArray) -> F
 
 
 def _main(argv: list[str] | None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
+    parser = cli.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--samples", type=int, default=10000,
+    parser.add_argument("--samples", type=cli.integer(1, 10**7), default=10000,
                         help="random in-limit configurations (default 10000)")
-    parser.add_argument("--workspace-samples", type=int, default=None,
+    parser.add_argument("--workspace-samples", type=cli.integer(0, 10**7), default=None,
                         help="Fig. 7 workspace targets (default: samples / 5)")
-    parser.add_argument("--neutral-samples", type=int, default=None,
+    parser.add_argument("--neutral-samples", type=cli.integer(0, 10**7), default=None,
                         help="targets of each set solved from the neutral pose "
                              "(default: min(1000, set size))")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=cli.integer(0, 2**32 - 1), default=0)
     parser.add_argument("--urdf", type=Path, help="URDF of another S-R-S arm")
     parser.add_argument("--joints", nargs=7, metavar="NAME", help="its seven joints")
     parser.add_argument("--tool-frame", help="its tool frame")
-    parser.add_argument("--down", nargs=3, type=float, metavar=("X", "Y", "Z"),
+    parser.add_argument("--down", nargs=3, type=cli.real(-1e3, 1e3), metavar=("X", "Y", "Z"),
                         default=(0.0, 0.0, -1.0), help="swivel reference vector (Eq. 2)")
     parser.add_argument("--side", choices=("right", "left"), default="right")
-    parser.add_argument("--json", type=Path, help="write the report as JSON here")
-    parser.add_argument("--plots", type=Path, help="write PNG figures into this folder")
+    parser.add_argument("--json", type=cli.output_file, help="write the report as JSON here")
+    parser.add_argument("--plots", type=cli.output_dir, help="write PNG figures into this folder")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     args = parser.parse_args(argv)
     if args.samples < 1:

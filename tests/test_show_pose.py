@@ -108,7 +108,7 @@ def test_trajectory_plays_and_bad_files_fail(show_pose, tmp_path, capsys):
             "/meshcat/arm/visuals/forearm_0"} <= paths
     bad = tmp_path / "bad.npz"
     np.savez(bad, t=t)
-    assert show_pose.main(["--trajectory", str(bad), "--html", str(page)]) == 1
+    assert show_pose.main(["--trajectory", str(bad), "--html", str(page)]) == 2
     assert "has no 'q'" in capsys.readouterr().err
     centres = tmp_path / "centres.npz"
     np.savez(centres, t=t, p_world_shoulder=c.shoulder, p_world_elbow=c.elbow,
@@ -117,7 +117,7 @@ def test_trajectory_plays_and_bad_files_fail(show_pose, tmp_path, capsys):
                            str(js)]) == 0
     measured = json.loads(js.read_text())["measured_swivel_deg"]
     np.testing.assert_allclose(np.radians(measured), exo_ctrl.swivel_angle(arm, q), atol=1e-9)
-    assert show_pose.main(["--trajectory", str(tmp_path / "none.npz"), "--html", str(page)]) == 1
+    assert show_pose.main(["--trajectory", str(tmp_path / "none.npz"), "--html", str(page)]) == 2
     assert show_pose.main(["--target", "0.3", "0", "0", "--html", str(page)]) == 2
 
 
@@ -137,5 +137,5 @@ def test_head_target_from_chest_and_po(show_pose, tmp_path, capsys):
     Pm = np.array(json.loads(js.read_text())["head_target"])
     # upright chest facing +x: Po's forward is world +x, its up world +z
     np.testing.assert_allclose(Pm, [0.05 - 0.1, 0.2, -0.1 + 0.3], atol=1e-12)
-    assert show_pose.main([*args, "--po-m", "-0.1", "0.3"]) == 1
+    assert show_pose.main([*args, "--po-m", "-0.1", "0.3"]) == 2
     assert "needs a chest point" in capsys.readouterr().err

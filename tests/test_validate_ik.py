@@ -105,9 +105,7 @@ def test_exit_status_is_nonzero_when_an_error_exceeds_tolerance(validate_ik, mon
 
 def test_bad_arguments_exit_with_usage_error(validate_ik):
     """A non-positive --samples or a missing URDF is reported, not a traceback."""
-    with pytest.raises(SystemExit) as info:
-        validate_ik.main(["--samples", "0"])
-    assert info.value.code == 2
+    assert validate_ik.main(["--samples", "0"]) == 2
     assert validate_ik.main(["--samples", "5", "--urdf", "/nonexistent.urdf",
                              "--no-progress"]) == 2
 
