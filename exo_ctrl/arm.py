@@ -56,7 +56,7 @@ CENTER_FRAMES = ("shoulder_center", "elbow_center", "wrist_center")
 
 def embedded_urdf_path(side: str = "right") -> Path:
     """Path of the embedded UL-EXO7 URDF for ``side`` ("right" or "left")."""
-    if side not in SIDES:
+    if not isinstance(side, str) or side not in SIDES:
         raise ModelError(f"side must be one of {SIDES}, got {side!r}")
     return URDF_DIR / f"ul_exo7_{side}.urdf"
 
@@ -481,7 +481,7 @@ def load_arm(
             frame is not after joint 7, limits are missing, or ``side`` is unknown.
         InvalidInputError: ``down`` is zero or non-finite; a length is not positive.
     """
-    if side not in SIDES:
+    if not isinstance(side, str) or side not in SIDES:
         raise ModelError(f"side must be one of {SIDES}, got {side!r}")
     a = _validate.unit_vector(down, "down")
     U_new = None if upper_arm_length is None else _validate.positive_length(

@@ -468,11 +468,14 @@ def lemma1_sigma1(wrist_shoulder_distance: npt.ArrayLike, wrist_elbow_distance: 
         _validate.check_finite(arr, name)
     if np.any(a < 0.0) or np.any(b < 0.0):
         raise InvalidInputError("distances must be >= 0 m", name="distance", value=(a, b))
-    T = a * a + b * b
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c2 = np.where(T > 0.0, 4.0 * a * a * b * b * np.sin(t) ** 2 / np.where(T > 0, T, 1) ** 2,
-                      0.0)
-    return np.sqrt(T * (1.0 + np.sqrt(np.clip(1.0 - c2, 0.0, 1.0))) / 2.0)
+    # in units of the longer distance m, so that no square under- or overflows
+    m = np.maximum(a, b)
+    safe = np.where(m > 0.0, m, 1.0)
+    an, bn = a / safe, b / safe
+    T = an * an + bn * bn  # in [1, 2] where m > 0
+    c2 = np.where(m > 0.0, 4.0 * an * an * bn * bn * np.sin(t) ** 2 / np.where(m > 0.0, T, 1.0)
+                  ** 2, 0.0)
+    return m * np.sqrt(T * (1.0 + np.sqrt(np.clip(1.0 - c2, 0.0, 1.0))) / 2.0)
 
 
 class Lemma1Axes(NamedTuple):

@@ -235,7 +235,7 @@ class Simulator:
                  wearer: WearerModel | None = None) -> None:
         dt = _validate.real(dt, "dt", bound=1e6, unit="s", positive=True)
         substeps = _validate.integer(substeps, "substeps", minimum=1, maximum=1_000_000)
-        if integrator not in INTEGRATORS:
+        if not isinstance(integrator, str) or integrator not in INTEGRATORS:
             raise InvalidInputError(f"integrator must be one of {INTEGRATORS}, got "
                                     f"{integrator!r}", name="integrator", value=integrator)
         if isinstance(friction, str):

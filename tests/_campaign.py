@@ -243,8 +243,9 @@ def cases() -> list[Case]:
         Case("SwivelEstimator.predict_one", est.predict_one,
              {"p_shoulder": tuple(S.tolist()), "p_wrist": tuple(W.tolist()),
               "p_chest": tuple(P.tolist()), "theta5": 0.1, "theta6": 0.0, "theta7": 0.0}),
+        # RigidFit holds NaN exactly in the frames it flags valid=False (documented)
         Case("register_cluster", exo_ctrl.register_cluster, {"p_ref": p_ref,
-                                                            "p": p_ref + 0.01}),
+                                                            "p": p_ref + 0.01}, nan_ok=True),
         Case("score_center", exo_ctrl.score_center, {"T_world_a": np.stack([np.eye(4)] * 5),
                                                      "T_world_b": Ts[:5]}),
         Case("MarkerSet", exo_ctrl.MarkerSet,

@@ -160,7 +160,7 @@ class SwivelController:
                  clamp: ClampFunction | None | str = _AUTO, jump_margin: float = 1.5,
                  velocity_margin: float = 2.0, range_tolerance: float = 0.2,
                  fade_time: float = 0.05) -> None:
-        if law not in LAWS:
+        if not isinstance(law, str) or law not in LAWS:
             raise InvalidInputError(f"law must be one of {LAWS}, got {law!r}", name="law",
                                     value=law)
         for name, x in (("dt", dt), ("jump_margin", jump_margin),

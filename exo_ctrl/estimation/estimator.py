@@ -118,10 +118,10 @@ class SwivelEstimator:
         _validate.positive_length(self.forearm_length, "forearm_length")
         a = _validate.unit_vector(self.down, "down")
         object.__setattr__(self, "down", tuple(float(x) for x in a))
-        if self.side not in ("right", "left"):
+        if not isinstance(self.side, str) or self.side not in ("right", "left"):
             raise InvalidInputError(f"side must be 'right' or 'left', got {self.side!r}",
                                     name="side", value=self.side)
-        if self.elbow_side not in ELBOW_SIDES:
+        if not isinstance(self.elbow_side, str) or self.elbow_side not in ELBOW_SIDES:
             raise InvalidInputError(f"elbow_side must be one of {ELBOW_SIDES}, got "
                                     f"{self.elbow_side!r}", name="elbow_side",
                                     value=self.elbow_side)
@@ -241,7 +241,7 @@ class SwivelEstimator:
             if arr.shape != (n, 3) or n == 0:
                 raise InvalidInputError(f"{name} must have shape (N, 3) like p_shoulder, got "
                                         f"{arr.shape}", name=name)
-        if elbow_side not in ELBOW_SIDES:
+        if not isinstance(elbow_side, str) or elbow_side not in ELBOW_SIDES:
             raise InvalidInputError(f"elbow_side must be one of {ELBOW_SIDES}, got "
                                     f"{elbow_side!r}", name="elbow_side", value=elbow_side)
         a = tuple(float(x) for x in np.asarray(down, dtype=float))

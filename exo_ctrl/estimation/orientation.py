@@ -195,6 +195,15 @@ class WeightFit:
     n_samples: int
 
 
+def _root(brentq: Any, f: Any, a: float, b: float, **kw: float) -> float:
+    """scipy's brentq, its failures (no sign change at extreme scales) as SolverError."""
+    try:
+        return float(brentq(f, a, b, **kw))
+    except (ValueError, RuntimeError) as err:
+        raise SolverError(f"no Tikhonov lambda in [{a:.6g}, {b:.6g}] reaches the target norm: "
+                          f"{err}", status=(a, b)) from err
+
+
 def fit_weights(E: npt.ArrayLike, c_prime: npt.ArrayLike, *, target_norm: float = 1.0,
                 norm_rule: str = "equal") -> WeightFit:
     """Tikhonov weights with lambda chosen so that ||W|| = target (Eqs 35-37).
@@ -246,7 +255,7 @@ def fit_weights(E: npt.ArrayLike, c_prime: npt.ArrayLike, *, target_norm: float 
     g0 = gap(0.0)
     if g0 > 0.0:
         hi = float(np.linalg.norm(A.T @ b)) / target + 1.0
-        lam = brentq(gap, 0.0, hi, xtol=1e-14, rtol=1e-12)
+        lam = _root(brentq, gap, 0.0, hi, xtol=1e-14, rtol=1e-12)
     elif g0 == 0.0 or norm_rule == "at_most":
         lam = 0.0
     else:
@@ -262,7 +271,7 @@ def fit_weights(E: npt.ArrayLike, c_prime: npt.ArrayLike, *, target_norm: float 
             raise SolverError("no lambda > -s_min^2 reaches ||W|| = target "
                               "(C' has no component along the weakest direction of E)",
                               status=g0)
-        lam = brentq(gap, lam_lo, 0.0, xtol=1e-14 * max(1.0, s_min2), rtol=1e-12)
+        lam = _root(brentq, gap, lam_lo, 0.0, xtol=1e-14 * max(1.0, s_min2), rtol=1e-12)
     W = weights(lam)
     res = A @ W - b
     return WeightFit(tuple(float(x) for x in W), float(lam), float(np.linalg.norm(W)),

@@ -86,7 +86,7 @@ ELBOW_SIDES = ("criterion", "away")
 
 def _elbow_side(elbow_side: str) -> bool:
     """True for "criterion"; InvalidInputError for an unknown side."""
-    if elbow_side not in ELBOW_SIDES:
+    if not isinstance(elbow_side, str) or elbow_side not in ELBOW_SIDES:
         raise InvalidInputError(f"elbow_side must be one of {ELBOW_SIDES}, got {elbow_side!r}",
                                 name="elbow_side", value=elbow_side)
     return elbow_side == "criterion"

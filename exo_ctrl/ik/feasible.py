@@ -688,7 +688,7 @@ def clamp_to_arcs(arcs: tuple[Arc, ...], swivel: float) -> float | None:
 
 
 def _check_branch(branch: str) -> str:
-    if branch not in BRANCHES:
+    if not isinstance(branch, str) or branch not in BRANCHES:
         raise InvalidInputError(f"unknown IK branch {branch!r}; the branches are "
                                 f"{', '.join(repr(b) for b in BRANCHES)}", name="branch",
                                 value=branch)

@@ -289,7 +289,7 @@ class QPIKWorkspace:
                  rho: float = 1e-12,
                  initial_guess: str = "equality_constrained",
                  qp_max_iterations: int = 1000) -> None:
-        if initial_guess not in _GUESSES:
+        if not isinstance(initial_guess, str) or initial_guess not in _GUESSES:
             raise InvalidInputError(f"initial_guess must be one of {sorted(_GUESSES)}, got "
                                     f"{initial_guess!r}", name="initial_guess",
                                     value=initial_guess)

@@ -27,8 +27,6 @@ def main(argv: list) -> int:
     src, out = argv[1], argv[2]
     try:
         c3d = ezc3d.c3d(src)
-        header = c3d["header"]["points"]
-        analog = c3d["header"]["analogs"]
         point = c3d["parameters"].get("POINT", {})
 
         def values(key: str) -> list:
@@ -44,9 +42,6 @@ def main(argv: list) -> int:
             "labels": np.array([str(x) for x in values("LABELS")], dtype=str),
             "units": np.array([str(x) for x in values("UNITS")], dtype=str),
             "rate": np.array([float(x) for x in np.ravel(values("RATE"))], dtype=np.float64),
-            "header": np.array([header["size"], header["first_frame"], header["last_frame"],
-                                analog["size"]], dtype=np.int64),
-            "header_rate": np.array([header["frame_rate"]], dtype=np.float64),
             "data_start": np.array([int(x) for x in np.ravel(values("DATA_START"))],
                                    dtype=np.int64),
             "scale": np.array([float(x) for x in np.ravel(values("SCALE"))], dtype=np.float64),

@@ -78,7 +78,7 @@ def side_prefix(side: str) -> str:
     Raises:
         InvalidInputError: Unknown side.
     """
-    if side not in SIDES:
+    if not isinstance(side, str) or side not in SIDES:
         raise InvalidInputError(f"side must be one of {SIDES}, got {side!r}", name="side",
                                 value=side)
     return "R" if side == "right" else "L"

@@ -84,7 +84,7 @@ def fill_gaps(markers: MarkerSet, max_gap_frames: int = DEFAULT_MAX_GAP_FRAMES,
     from scipy.interpolate import CubicSpline
 
     max_gap_frames = _validate.integer(max_gap_frames, "max_gap_frames", minimum=0)
-    if method not in METHODS:
+    if not isinstance(method, str) or method not in METHODS:
         raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}",
                                 name="method", value=method)
     pos = np.array(markers.positions)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import signal
 import stat
+import struct
 import subprocess
 import sys
 import tempfile
@@ -126,12 +127,21 @@ def read_vicon_csv(path: str | Path) -> MarkerSet:
         raise DataFormatError(f"{path}: no data rows after the units line", file=str(path))
     data = np.empty((len(rows), ncol))
     for k, r in enumerate(rows):
+        n_empty = 0
         try:
-            data[k] = [float(c) if c.strip() else math.nan for c in r]
+            vals = []
+            for c in r:
+                if c.strip():
+                    vals.append(float(c))
+                else:
+                    vals.append(math.nan)
+                    n_empty += 1
         except ValueError as err:
             raise DataFormatError(f"{path}: line {k + 6}: non-numeric cell ({err})",
                                   file=str(path)) from err
-        if not math.isfinite(sum(x for x in data[k] if x == x)):  # a written inf or nan
+        data[k] = vals
+        finite = [x for x in vals if x == x]
+        if len(finite) + n_empty != ncol or not math.isfinite(sum(finite)):  # inf or nan text
             col = next(j for j, c in enumerate(r) if c.strip() and not math.isfinite(float(c)))
             what = "Frame" if col == 0 else "Sub Frame" if col == 1 else \
                 f"marker {names[(col - 2) // 3]} {'XYZ'[(col - 2) % 3]}"
@@ -244,8 +254,10 @@ def read_c3d(path: str | Path, *, timeout_s: float = C3D_TIMEOUT_S) -> MarkerSet
     if pts.ndim != 3 or pts.shape[1] != len(labels):
         raise DataFormatError(f"{path}: points have shape {pts.shape} for {len(labels)} labels",
                               file=str(path))
-    n_points, first, last, n_analog = (int(x) for x in arr["header"])
+    n_points, n_analog, first, last = _raw_c3d_header(path)
     expected = last - first + 1
+    if last == 0xFFFF:  # the 16-bit field overflows; ezc3d reads POINT:FRAMES then
+        expected = pts.shape[2]
     if pts.shape[2] == 0 or expected <= 0:
         raise DataFormatError(f"{path}: the C3D file has no frames (header frames {first}.."
                               f"{last}, {pts.shape[2]} read): truncated or empty",
@@ -275,6 +287,28 @@ def read_c3d(path: str | Path, *, timeout_s: float = C3D_TIMEOUT_S) -> MarkerSet
     time = np.arange(positions.shape[0]) / rate
     return MarkerSet(names, time, positions, rate, str(path),
                      subjects.pop() if len(subjects) == 1 else "")
+
+
+def _raw_c3d_header(path: Path) -> tuple[int, int, int, int]:
+    """(points, analog samples per frame, first frame, last frame) as the file's header says.
+
+    Read here, not from ezc3d, which rewrites the frame range to what it could read (a
+    truncated file then looks complete). The byte order comes from the processor type
+    of the parameter section (86: MIPS, big-endian; 84 Intel and 85 DEC: little-endian).
+    """
+    try:
+        with open(path, "rb") as f:
+            head = f.read(512)
+            f.seek(max(head[0] - 1, 0) * 512 if head else 0)
+            param = f.read(4)
+    except OSError as err:
+        raise DataFormatError(f"cannot read {path}: {err}", file=str(path)) from err
+    if len(head) < 512 or len(param) < 4:
+        raise DataFormatError(f"{path}: shorter than a C3D header (512 bytes): truncated",
+                              file=str(path))
+    order = ">" if param[3] == 86 else "<"
+    n_points, n_analog, first, last = struct.unpack(order + "4H", head[2:10])
+    return n_points, n_analog, first, last
 
 
 def _regular_file_size(path: Path, limit: int) -> int:
