@@ -5,10 +5,10 @@ Measured joints come in through the hardware boundary (:mod:`.hardware`: a
 target comes from a source (:mod:`.sources`), is clamped into the feasible arcs and
 optionally solved by the IK (:mod:`.ik_hooks`) and shaped into a smooth command
 (:mod:`.command`); the swivel angle's gradient (:mod:`.swivel_gradient`) feeds the torque
-law (:mod:`.laws`); the safety layer (:mod:`.safety`) checks the input, holds and fades
-on faults, adds soft stops and saturates; :mod:`.status` reports what happened;
-:mod:`.controller` ties them together in :class:`SwivelController`, with its
-:class:`ControllerGains` (:mod:`.gains`).
+law (:mod:`.laws`); the safety layer (:mod:`.safety`) checks the input, brakes to the
+safe state on faults and over-speed, adds the speed brake and soft stops and saturates;
+:mod:`.status` reports what happened; :mod:`.controller` ties them together in
+:class:`SwivelController`, with its :class:`ControllerGains` (:mod:`.gains`).
 """
 
 from __future__ import annotations
@@ -31,9 +31,11 @@ from exo_ctrl.control.ik_hooks import (
     default_ik,
 )
 from exo_ctrl.control.laws import LAWS, joint_pd_acceleration, null_space_acceleration
+from exo_ctrl.control.safety import SafetyLimits
 from exo_ctrl.control.sources import (
     EstimatorSwivel,
     FixedSwivel,
+    ModelSwivel,
     ReferenceSwivel,
     SwivelContext,
     SwivelSource,
@@ -41,6 +43,7 @@ from exo_ctrl.control.sources import (
 )
 from exo_ctrl.control.status import FAULTS, INPUT_FAULTS, ControlFlag, ControlStatus
 from exo_ctrl.control.swivel_gradient import swivel_gradient
+from exo_ctrl.control.transparency import ForceFeedbackGains, InteractionController
 
 __all__ = [
     "FAULTS",
@@ -52,12 +55,16 @@ __all__ = [
     "ControllerGains",
     "EstimatorSwivel",
     "FeasibleSwivelClamp",
+    "ForceFeedbackGains",
     "FixedSwivel",
     "IKFunction",
+    "InteractionController",
     "Measurement",
     "MeasurementController",
+    "ModelSwivel",
     "ReferenceSwivel",
     "RobotInterface",
+    "SafetyLimits",
     "SwivelContext",
     "SwivelController",
     "SwivelSource",

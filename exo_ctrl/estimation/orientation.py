@@ -7,7 +7,10 @@ offset added to the position-based reference (Eq. 24):
   wrist joints 5-7, with theta_ref the neutral (mid-range) and dtheta the half range;
   theta_i - theta_i_ref is wrapped to [-pi, pi) (a revolute joint angle is periodic).
   The range comes from the arm's joint limits (:meth:`WristRange.from_limits`) or from
-  the recorded angles (:meth:`WristRange.from_data`, min and max of each joint).
+  the recorded angles (:meth:`WristRange.from_data`, min and max of each joint). The
+  UL-EXO7's joint 5 range (0 .. 190 deg: the human forearm's range, palm forward to full
+  pronation, plus 10 deg; ``urdf/README.md``) puts the neutral of joint 5 at 95 deg, 5 deg
+  pronated from thumb forward (the forearm's resting position).
 - Sigmoid (Eq. 31): delta_phi = delta_phi_max / (1 + exp(-12 (C / Cmax - 0.5))), with one
   map per region: below (phi_fin <= phi_ref) delta_phi_max = phi_min - phi_ref <= 0, and
   above (phi_fin > phi_ref) delta_phi_max = phi_max - phi_ref >= 0. The paper takes
@@ -45,6 +48,7 @@ import numpy.typing as npt
 from exo_ctrl import _validate
 from exo_ctrl.estimation import _params
 from exo_ctrl.exceptions import InvalidInputError, SolverError
+from exo_ctrl.geometry import wrap_angle
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -70,13 +74,13 @@ def inverse_sigmoid(ratio: npt.ArrayLike) -> FloatArray:
 
 
 def _wrap(x: FloatArray) -> FloatArray:
-    """Angles wrapped to [-pi, pi)."""
-    return np.mod(x + np.pi, 2.0 * np.pi) - np.pi
+    """Angles wrapped to (-pi, pi] (:func:`exo_ctrl.geometry.wrap_angle`)."""
+    return np.asarray(wrap_angle(np.asarray(x, dtype=np.float64)))
 
 
 def _wrap1(x: float) -> float:
-    """One angle wrapped to [-pi, pi)."""
-    return (x + math.pi) % (2.0 * math.pi) - math.pi
+    """One angle wrapped to (-pi, pi]."""
+    return wrap_angle(float(x))
 
 
 def _wrist(theta: npt.ArrayLike, name: str = "theta_wrist") -> tuple[FloatArray, bool]:
