@@ -86,7 +86,7 @@ ELBOW_SIDES = ("criterion", "away")
 
 def _elbow_side(elbow_side: str) -> bool:
     """True for "criterion"; InvalidInputError for an unknown side."""
-    if elbow_side not in ELBOW_SIDES:
+    if not isinstance(elbow_side, str) or elbow_side not in ELBOW_SIDES:
         raise InvalidInputError(f"elbow_side must be one of {ELBOW_SIDES}, got {elbow_side!r}",
                                 name="elbow_side", value=elbow_side)
     return elbow_side == "criterion"
@@ -316,23 +316,17 @@ def reference_swivel_scalar(p_shoulder: Sequence[float], p_wrist: Sequence[float
             ``elbow_side``.
     """
     criterion = True if elbow_side == "criterion" else _elbow_side(elbow_side)
-    try:
-        sx, sy, sz = p_shoulder.tolist() if isinstance(p_shoulder, np.ndarray) else p_shoulder
-        wx, wy, wz = p_wrist.tolist() if isinstance(p_wrist, np.ndarray) else p_wrist
-        px, py, pz = p_target.tolist() if isinstance(p_target, np.ndarray) else p_target
-        ax, ay, az = down.tolist() if isinstance(down, np.ndarray) else down
-        U, L = float(upper_arm_length), float(forearm_length)
-        # one test for all: x - x is 0 for finite x, nan for nan and inf
-        total = float(sx + sy + sz + wx + wy + wz + px + py + pz + ax + ay + az + U + L)
-    except (TypeError, ValueError) as err:
-        raise InvalidInputError(f"reference_swivel_scalar takes three 3-vectors of floats and "
-                                f"two lengths: {err}") from err
-    if total - total != 0.0:
-        raise InvalidInputError("reference_swivel_scalar inputs must be finite, got "
-                                f"S={p_shoulder}, W={p_wrist}, Pm={p_target}, down={down}, "
-                                f"U={U!r}, L={L!r}")
-    if not (U > 0.0 and L > 0.0):
-        raise InvalidInputError(f"lengths must be finite and > 0 m, got U={U!r}, L={L!r}")
+    sx, sy, sz = _validate.point(p_shoulder, "p_shoulder")
+    wx, wy, wz = _validate.point(p_wrist, "p_wrist")
+    px, py, pz = _validate.point(p_target, "p_target")
+    ax, ay, az = _validate.point(down, "down", _validate.MAX_MAGNITUDE, "")
+    if type(upper_arm_length) is float and type(forearm_length) is float \
+            and 0.0 < upper_arm_length <= _validate.MAX_LENGTH \
+            and 0.0 < forearm_length <= _validate.MAX_LENGTH:
+        U, L = upper_arm_length, forearm_length
+    else:
+        U = _validate.positive_length(upper_arm_length, "upper_arm_length")
+        L = _validate.positive_length(forearm_length, "forearm_length")
     na = math.sqrt(ax * ax + ay * ay + az * az)
     if na < 1e-12:
         raise InvalidInputError(f"down must be a non-zero vector, got {down}")
@@ -434,7 +428,7 @@ def reference_swivel_numeric(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
             _validate.vectors(p_wrist, "p_wrist", 3), _validate.vectors(p_target, "p_target", 3)]
     U = _validate.positive_length(upper_arm_length, "upper_arm_length")
     L = _validate.positive_length(forearm_length, "forearm_length")
-    if int(grid) < 8:
+    if _validate.integer(grid, "grid", minimum=8, maximum=100_000) < 8:
         raise InvalidInputError(f"grid must be >= 8 points, got {grid}", name="grid", value=grid)
     if not (tol > 0.0):
         raise InvalidInputError(f"tol must be > 0 rad, got {tol}", name="tol", value=tol)
@@ -618,6 +612,10 @@ def _rotations(R: npt.ArrayLike, name: str) -> tuple[FloatArray, bool]:
     return arr, batched
 
 
+#: Largest accepted |y|, |z| of a head target Po from the chest marker [m] (Eq. 38).
+MAX_HEAD_OFFSET = 2.0
+
+
 @dataclass(frozen=True, eq=False)
 class HeadTarget:
     """The virtual target at the head, Pm(t) = Pch(t) + R_world_chest(t) Po (Eq. 38).
@@ -650,15 +648,10 @@ class HeadTarget:
 
     def __post_init__(self) -> None:
         for name in ("y", "z"):
-            val = getattr(self, name)
-            try:
-                fval = float(val)
-            except (TypeError, ValueError) as err:
-                raise InvalidInputError(f"HeadTarget.{name} must be a number [m], got {val!r}",
-                                        name=name, value=val) from err
-            if not math.isfinite(fval):
-                raise InvalidInputError(f"HeadTarget.{name} must be finite [m], got {val!r}",
-                                        name=name, value=val)
+            # Po is the head target's offset from the chest marker: a head is within
+            # MAX_HEAD_OFFSET of the sternum, so anything farther is a bad value
+            fval = _validate.real(getattr(self, name), f"HeadTarget.{name}",
+                                  bound=MAX_HEAD_OFFSET, unit="m")
             object.__setattr__(self, name, fval)
         R, batched = _rotations(self.R_world_chest, "R_world_chest")
         if batched:
@@ -919,6 +912,7 @@ def fit_head_target(p_shoulder: npt.ArrayLike, p_elbow: npt.ArrayLike, p_wrist: 
         if len(rng_) != 2 or not all(map(math.isfinite, rng_)) or not rng_[0] < rng_[1]:
             raise InvalidInputError(f"{name} must be (min, max) with min < max [m], got {rng_}",
                                     name=name, value=rng_)
+    grid_step = _validate.real(grid_step, "grid_step", unit="m", positive=True)
     if not (grid_step > 0.0 and math.isfinite(grid_step)):
         raise InvalidInputError(f"grid_step must be > 0 m, got {grid_step}", name="grid_step",
                                 value=grid_step)
