@@ -112,12 +112,9 @@ class MinimumJerkPose:
     def __post_init__(self) -> None:
         Ts, _ = _validate.poses(self.T_start, "T_start")
         Te, _ = _validate.poses(self.T_end, "T_end")
-        if not (math.isfinite(self.duration) and self.duration > 0.0):
-            raise InvalidInputError(f"duration must be a finite time > 0 s, got {self.duration!r}",
-                                    name="duration", value=self.duration)
-        if not math.isfinite(self.t_start):
-            raise InvalidInputError(f"t_start must be finite, got {self.t_start!r}",
-                                    name="t_start", value=self.t_start)
+        object.__setattr__(self, "duration", _validate.real(self.duration, "duration",
+                                                            unit="s", positive=True))
+        object.__setattr__(self, "t_start", _validate.real(self.t_start, "t_start", unit="s"))
         object.__setattr__(self, "T_start", _readonly(Ts[0]))
         object.__setattr__(self, "T_end", _readonly(Te[0]))
         omega = pin.log3(Ts[0, :3, :3].T @ Te[0, :3, :3])  # body-frame rotation vector
@@ -158,10 +155,8 @@ class WearerModel:
 
     def __post_init__(self) -> None:
         for name in ("stiffness", "damping", "rotational_stiffness", "rotational_damping"):
-            x = getattr(self, name)
-            if not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0.0):
-                raise InvalidInputError(f"{name} must be a finite number >= 0, got {x!r}",
-                                        name=name, value=x)
+            object.__setattr__(self, name, _validate.real(getattr(self, name), name,
+                                                          nonnegative=True))
         if not callable(self.target):
             raise InvalidInputError("target must be callable t -> (T_world_target, twist)",
                                     name="target", value=self.target)
@@ -317,13 +312,9 @@ class Simulator:
                  integrator: str = "rk4", friction: FrictionModel | None | str = _URDF,
                  wearer: WearerModel | None = None,
                  end_stops: EndStops | None | str = _URDF) -> None:
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
-            raise InvalidInputError(f"dt must be a finite period > 0 s, got {dt!r}", name="dt",
-                                    value=dt)
-        if not (isinstance(substeps, int) and substeps >= 1):
-            raise InvalidInputError(f"substeps must be an int >= 1, got {substeps!r}",
-                                    name="substeps", value=substeps)
-        if integrator not in INTEGRATORS:
+        dt = _validate.real(dt, "dt", bound=1e6, unit="s", positive=True)
+        substeps = _validate.integer(substeps, "substeps", minimum=1, maximum=1_000_000)
+        if not isinstance(integrator, str) or integrator not in INTEGRATORS:
             raise InvalidInputError(f"integrator must be one of {INTEGRATORS}, got "
                                     f"{integrator!r}", name="integrator", value=integrator)
         if isinstance(friction, str):
@@ -370,13 +361,13 @@ class Simulator:
             InvalidInputError: Wrong shapes or non-finite values.
         """
         qs, bq = _validate.joint_vectors(q, 7)
-        vs, bv = _validate.joint_vectors(np.zeros(7) if v is None else v, 7, "v")
+        vs, bv = _validate.joint_vectors(np.zeros(7) if v is None else v, 7, "v",
+                                         bound=_validate.MAX_MAGNITUDE, unit="rad/s")
         if bq or bv:
             raise InvalidInputError("reset takes one state: q and v of shape (7,)", name="q",
                                     value=q)
-        if not math.isfinite(t):
-            raise InvalidInputError(f"t must be finite, got {t!r}", name="t", value=t)
-        self.q, self.v, self.t = qs[0].copy(), vs[0].copy(), float(t)
+        t = _validate.real(t, "t", unit="s")
+        self.q, self.v, self.t = qs[0].copy(), vs[0].copy(), t
 
     def energy(self, q: FloatArray | None = None, v: FloatArray | None = None) -> float:
         """Kinetic plus gravitational potential energy of the arm [J] (current state by default)."""
@@ -436,7 +427,8 @@ class Simulator:
                 is a controller bug; the plant refuses it).
             SolverError: The integration diverged (the state is no longer finite).
         """
-        ts, batched = _validate.joint_vectors(tau, 7, "tau")
+        ts, batched = _validate.joint_vectors(tau, 7, "tau", bound=_validate.MAX_MAGNITUDE,
+                                              unit="N m")
         if batched:
             raise InvalidInputError(f"tau must have shape (7,), got {np.shape(tau)}", name="tau",
                                     value=tau)
