@@ -136,7 +136,7 @@ def _c3d_rows(folder: Path, rng: random.Random, scale: int, data_dir: Path | Non
 
 
 def _urdf_rows(folder: Path, rng: random.Random, scale: int) -> list[Row]:
-    good = exo_ctrl.embedded_urdf_path().read_text()
+    good = exo_ctrl.arm.embedded_urdf_path().read_text()
     rows: list[Row] = []
 
     def put(name: str, text: str | bytes, expect: str = "error") -> None:

@@ -25,9 +25,9 @@ from exo_ctrl.exceptions import DataFormatError, ParameterFileError, URDFError
 SCALE = 20 if os.environ.get("EXO_CTRL_FUZZ", "").strip().lower() == "long" else 1
 
 READERS = {
-    "csv": (exo_ctrl.read_vicon_csv, DataFormatError),
-    "c3d": (exo_ctrl.read_c3d, DataFormatError),
-    "urdf": (lambda p: exo_ctrl.load_arm(p, joints=exo_ctrl.UL_EXO7_JOINTS,
+    "csv": (exo_ctrl.mocap.readers.read_vicon_csv, DataFormatError),
+    "c3d": (exo_ctrl.mocap.readers.read_c3d, DataFormatError),
+    "urdf": (lambda p: exo_ctrl.load_arm(p, joints=exo_ctrl.arm.UL_EXO7_JOINTS,
                                          tool_frame=UL_EXO7_TOOL_FRAME), exo_ctrl.ExoCtrlError),
     "json": (exo_ctrl.SwivelEstimator.load, ParameterFileError),
 }
@@ -92,7 +92,7 @@ def test_csv_errors_name_the_file_and_line(corpus):
                        ("csv_frame_duplicated.csv", "line 9: frame number 3 after 3"),
                        ("csv_frames_reversed.csv", "increasing")):
         with pytest.raises(DataFormatError) as err:
-            exo_ctrl.read_vicon_csv(by_name[name])
+            exo_ctrl.mocap.readers.read_vicon_csv(by_name[name])
         assert str(by_name[name]) in str(err.value) and part in str(err.value), str(err.value)
 
 
@@ -101,8 +101,8 @@ def test_truncated_c3d_is_an_error_not_an_empty_recording(corpus):
     by_name = {p.name: p for p, _k, _e in corpus}
     for name in ("c3d_cut_2k.c3d", "c3d_cut_end.c3d"):
         with pytest.raises(DataFormatError, match="truncated"):
-            exo_ctrl.read_c3d(by_name[name])
-    ok = exo_ctrl.read_c3d(by_name["c3d_valid.c3d"])
+            exo_ctrl.mocap.readers.read_c3d(by_name[name])
+    ok = exo_ctrl.mocap.readers.read_c3d(by_name["c3d_valid.c3d"])
     assert ok.positions.shape == (200, 3, 3) and ok.names == ("A", "B", "C")
 
 
