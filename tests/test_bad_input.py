@@ -106,7 +106,14 @@ def test_the_campaign_covers_the_public_api():
                "ReferenceSwivel", "EstimatorSwivel", "ControllerGains", "SwivelController",
                "FrictionModel", "MarkerSet", "WristRange", "SwivelIntervals"}
     assert numeric <= covered | {"WristRange"}
-    assert all(hasattr(exo_ctrl, n) for n in numeric - {"WristRange"})
+    # public: at the top level or in a public module (issue 14 moved many names there)
+    import importlib
+    import pkgutil
+
+    modules = [exo_ctrl] + [importlib.import_module(m.name) for m in
+                            pkgutil.walk_packages(exo_ctrl.__path__, "exo_ctrl.")
+                            if not m.name.rsplit(".", 1)[-1].startswith("_")]
+    assert all(any(hasattr(m, n) for m in modules) for n in numeric - {"WristRange"})
 
 
 @pytest.mark.parametrize("value", [1e200, 1e300, -1e250])
