@@ -124,7 +124,6 @@ from exo_ctrl.mocap.readers import read_c3d, read_markers, read_vicon_csv
 from exo_ctrl.mocap.rigid import register_cluster
 from exo_ctrl.mocap.score import score_center
 from exo_ctrl.mocap.ue_adl import load_participant_arm
-from exo_ctrl.viz.screenshot import find_chromium, screenshot_page
 from exo_ctrl.simulation import (
     EndStops,
     FixedPose,
@@ -142,6 +141,7 @@ from exo_ctrl.swivel import (
     swivel_from_points,
 )
 from exo_ctrl.viz import ArmViewer, arm_geometry, page_commands
+from exo_ctrl.viz.screenshot import find_chromium, screenshot_page
 
 __version__ = "0.1.0"
 

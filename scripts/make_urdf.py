@@ -133,12 +133,11 @@ def joint_table(U: float = UPPER_ARM, L: float = FOREARM) -> list[JointSpec]:
             "wrist_link1",
             (0, 0, -L),
             (0, 0, 1),
-            # The human forearm's range, full supination (palm forward, 0: the anatomical
-            # position, no forearm supinates beyond it) through thumb forward (90) to full
-            # pronation (at most 180), plus 10 deg beyond full pronation: 190 deg of
-            # travel, what a pronation-supination mechanism can have (urdf/README.md).
-            0.0,
-            190 * d2r,
+            # The human forearm's range, full supination (palm forward, 0) through thumb
+            # forward (90) to full pronation (180), with 5 deg to spare each side: 190 deg
+            # of travel, what a pronation-supination mechanism can have (urdf/README.md).
+            -5 * d2r,
+            185 * d2r,
             8.0,
             4.0,
             0.08,

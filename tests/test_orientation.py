@@ -210,8 +210,8 @@ def test_region_rule_best_joint_is_found(rng):
 
 
 def test_joint5_neutral_of_the_limits_is_the_anatomical_neutral(arm):
-    """With the UL-EXO7's joint 5 range (0..190 deg) the availability neutral is 95 deg,
-    5 deg pronated from thumb forward, and the range is 190 deg of travel."""
+    """With the UL-EXO7's joint 5 range (-5..185 deg) the availability neutral is 90 deg,
+    thumb forward, and the range is 190 deg of travel."""
     wr = WristRange.from_limits(arm)
-    assert np.degrees(wr.neutral[0]) == pytest.approx(95.0, abs=1e-9)
+    assert np.degrees(wr.neutral[0]) == pytest.approx(90.0, abs=1e-9)
     assert np.degrees(2 * wr.half_range[0]) == pytest.approx(190.0, abs=1e-9)

@@ -14,7 +14,6 @@ import pytest
 
 import exo_ctrl
 from exo_ctrl.exceptions import InvalidInputError, OptionalDependencyError, ViewerError
-from exo_ctrl.viz.screenshot import CHROMIUM_ENV, find_chromium, screenshot_page
 from exo_ctrl.viz import (
     ARM_RGBA,
     CIRCLE_RGBA,
@@ -26,6 +25,7 @@ from exo_ctrl.viz import (
     arm_geometry,
     page_commands,
 )
+from exo_ctrl.viz.screenshot import CHROMIUM_ENV, find_chromium, screenshot_page
 
 ROOT = "/meshcat"
 

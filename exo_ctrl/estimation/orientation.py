@@ -8,9 +8,9 @@ offset added to the position-based reference (Eq. 24):
   theta_i - theta_i_ref is wrapped to [-pi, pi) (a revolute joint angle is periodic).
   The range comes from the arm's joint limits (:meth:`WristRange.from_limits`) or from
   the recorded angles (:meth:`WristRange.from_data`, min and max of each joint). The
-  UL-EXO7's joint 5 range (0 .. 190 deg: the human forearm's range, palm forward to full
-  pronation, plus 10 deg; ``urdf/README.md``) puts the neutral of joint 5 at 95 deg, 5 deg
-  pronated from thumb forward (the forearm's resting position).
+  UL-EXO7's joint 5 range (-5 .. 185 deg: the human forearm's range, palm forward to full
+  pronation, with 5 deg to spare each side; ``urdf/README.md``) puts the neutral of joint 5
+  at 90 deg: the forearm's anatomical neutral, thumb forward.
 - Sigmoid (Eq. 31): delta_phi = delta_phi_max / (1 + exp(-12 (C / Cmax - 0.5))), with one
   map per region: below (phi_fin <= phi_ref) delta_phi_max = phi_min - phi_ref <= 0, and
   above (phi_fin > phi_ref) delta_phi_max = phi_max - phi_ref >= 0. The paper takes

@@ -126,7 +126,7 @@
     <child link="wrist_link1"/>
     <origin xyz="0 0 -0.28" rpy="0 0 0"/>
     <axis xyz="0 0 -1"/>
-    <limit lower="0" upper="3.31612557879" effort="8.0" velocity="4.0"/>
+    <limit lower="-0.0872664625997" upper="3.22885911619" effort="8.0" velocity="4.0"/>
     <dynamics damping="0.08" friction="0.06"/>
   </joint>
   <joint name="wrist_flexion" type="revolute">
