@@ -232,7 +232,7 @@ def clamp_to_arcs(arcs: tuple[Arc, ...], swivel: float) -> float | None:
 
 
 def _check_branch(branch: str) -> str:
-    if branch not in BRANCHES:
+    if not isinstance(branch, str) or branch not in BRANCHES:
         raise InvalidInputError(f"unknown IK branch {branch!r}; the branches are "
                                 f"{', '.join(repr(b) for b in BRANCHES)}", name="branch",
                                 value=branch)
@@ -286,7 +286,8 @@ class SwivelIntervals:
         Raises:
             InvalidInputError: Unknown branch label.
         """
-        return arcs_contain(self.intervals[_check_branch(branch)], float(swivel))
+        return arcs_contain(self.intervals[_check_branch(branch)],
+                            _validate.angle(swivel, "swivel"))
 
     def measure(self, branch: str) -> float:
         """Total length [rad] of the feasible arcs of ``branch``.
@@ -303,7 +304,11 @@ class SwivelIntervals:
         whose nearest feasible swivel is closest to ``swivel`` (first in ``BRANCHES`` order
         on ties), as :func:`~exo_ctrl.ik.closed_form.solve_ik` falls back from the
         natural branch to the available one nearest to it.
+
+        Raises:
+            InvalidInputError: ``swivel`` is not a finite real angle [rad].
         """
+        swivel = _validate.angle(swivel, "swivel")
         if self.intervals[self.natural]:
             return self.natural
         best, best_d = None, math.inf
@@ -331,7 +336,7 @@ class SwivelIntervals:
             NoFeasibleSolution: No swivel angle is feasible on ``branch`` (on any branch
                 when ``branch`` is None); ``violations`` maps the branch(es) to [].
         """
-        phi = float(swivel)
+        phi = _validate.angle(swivel, "swivel")
         label = self.default_branch(phi) if branch is None else _check_branch(branch)
         out = None if label is None else clamp_to_arcs(self.intervals[label], phi)
         if out is None:
@@ -347,17 +352,19 @@ def _no_swivel_message(branch: str | None, feasible: tuple[str, ...]) -> str:
             f"feasible swivel angles: {', '.join(feasible) or 'none'})")
 
 
-def _pose(T_world_tool: npt.ArrayLike) -> FloatArray:
-    """The validated pose as a contiguous float (4, 4) array (the IK's compiled check first)."""
+_MAX_LENGTH = _validate.MAX_LENGTH
+
+
+def _pose(T_world_tool: npt.ArrayLike, reach: tuple[float, float]) -> FloatArray:
+    """The validated pose as a contiguous float (4, 4) array (the IK's compiled check first);
+    a position beyond ``_validate.MAX_LENGTH`` is UnreachableError (see ``_validate.pose``)."""
     T = T_world_tool
     if (type(T) is np.ndarray and T.shape == (4, 4) and T.dtype.char == "d"
-            and T.flags.c_contiguous and _kernel.pose_ok(T)):
+            and T.flags.c_contiguous and _kernel.pose_ok(T)
+            and -_MAX_LENGTH <= T[0, 3] <= _MAX_LENGTH and -_MAX_LENGTH <= T[1, 3] <= _MAX_LENGTH
+            and -_MAX_LENGTH <= T[2, 3] <= _MAX_LENGTH):
         return T
-    T = _validate.as_float_array(T_world_tool, "T_world_tool")
-    if T.shape != (4, 4):
-        raise InvalidInputError(f"T_world_tool must be one pose of shape (4, 4), got {T.shape}",
-                                name="T_world_tool", value=T_world_tool)
-    return np.ascontiguousarray(_validate.poses(T, "T_world_tool")[0][0])
+    return np.array(_validate.pose(T_world_tool, "T_world_tool", reach=reach))
 
 
 def _arcs_from_cells(cuts: list[float], feasible: list[bool]) -> tuple[Arc, ...]:
@@ -393,18 +400,7 @@ def feasible_swivel_intervals(arm: Arm, T_world_tool: npt.ArrayLike) -> SwivelIn
             and the reach interval), as for :func:`~exo_ctrl.ik.closed_form.solve_ik`.
     """
     const = _constants(arm)
-    return _intervals(arm, const, _pose(T_world_tool))
-
-
-def _scalar(x: object, name: str) -> float:
-    if isinstance(x, float | int) and math.isfinite(x):
-        return float(x)
-    arr = _validate.as_float_array(x, name)
-    if arr.shape != ():
-        raise InvalidInputError(f"{name} must be a scalar angle [rad], got shape {arr.shape}",
-                                name=name, value=x)
-    _validate.check_finite(arr, name)
-    return float(arr)
+    return _intervals(arm, const, _pose(T_world_tool, arm.reach))
 
 
 def _violations(arm: Arm, const: _ArmConstants, q: FloatArray,
@@ -439,7 +435,7 @@ def branch_of(arm: Arm, q: npt.ArrayLike) -> str:
     qa = _validate.as_float_array(q, "q")
     if qa.shape != (7,):
         raise InvalidInputError(f"q must have shape (7,), got {qa.shape}", name="q", value=q)
-    _validate.check_finite(qa, "q")
+    _validate.check_finite(qa, "q", _validate.MAX_ANGLE, "rad")
     return BRANCHES[_branch_index(_constants(arm), qa)]
 
 
@@ -478,7 +474,7 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
             ``violations`` lists, per branch, the joints violating a limit at ``swivel``
             and by how much ([] where the branch does not exist at ``swivel``).
     """
-    phi = _scalar(swivel, "swivel")
+    phi = _validate.angle(swivel, "swivel")
     const = _constants(arm)
     if branch is not None:
         index = BRANCHES.index(_check_branch(branch))
@@ -487,11 +483,11 @@ def clamp_swivel(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
         if qr.shape != (7,):
             raise InvalidInputError(f"q_ref must have shape (7,), got {qr.shape}",
                                     name="q_ref", value=q_ref)
-        _validate.check_finite(qr, "q_ref")
+        _validate.check_finite(qr, "q_ref", _validate.MAX_ANGLE, "rad")
         index = _branch_index(const, qr)
     else:
         index = -1  # the natural branch when it is feasible here, else default_branch
-    T = _pose(T_world_tool)
+    T = _pose(T_world_tool, arm.reach)
     _reach_ok(const, T)
     # fast path: the requested swivel is feasible on the branch (one IK evaluation)
     first = BRANCHES.index(natural_branch(arm)) if index < 0 else index
@@ -546,7 +542,7 @@ def clamp_swivel_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayL
     """
     from exo_ctrl.ik.closed_form import IKStatus, solve_ik_branches_batch
 
-    T, _batched = _validate.poses(T_world_tool, "T_world_tool")
+    T, _batched = _validate.ik_poses(T_world_tool, "T_world_tool")
     n = T.shape[0]
     phi = _validate.as_float_array(swivel, "swivel")
     if phi.ndim == 0:
@@ -554,7 +550,7 @@ def clamp_swivel_batch(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayL
     if phi.shape != (n,):
         raise InvalidInputError(f"swivel must be a scalar or have shape ({n},), got "
                                 f"{phi.shape}", name="swivel", value=swivel)
-    _validate.check_finite(phi, "swivel")
+    _validate.check_finite(phi, "swivel", _validate.MAX_ANGLE, "rad")
     const = _constants(arm)
     natural = BRANCHES.index(natural_branch(arm))
     if branch is not None:
@@ -613,9 +609,9 @@ def branch_configurations(arm: Arm, T_world_tool: npt.ArrayLike,
         InvalidInputError: Bad pose or swivel values.
         UnreachableError: The wrist centre is out of reach.
     """
-    T = _pose(T_world_tool)
+    T = _pose(T_world_tool, arm.reach)
     phi = _validate.as_float_array(swivel, "swivel").reshape(-1)
-    _validate.check_finite(phi, "swivel")
+    _validate.check_finite(phi, "swivel", _validate.MAX_ANGLE, "rad")
     const = _constants(arm)
     _reach_ok(const, T)
     return _branch_joints(const, T, phi)
