@@ -85,8 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--laws", default="null_space,joint_pd",
                    help="support laws, comma-separated (first is the headline)")
     p.add_argument("--stiffness-scales", default="1",
-                   help="strap stiffness factors; the sweep reruns every condition (null-space "
-                        "law) at each factor other than 1")
+                   help="strap stiffness factors: the first for the main table, the others a "
+                        "sweep of every condition (first law) (default 1)")
     p.add_argument("--sweep-trials", default=None,
                    help="trials of the sweep runs (default: --trials)")
     p.add_argument("--force-gain", type=float, default=1.0, help="cuff force feedback k_f")
@@ -323,7 +323,8 @@ def _main(argv: list[str] | None) -> int:
         print("exoskeleton range widened to the person's motion: " + ", ".join(
             f"{k} [{math.degrees(a):.0f}, {math.degrees(b):.0f}] deg"
             for k, (a, b) in widened.items()), file=sys.stderr)
-    settings = StudySettings(force=ForceFeedbackGains(args.force_gain),
+    settings = StudySettings(strap=StrapParameters().scaled(scales[0]),
+                             force=ForceFeedbackGains(args.force_gain),
                              gains=ControllerGains(), realistic_plant=not args.ideal_plant)
     traces: dict[str, dict[str, Any]] = {}
     if args.plots is not None:
@@ -355,7 +356,7 @@ def _main(argv: list[str] | None) -> int:
                   f"person torque RMS [N m] {np.round(s['person_torque_rms_Nm'], 2).tolist()}  "
                   f"swivel error RMS {s['swivel_error_rms_deg']:.2f} deg")
     sweep: dict[str, Any] = {}
-    others = [s for s in scales if abs(s - 1.0) > 1e-12]
+    others = scales[1:]
     if others:
         sweep_motions = [m for m in motions if m.number in sweep_trials]
         for s in others:
@@ -404,6 +405,7 @@ def _main(argv: list[str] | None) -> int:
                 "anthropometry": anthro.__dict__, "segment_masses_kg": person.segment_masses,
                 "upper_arm_length_m": U, "forearm_length_m": L,
                 "strap": StrapParameters().__dict__, "stiffness_scales": scales,
+                "main_table_stiffness_scale": scales[0],
                 "force_feedback": settings.force.__dict__,
                 "controller_gains": settings.gains.__dict__,
                 "plant": (PlantParameters.ideal(arm) if args.ideal_plant

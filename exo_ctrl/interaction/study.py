@@ -62,9 +62,12 @@ class StudySettings:
         realistic_plant: The plant of :meth:`PlantParameters.realistic` (else the
             controller's own model).
         plant_seed: Seed of the sensor noise.
-        safety: The support controller's safety layer; its everyday joint damping
-            (base_damping) is off by default, as the transparent condition has none: the
-            conditions then differ by the swivel support alone.
+        safety: The support controller's safety layer. The transparent condition has none,
+            so by default its everyday joint damping (base_damping) is off and its speed
+            brake and over-speed stop sit beyond the recorded speeds (onset 5, trip 10 times
+            the velocity limits: the person's forearm rotation reaches 5.4 rad/s in comb
+            hair, above the UL-EXO7's 4 rad/s, and a controlled stop would brake the person):
+            the conditions then differ by the swivel support alone.
     """
 
     strap: StrapParameters = field(default_factory=StrapParameters)
@@ -72,7 +75,8 @@ class StudySettings:
     gains: ControllerGains = field(default_factory=ControllerGains)
     realistic_plant: bool = True
     plant_seed: int = 0
-    safety: SafetyLimits = field(default_factory=lambda: SafetyLimits(base_damping=0.0))
+    safety: SafetyLimits = field(default_factory=lambda: SafetyLimits(
+        base_damping=0.0, speed_damping_onset=5.0, over_speed=10.0))
 
 
 @dataclass(frozen=True)
