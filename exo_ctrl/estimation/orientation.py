@@ -102,9 +102,13 @@ class WristRange:
     source: str = "limits"
 
     def __post_init__(self) -> None:
-        if len(self.neutral) != 3 or len(self.half_range) != 3:
-            raise InvalidInputError("neutral and half_range need 3 entries (joints 5-7)",
-                                    name="half_range")
+        for name in ("neutral", "half_range"):
+            arr = _validate.as_float_array(getattr(self, name), name)
+            if arr.shape != (3,):
+                raise InvalidInputError(f"{name} needs 3 entries (joints 5-7), got shape "
+                                        f"{arr.shape}", name=name)
+            _validate.check_finite(arr, name, _validate.MAX_ANGLE, "rad")
+            object.__setattr__(self, name, tuple(arr.tolist()))
         if not all(math.isfinite(x) for x in (*self.neutral, *self.half_range)) or min(
                 self.half_range) <= 0:
             raise InvalidInputError(f"wrist range must be finite with half ranges > 0, got "
@@ -172,6 +176,7 @@ def availability(theta_wrist: npt.ArrayLike, weights: npt.ArrayLike,
     w = _validate.as_float_array(weights, "weights")
     if w.shape != (3,):
         raise InvalidInputError(f"weights must have shape (3,), got {w.shape}", name="weights")
+    _validate.check_finite(w, "weights")
     return wrist_range.normalized(theta_wrist) @ w
 
 
@@ -192,6 +197,15 @@ class WeightFit:
     norm: float
     residual_rms: float
     n_samples: int
+
+
+def _root(brentq: Any, f: Any, a: float, b: float, **kw: float) -> float:
+    """scipy's brentq, its failures (no sign change at extreme scales) as SolverError."""
+    try:
+        return float(brentq(f, a, b, **kw))
+    except (ValueError, RuntimeError) as err:
+        raise SolverError(f"no Tikhonov lambda in [{a:.6g}, {b:.6g}] reaches the target norm: "
+                          f"{err}", status=(a, b)) from err
 
 
 def fit_weights(E: npt.ArrayLike, c_prime: npt.ArrayLike, *, target_norm: float = 1.0,
@@ -245,7 +259,7 @@ def fit_weights(E: npt.ArrayLike, c_prime: npt.ArrayLike, *, target_norm: float 
     g0 = gap(0.0)
     if g0 > 0.0:
         hi = float(np.linalg.norm(A.T @ b)) / target + 1.0
-        lam = brentq(gap, 0.0, hi, xtol=1e-14, rtol=1e-12)
+        lam = _root(brentq, gap, 0.0, hi, xtol=1e-14, rtol=1e-12)
     elif g0 == 0.0 or norm_rule == "at_most":
         lam = 0.0
     else:
@@ -261,7 +275,7 @@ def fit_weights(E: npt.ArrayLike, c_prime: npt.ArrayLike, *, target_norm: float 
             raise SolverError("no lambda > -s_min^2 reaches ||W|| = target "
                               "(C' has no component along the weakest direction of E)",
                               status=g0)
-        lam = brentq(gap, lam_lo, 0.0, xtol=1e-14 * max(1.0, s_min2), rtol=1e-12)
+        lam = _root(brentq, gap, lam_lo, 0.0, xtol=1e-14 * max(1.0, s_min2), rtol=1e-12)
     W = weights(lam)
     res = A @ W - b
     return WeightFit(tuple(float(x) for x in W), float(lam), float(np.linalg.norm(W)),
@@ -344,9 +358,15 @@ class OrientationOffset:
         return out if batched else out[0]
 
     def predict_one(self, phi_ref: float, theta5: float, theta6: float, theta7: float) -> float:
-        """delta_phi [rad] for one sample, in plain floats (the control-cycle path)."""
+        """delta_phi [rad] for one sample, in plain floats (the control-cycle path).
+
+        Raises:
+            InvalidInputError: An angle that is not a finite real number [rad].
+        """
         n, h = self.wrist_range.neutral, self.wrist_range.half_range
-        t = (theta5, theta6, theta7)
+        phi_ref = _validate.angle(phi_ref, "phi_ref")
+        t = (_validate.angle(theta5, "theta5"), _validate.angle(theta6, "theta6"),
+             _validate.angle(theta7, "theta7"))
         above = self.rule.sign * _wrap1(t[self.rule.joint] - n[self.rule.joint]) > 0.0
         w = self.above.weights if above else self.below.weights
         c = 0.0
@@ -362,7 +382,8 @@ class OrientationOffset:
         """JSON-ready dictionary."""
         def fit(f: WeightFit) -> dict[str, Any]:
             return {"weights": list(f.weights), "lam": f.lam, "norm": f.norm,
-                    "residual_rms": f.residual_rms, "n_samples": f.n_samples}
+                    "residual_rms": None if math.isnan(f.residual_rms) else f.residual_rms,
+                    "n_samples": f.n_samples}
 
         return {"wrist_range": self.wrist_range.to_dict(),
                 "rule": {"joint": self.rule.joint, "sign": self.rule.sign,

@@ -347,7 +347,7 @@ def _swivels(swivel: npt.ArrayLike, n: int) -> FloatArray:
     if phi.shape != (n,):
         raise InvalidInputError(f"swivel must be a scalar or have shape ({n},), got {phi.shape}",
                                 name="swivel", value=swivel)
-    _validate.check_finite(phi, "swivel")
+    _validate.check_finite(phi, "swivel", _validate.MAX_ANGLE, "rad")
     return phi
 
 
@@ -408,12 +408,15 @@ def _solve_rows(arm: Arm, T_world_tool: npt.ArrayLike, swivel: npt.ArrayLike,
     if T.shape == (4, 4):
         T = T[None]
     if not (T.ndim == 3 and T.shape[1:] == (4, 4)
-            and _kernel.poses_ok(np.ascontiguousarray(T))):
-        # the checks of _validate.poses, compiled above; it raises the precise error
-        T, _batched = _validate.poses(T_world_tool, "T_world_tool")
+            and _kernel.poses_ok(np.ascontiguousarray(T))
+            and np.abs(T[:, :3, 3]).max(initial=0.0) <= _validate.MAX_LENGTH):
+        # the checks of _validate.poses, compiled above; it raises the precise error and
+        # pulls absurdly far targets in to MAX_LENGTH (they stay unreachable)
+        T, _batched = _validate.ik_poses(T_world_tool, "T_world_tool")
     n = T.shape[0]
-    if n == 1 and np.ndim(swivel) == 1 and np.shape(swivel)[0] > 1:
-        n = np.shape(swivel)[0]  # one pose, many swivel angles (a self-motion scan)
+    swivel = _validate.as_float_array(swivel, "swivel")
+    if n == 1 and swivel.ndim == 1 and swivel.shape[0] > 1:
+        n = swivel.shape[0]  # one pose, many swivel angles (a self-motion scan)
         T = np.broadcast_to(T, (n, 4, 4))
     phi = _swivels(swivel, n)
     qr = _q_ref_rows(q_ref, n)
@@ -497,8 +500,10 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
 
     Raises:
         InvalidInputError: T is not a (4, 4) rigid transform (shape, NaN/inf, rotation
-            not orthonormal), swivel not a finite number, q_ref not (7,) finite.
-        UnreachableError: The wrist centre is outside the reach [min, max] of the arm.
+            not orthonormal), swivel not a finite real number within 1e4 rad, q_ref
+            not (7,) finite.
+        UnreachableError: The wrist centre is outside the reach [min, max] of the arm
+            (also for a position beyond ``_validate.MAX_LENGTH``, 1e6 m).
         OrientationUnreachableError: The wrist centre is in reach but no shoulder or wrist
             rotation reproduces the pose at this swivel (non-orthogonal shoulder/wrist axes).
         NoFeasibleSolution: Solutions exist but none is within the joint limits; carries,
@@ -513,20 +518,7 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
             raise InvalidInputError(f"T_world_tool must have shape (4, 4), got {T.shape}",
                                     name="T_world_tool", value=T_world_tool)
         T = np.ascontiguousarray(T)
-    if type(swivel) is float:
-        phi = swivel
-        bad = not -_INF < phi < _INF
-    else:
-        try:
-            phi = float(swivel)
-        except (TypeError, ValueError) as err:
-            raise InvalidInputError(f"swivel must be a number [rad], got {swivel!r}",
-                                    name="swivel", value=swivel) from err
-        bad = not math.isfinite(phi) or isinstance(swivel, (np.ndarray, list, tuple)) and \
-            np.ndim(swivel) != 0
-    if bad:
-        raise InvalidInputError(f"swivel must be a finite number [rad], got {swivel!r}",
-                                name="swivel", value=swivel)
+    phi = _validate.angle(swivel, "swivel")
     if q_ref is None:
         qr = _NO_REF
         has_ref = False
@@ -539,8 +531,6 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
                 raise InvalidInputError(f"q_ref must have shape (7,), got {qr.shape}",
                                         name="q_ref", value=q_ref)
             qr = np.ascontiguousarray(qr)
-        if not -_INF < qr.sum() < _INF:
-            _validate.check_finite(qr, "q_ref")
         has_ref = True
     c = _constants_fast(arm)
     out = np.empty(_kernel.OUT_SIZE)
@@ -550,6 +540,11 @@ def solve_ik(arm: Arm, T_world_tool: npt.ArrayLike, swivel: float, *,
     if status == 0:  # OK
         return IKSolution(out, code >> 4 & 15, code >> 8 & 255, code >> 16 & 255,
                           respect_limits)
+    far = _validate.far_translation(T[None]) if np.isfinite(T).all() else None
+    if far is not None:  # an absurd target: unreachable, whatever the arithmetic gave
+        raise UnreachableError(far[1], arm.reach)
+    if code == _kernel.BAD_REF:
+        _validate.check_finite(qr, "q_ref")  # raises the precise error
     if code == _kernel.BAD_POSE:
         _validate.poses(T, "T_world_tool")  # raises the precise error
         raise InvalidInputError("T_world_tool must be a finite rigid transform",
