@@ -68,13 +68,13 @@ def test_protocol_masks(adl):
 
 def test_missing_folder_and_bad_sheet_are_data_format_errors(data_dir, tmp_path):
     """A missing participant folder or a malformed sheet: DataFormatError."""
-    with pytest.raises(exo_ctrl.DataFormatError, match="not found"):
+    with pytest.raises(exo_ctrl.exceptions.DataFormatError, match="not found"):
         load_swivel_dataset(data_dir / "ue_adl", ["ADL099"])
-    with pytest.raises(exo_ctrl.DataFormatError, match="participant sheet"):
+    with pytest.raises(exo_ctrl.exceptions.DataFormatError, match="participant sheet"):
         read_participants_csv(tmp_path / "participants.csv")
     (tmp_path / "participants.csv").write_text("participant,height_m,weight_kg\nX1,1.7,70\n")
-    with pytest.raises(exo_ctrl.DataFormatError, match="not found"):
+    with pytest.raises(exo_ctrl.exceptions.DataFormatError, match="not found"):
         load_swivel_dataset(tmp_path, ["X1"])
     (tmp_path / "participants.csv").write_text("participant,height_m,weight_kg\nX1,tall,70\n")
-    with pytest.raises(exo_ctrl.DataFormatError, match="bad height"):
+    with pytest.raises(exo_ctrl.exceptions.DataFormatError, match="bad height"):
         read_participants_csv(tmp_path / "participants.csv")

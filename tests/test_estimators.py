@@ -237,7 +237,7 @@ def test_gravity_torque_terms_equal_pinocchio(rng):
     """The closed-form shoulder and elbow gravity torques equal Pinocchio's
     computeGeneralizedGravity on the human-arm model (random configurations)."""
     U, L = 0.29, 0.25
-    human = exo_ctrl.build_human_arm(U, L)
+    human = exo_ctrl.manipulability.build_human_arm(U, L)
     model = human.model
     data = model.createData()
     for _ in range(20):
@@ -373,9 +373,9 @@ def test_corrupted_model_files_are_rejected(rng, tmp_path):
     good = by_kind["pose_regression"].to_dict()
     p = tmp_path / "m.json"
     p.write_text(json.dumps(good)[:-20])
-    with pytest.raises(exo_ctrl.ParameterFileError, match="not valid JSON"):
+    with pytest.raises(exo_ctrl.exceptions.ParameterFileError, match="not valid"):
         load_model(p)
-    with pytest.raises(exo_ctrl.ParameterFileError, match="cannot read"):
+    with pytest.raises(exo_ctrl.exceptions.ParameterFileError, match="cannot read"):
         load_model(tmp_path / "absent.json")
     cases = [({**good, "format": "pickle"}, "format"),
              ({**good, "kind": "oracle"}, "unknown"),
@@ -386,22 +386,22 @@ def test_corrupted_model_files_are_rejected(rng, tmp_path):
              ({**good, "person": {**good["person"], "height": -1.0}}, "height")]
     for bad, msg in cases:
         p.write_text(json.dumps(bad))
-        with pytest.raises(exo_ctrl.ParameterFileError, match=msg):
+        with pytest.raises(exo_ctrl.exceptions.ParameterFileError, match=msg):
             load_model(p)
     text = json.dumps(good).replace('"centre": ', '"centre": NaN, "x": ', 1)
     p.write_text(text)
-    with pytest.raises(exo_ctrl.ParameterFileError):
+    with pytest.raises(exo_ctrl.exceptions.ParameterFileError):
         load_model(p)
     if "gradient_boosting" in by_kind:
         g = by_kind["gradient_boosting"].to_dict()
         trees = g["params"]["trees"]
         k = next(i for i, f in enumerate(trees["feature"]) if f >= 0)
         trees["left"][k] = k  # a node that is its own child: an endless loop
-        with pytest.raises(exo_ctrl.ParameterFileError, match="cycle"):
+        with pytest.raises(exo_ctrl.exceptions.ParameterFileError, match="cycle"):
             model_from_dict(g)
     nested = by_kind["person_offset"].to_dict()
     nested["params"]["base"]["params"]["degree"] = 3
-    with pytest.raises(exo_ctrl.ParameterFileError, match="degree"):
+    with pytest.raises(exo_ctrl.exceptions.ParameterFileError, match="degree"):
         model_from_dict(nested)
 
 
@@ -428,7 +428,7 @@ def test_shipped_models_load_by_name_and_record_how_they_were_made():
         phi = a.predict_one((0.0, 0.0, 0.0), (0.3, -0.2, -0.15), np.eye(3), (0.05, 0.18, 0.2),
                             (0.0, 0.0, 0.0))
         assert math.isfinite(phi)
-    with pytest.raises(exo_ctrl.EstimatorNotFound, match="default"):
+    with pytest.raises(exo_ctrl.exceptions.EstimatorNotFound, match="default"):
         exo_ctrl.load_estimator("no_such_model")
 
 

@@ -57,6 +57,10 @@ _EXCLUDED_FLAGS = (SwivelFlag.ILL_CONDITIONED | SwivelFlag.AXIS_ALONG_DOWN
                    | SwivelFlag.WRIST_AT_SHOULDER | SwivelFlag.ELBOW_ON_AXIS)
 
 
+#: Largest upper-arm or forearm length accepted from a parameter file [m].
+MAX_SEGMENT_LENGTH = 1.0
+
+
 def default_head_target() -> HeadTarget:
     """The unfitted head target (:data:`DEFAULT_HEAD_TARGET_Y`, ``_Z``), upright chest."""
     return HeadTarget(y=DEFAULT_HEAD_TARGET_Y, z=DEFAULT_HEAD_TARGET_Z)
@@ -108,10 +112,10 @@ class SwivelEstimator:
         _validate.positive_length(self.forearm_length, "forearm_length")
         a = _validate.unit_vector(self.down, "down")
         object.__setattr__(self, "down", tuple(float(x) for x in a))
-        if self.side not in ("right", "left"):
+        if not isinstance(self.side, str) or self.side not in ("right", "left"):
             raise InvalidInputError(f"side must be 'right' or 'left', got {self.side!r}",
                                     name="side", value=self.side)
-        if self.elbow_side not in ELBOW_SIDES:
+        if not isinstance(self.elbow_side, str) or self.elbow_side not in ELBOW_SIDES:
             raise InvalidInputError(f"elbow_side must be one of {ELBOW_SIDES}, got "
                                     f"{self.elbow_side!r}", name="elbow_side",
                                     value=self.elbow_side)
@@ -164,19 +168,22 @@ class SwivelEstimator:
         """phi_fin [rad] for one sample, plain floats (the control-cycle path; fixed chest).
 
         Raises:
-            InvalidInputError: Non-finite values.
+            InvalidInputError: Non-finite or non-real values (points [m], angles [rad]).
         """
         R = self.head_target.R_world_chest
         y, z = self.head_target.y, self.head_target.z
-        cx, cy, cz = (float(c) for c in p_chest)
+        cx, cy, cz = _validate.point(p_chest, "p_chest")
         pm = (cx + y * R[0, 1] + z * R[0, 2], cy + y * R[1, 1] + z * R[1, 2],
               cz + y * R[2, 1] + z * R[2, 2])
         phi, _flags = reference_swivel_scalar(p_shoulder, p_wrist, pm, self.upper_arm_length,
                                               self.forearm_length, self.down,
                                               elbow_side=self.elbow_side)
+        t5 = _validate.angle(theta5, "theta5")
+        t6 = _validate.angle(theta6, "theta6")
+        t7 = _validate.angle(theta7, "theta7")
         if self.orientation is None:
             return phi
-        out = phi + self.orientation.predict_one(phi, theta5, theta6, theta7)
+        out = phi + self.orientation.predict_one(phi, t5, t6, t7)
         if out > math.pi:
             out -= 2.0 * math.pi
         elif out <= -math.pi:
@@ -228,7 +235,7 @@ class SwivelEstimator:
             if arr.shape != (n, 3) or n == 0:
                 raise InvalidInputError(f"{name} must have shape (N, 3) like p_shoulder, got "
                                         f"{arr.shape}", name=name)
-        if elbow_side not in ELBOW_SIDES:
+        if not isinstance(elbow_side, str) or elbow_side not in ELBOW_SIDES:
             raise InvalidInputError(f"elbow_side must be one of {ELBOW_SIDES}, got "
                                     f"{elbow_side!r}", name="elbow_side", value=elbow_side)
         a = tuple(float(x) for x in np.asarray(down, dtype=float))
@@ -298,8 +305,10 @@ class SwivelEstimator:
                                      f"{FORMAT_VERSION}, got {d.get('type')!r} version "
                                      f"{d.get('version')!r}")
         side = _params.string(d, "side", where, choices=("right", "left"))
-        U = _params.number(d, "upper_arm_length", where, positive=True)
-        L = _params.number(d, "forearm_length", where, positive=True)
+        U = _params.number(d, "upper_arm_length", where, positive=True,
+                           bound=MAX_SEGMENT_LENGTH)
+        L = _params.number(d, "forearm_length", where, positive=True,
+                           bound=MAX_SEGMENT_LENGTH)
         down = _params.vector(d, "down", where, 3)
         elbow_side = _params.string(d, "elbow_side", where, choices=ELBOW_SIDES)
         if np.linalg.norm(down) < 1e-12:
@@ -315,26 +324,28 @@ class SwivelEstimator:
                    side, elbow_side)
 
     def save(self, path: str | Path) -> None:
-        """Write the parameters as JSON."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
+        """Write the parameters as JSON.
+
+        Raises:
+            ParameterFileError: The path cannot be written (a folder, no permission, ...).
+        """
+        try:
+            Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n",
+                                  encoding="utf-8")
+        except OSError as err:
+            raise ParameterFileError(f"cannot write estimator parameters to {path}: {err}",
+                                     file=str(path)) from err
 
     @classmethod
     def load(cls, path: str | Path) -> SwivelEstimator:
-        """Read parameters written by :meth:`save`.
+        """Read parameters written by :meth:`save` (see :func:`_params.read_json`).
 
         Raises:
-            ParameterFileError: Missing file, not JSON, or invalid fields.
+            ParameterFileError: Missing file, not a regular file, over 1 MB, not UTF-8,
+                not JSON, nested too deep, or invalid or out-of-range fields.
         """
         p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as err:
-            raise ParameterFileError(f"cannot read estimator parameters {p}: {err}",
-                                     file=str(p)) from err
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise ParameterFileError(f"{p} is not valid JSON: {err}", file=str(p)) from err
+        d = _params.read_json(p, "estimator parameters")
         try:
             return cls.from_dict(d)
         except ParameterFileError as err:

@@ -210,18 +210,16 @@ def model_from_dict(d: Any, where: str = "model") -> SwivelModel:
 def load_model(path: str | Path) -> SwivelModel:
     """Read a model written by :meth:`SwivelModel.save`.
 
+    The file is read defensively (:func:`exo_ctrl.estimation._params.read_json`: a regular
+    UTF-8 file of at most 1 MB, no NaN literals or duplicate keys, nested at most 16 deep).
+
     Raises:
         ParameterFileError: Missing file, not JSON, or invalid fields (the message names it).
     """
+    from exo_ctrl.estimation import _params
+
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ParameterFileError(f"cannot read estimator {p}: {err}", file=str(p)) from err
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ParameterFileError(f"{p} is not valid JSON: {err}", file=str(p)) from err
+    d = _params.read_json(p, "swivel estimator")
     try:
         return model_from_dict(d, p.name)
     except ParameterFileError as err:

@@ -44,7 +44,7 @@ def run(ctx) -> list:
             trial=np.ones(cal_n, dtype=np.int64), frame=np.arange(cal_n),
             trial_frames=np.full(cal_n, cal_n), sequence=np.zeros(cal_n, dtype=np.int64),
             phi=np.full(cal_n, -0.5), p_shoulder=xc.p_shoulder,
-            p_elbow=exo_ctrl.elbow_circle(xc.p_shoulder, xc.p_wrist, U, L).elbow(
+            p_elbow=exo_ctrl.swivel.elbow_circle(xc.p_shoulder, xc.p_wrist, U, L).elbow(
                 np.full(cal_n, -0.5)),
             p_wrist=xc.p_wrist, p_chest=xc.p_chest, R_hand=xc.R_hand,
             theta_wrist=rng.normal(scale=0.3, size=(cal_n, 3)), R_chest=xc.R_chest,
