@@ -40,9 +40,9 @@ from exo_ctrl.control import (
     SwivelTrajectory,
 )
 from exo_ctrl.dynamics import compensation_torque, gravity_torque
-from exo_ctrl.estimation.dataset import Person, load_swivel_dataset
+from exo_ctrl.estimation.dataset import Person
 from exo_ctrl.estimation.estimator import SwivelEstimator
-from exo_ctrl.estimation.interface import SwivelModel, load_model
+from exo_ctrl.estimation.interface import SwivelModel
 from exo_ctrl.estimation.reference import HeadTarget, reference_swivel
 from exo_ctrl.estimation.registry import load_estimator
 from exo_ctrl.exceptions import (
@@ -78,8 +78,6 @@ __all__ = [
     "Person",
     "SwivelModel",
     "load_estimator",
-    "load_model",
-    "load_swivel_dataset",
     "BRANCHES",
     "Arm",
     "ArmViewer",

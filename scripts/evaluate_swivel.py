@@ -650,11 +650,11 @@ def _main(argv: list[str] | None) -> int:
 def _estimate_errors(args: argparse.Namespace, chosen: Any) -> dict[str, np.ndarray]:
     """|phi - estimate| [rad] per task letter on the scored frames, for the chosen estimator.
 
-    The frames are those of :func:`exo_ctrl.load_swivel_dataset` (valid markers, IK solved,
-    well-conditioned), the same as the script's scored frames unless
-    --exclude-extended-deg leaves more out of the others.
+    The frames are those of :func:`exo_ctrl.estimation.dataset.load_swivel_dataset` (valid
+    markers, IK solved, well-conditioned, elbow not straight), the same as the script's
+    scored frames unless --exclude-extended-deg or --score-straight change the others.
     """
-    from exo_ctrl import load_swivel_dataset
+    from exo_ctrl.estimation.dataset import load_swivel_dataset
 
     ds = load_swivel_dataset(args.data, [args.participant], args.side)
     keep = np.isin(ds.task, [t for t in args.tasks if t in TASKS])

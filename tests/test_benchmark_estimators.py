@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-import exo_ctrl
+from exo_ctrl.estimation.interface import load_model
 
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "benchmark_estimators.py"
 
@@ -40,7 +40,7 @@ def test_main_tables_json_plots_and_refit(data_dir, tmp_path, capsys):
             assert set(e["per_task"]) == {"forward_reach", "reach_across", "drinking",
                                           "comb_hair"}
             assert set(e["per_participant"]) == {"ADL002", "ADL004"}
-    m = exo_ctrl.load_model(fitted)
+    m = load_model(fitted)
     assert m.provenance["contender"] == r["fitted"]["name"]
     assert "ADL002 ADL004" in m.provenance["data"]
     assert len(list((tmp_path / "p").glob("*.png"))) == 3
