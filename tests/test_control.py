@@ -501,3 +501,16 @@ def test_feasible_clamp_raises_when_the_branch_has_no_feasible_swivel(arm):
     assert st.flags & ControlFlag.TARGET_INFEASIBLE
     with pytest.raises(InvalidInputError, match="p_world_target"):
         ReferenceSwivel((0.0, np.inf, 0.0), 0.3, 0.28)
+
+
+@pytest.mark.parametrize("dtype", [np.complex128, np.bool_])
+def test_step_refuses_complex_and_bool_arrays(arm, dtype):
+    """step() raises InvalidInputError for complex or bool q/v arrays instead of casting them."""
+    ctl = SwivelController(arm, FixedSwivel(0.0))
+    q = arm.neutral()
+    with pytest.raises(InvalidInputError, match="real numbers"):
+        ctl.step(q.astype(dtype), np.zeros(7), 0.0)
+    with pytest.raises(InvalidInputError, match="real numbers"):
+        ctl.step(q, np.zeros(7, dtype=dtype), 0.0)
+    tau, status = ctl.step(q, np.zeros(7), 0.0)  # a real call still works
+    assert np.all(np.isfinite(tau))

@@ -430,6 +430,11 @@ class SwivelController:
             InvalidInputError: ``q`` or ``v`` is not a sequence of 7 numbers (a wiring
                 error, unlike a NaN or a jump, which are handled as faults).
         """
+        if (getattr(q, "dtype", None) is not None and q.dtype.kind not in "fiu") or (
+                getattr(v, "dtype", None) is not None and v.dtype.kind not in "fiu"):
+            raise InvalidInputError(f"q and v must be real numbers (float or integer arrays), got "
+                                    f"dtypes {getattr(q, 'dtype', None)} and "
+                                    f"{getattr(v, 'dtype', None)}", name="q", value=q)
         try:
             qa = np.array(q, dtype=np.float64)
             va = np.array(v, dtype=np.float64)
