@@ -146,36 +146,55 @@ class ReferenceSwivel:
 
 @dataclass(frozen=True)
 class EstimatorSwivel:
-    """phi_fin = phi_ref + delta_phi (Eq. 24) from a fitted swivel estimator.
+    """The swivel target of a fitted estimator: phi_fin (Eq. 24) or any benchmark model.
 
-    Works with any estimator offering ``predict_one(p_shoulder, p_wrist, p_chest,
-    theta5, theta6, theta7) -> phi`` (exo_ctrl.estimation's SwivelEstimator). The wrist
-    angles passed are the exoskeleton's measured joints 5-7 (the wearer's wrist is
-    strapped to them).
+    Takes the paper's :class:`~exo_ctrl.estimation.estimator.SwivelEstimator`, called as
+    ``predict_one(p_shoulder, p_wrist, p_chest, theta5, theta6, theta7)``, or a
+    :class:`~exo_ctrl.estimation.interface.SwivelModel` (``exo_ctrl.load_estimator(...)``
+    adapted to the wearer), called through :class:`ModelSwivel` with the hand frame (the
+    tool frame turned by ``R_tool_hand``). The wrist angles passed are the exoskeleton's
+    measured joints 5-7 (the wearer's wrist is strapped to them).
 
     Attributes:
         estimator: The fitted estimator.
         p_world_chest: Chest marker Pch [m], world, (3,) (torso restrained, as in the paper).
+        R_tool_hand: Hand axes in the tool frame, (3, 3) (identity for the embedded
+            UL-EXO7; :meth:`for_arm` takes ``R_world_tool0^T`` of any arm).
     """
 
     estimator: Any
     p_world_chest: tuple[float, float, float]
+    R_tool_hand: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
+                                                  (0.0, 0.0, 1.0))
 
     def __post_init__(self) -> None:
         if not callable(getattr(self.estimator, "predict_one", None)):
-            raise InvalidInputError("estimator must have predict_one(p_shoulder, p_wrist, "
-                                    "p_chest, theta5, theta6, theta7)", name="estimator",
-                                    value=self.estimator)
+            raise InvalidInputError("estimator must have predict_one (a SwivelEstimator or a "
+                                    "SwivelModel)", name="estimator", value=self.estimator)
         object.__setattr__(self, "p_world_chest",
                            _validate.point(self.p_world_chest, "p_world_chest"))
+        from exo_ctrl.estimation.interface import SwivelModel
+
+        model = (ModelSwivel(self.estimator, self.p_world_chest, self.R_tool_hand)
+                 if isinstance(self.estimator, SwivelModel) else None)
+        object.__setattr__(self, "_model", model)
+
+    @classmethod
+    def for_arm(cls, arm: Any, estimator: Any,
+                p_world_chest: npt.ArrayLike = (0.0, 0.0, 0.0)) -> EstimatorSwivel:
+        """The source with the arm's tool-to-hand rotation (its tool zero pose, transposed)."""
+        R0 = np.asarray(arm.T_world_tool0)[:3, :3]
+        return cls(estimator, tuple(np.asarray(p_world_chest, dtype=np.float64).tolist()),
+                   tuple(tuple(r) for r in R0.T.tolist()))
 
     def __call__(self, ctx: SwivelContext) -> float:
-        """phi_fin [rad] for the measured centres and wrist joints."""
+        """The estimate [rad] for the measured centres (and hand frame) and wrist joints."""
+        if self._model is not None:  # type: ignore[attr-defined]
+            return self._model(ctx)  # type: ignore[attr-defined]
         q = ctx.q
         return float(self.estimator.predict_one(
             tuple(ctx.p_world_shoulder.tolist()), tuple(ctx.p_world_wrist.tolist()),
             self.p_world_chest, float(q[4]), float(q[5]), float(q[6])))
-
 
 
 @dataclass(frozen=True)
