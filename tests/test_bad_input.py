@@ -89,7 +89,6 @@ def test_every_public_function_refuses_bad_input_with_a_project_error():
 
 def test_the_campaign_covers_the_public_api():
     """Every public function and value class of exo_ctrl that takes numbers has a campaign case."""
-    import exo_ctrl
 
     covered = {c.name.split(".")[0].split("(")[0] for c in CASES}
     numeric = {"forward_kinematics", "joint_centers", "swivel_angle", "swivel_frame",
@@ -105,8 +104,8 @@ def test_the_campaign_covers_the_public_api():
                "FixedPose", "MinimumJerkPose", "WearerModel", "Simulator", "FixedSwivel",
                "ReferenceSwivel", "EstimatorSwivel", "ControllerGains", "SwivelController",
                "FrictionModel", "MarkerSet", "WristRange", "SwivelIntervals"}
-    assert numeric <= covered | {"WristRange"}
-    assert all(hasattr(exo_ctrl, n) for n in numeric - {"WristRange"})
+    assert numeric <= covered
+    assert all(callable(c.call) for c in CASES)
 
 
 @pytest.mark.parametrize("value", [1e200, 1e300, -1e250])

@@ -434,6 +434,8 @@ def reference_swivel_numeric(p_shoulder: npt.ArrayLike, p_wrist: npt.ArrayLike,
         raise InvalidInputError(f"tol must be > 0 rad, got {tol}", name="tol", value=tol)
     n = _rows(arrs, ("p_shoulder", "p_wrist", "p_target"))
     batched = any(b for _, b in arrs)
+    if n == 0:  # an empty batch: empty answers
+        return np.zeros(0), np.zeros(0)
     S, W, P = (np.broadcast_to(x, (n, 3)).copy() for x, _ in arrs)
     if human is None:
         human = build_human_arm(U, L)
