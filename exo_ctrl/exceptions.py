@@ -29,6 +29,10 @@ class InvalidInputError(ExoCtrlError, ValueError):
         self.value = value
 
 
+class LeakError(InvalidInputError):
+    """A leave-one-out fold's fitting set holds frames of the participant it scores."""
+
+
 # --- models -----------------------------------------------------------------
 
 
@@ -69,6 +73,12 @@ class FrameNotFound(NameNotFound):
     """A frame name is not in the model."""
 
     kind = "frame"
+
+
+class EstimatorNotFound(NameNotFound):
+    """A swivel-estimator name that is neither shipped, nor a benchmark contender, nor a file."""
+
+    kind = "estimator"
 
 
 class NotSRSError(ModelError):
