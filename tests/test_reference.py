@@ -492,7 +492,9 @@ def test_property_coplanar_and_better_than_the_other_elbow(az, el, frac, px, py,
     circ = elbow_circle(S, W, U, L)
     E, E2 = circ.elbow(phi), circ.elbow(phi + np.pi)
     normal = np.cross(E - S, W - S)
-    assert abs(np.dot(normal, P - S)) <= 1e-9 * np.linalg.norm(normal) * np.linalg.norm(P - S)
+    # tolerance on the geometry's scale: a target within nanometres of S is on the plane
+    scale = max(np.linalg.norm(P - S), np.linalg.norm(W - S))
+    assert abs(np.dot(normal, P - S)) <= 1e-9 * np.linalg.norm(normal) * scale
     d = (P - W) / np.linalg.norm(P - W)
     crit = abs(np.dot(lemma1_ellipsoid(S, E, W).u1, d))
     other = abs(np.dot(lemma1_ellipsoid(S, E2, W).u1, d))
