@@ -224,8 +224,10 @@ class GradientBoosting(SwivelModel):
         """
         try:
             import lightgbm
+            import sklearn  # noqa: F401  (LightGBM's LGBMRegressor interface needs it)
         except ImportError as err:
-            raise OptionalDependencyError("lightgbm", "pip install lightgbm") from err
+            raise OptionalDependencyError("lightgbm and scikit-learn",
+                                          'pip install -e ".[fit]"') from err
         X = self._features(data.inputs())
         self.centre = circular_mean(data.phi)
         y = wrap_angle(data.phi - self.centre)
