@@ -12,7 +12,6 @@ segments, so the triangle S-E-W keeps its sides U and L in every configuration.
 from __future__ import annotations
 
 import math
-import stat
 import threading
 import warnings
 import xml.etree.ElementTree as ET
@@ -25,6 +24,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from exo_ctrl import _validate
+from exo_ctrl._files import regular_file_size
 from exo_ctrl.exceptions import (
     FrameNotFound,
     JointLimitError,
@@ -288,15 +288,8 @@ def _check_urdf_physics(root: ET.Element, path: Path) -> None:
 
 
 def _read_urdf(path: Path) -> str:
-    try:
-        st = path.stat()
-    except FileNotFoundError as err:
-        raise URDFError(f"URDF file not found: {path}", path=str(path)) from err
-    except OSError as err:
-        raise URDFError(f"cannot read URDF file {path}: {err}", path=str(path)) from err
-    if not stat.S_ISREG(st.st_mode) or st.st_size > URDF_MAX_BYTES:
-        raise URDFError(f"URDF {path} is not a regular file of at most {URDF_MAX_BYTES} bytes "
-                        "(a folder, FIFO, device or an oversized file)", path=str(path))
+    regular_file_size(path, URDF_MAX_BYTES, "URDF",
+                      lambda msg: URDFError(msg, path=str(path)))
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError as err:

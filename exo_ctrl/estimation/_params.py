@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import stat
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from exo_ctrl._files import regular_file_size
 from exo_ctrl._validate import MAX_MAGNITUDE
 from exo_ctrl.exceptions import ParameterFileError
 
@@ -61,16 +61,8 @@ def read_json(path: str | Path, what: str) -> Any:
         ParameterFileError: Naming the file and what is wrong.
     """
     p = Path(path)
-    try:
-        st = p.stat()
-    except OSError as err:
-        raise ParameterFileError(f"cannot read {what} {p}: {err}", file=str(p)) from err
-    if not stat.S_ISREG(st.st_mode):
-        raise ParameterFileError(f"{p} is not a regular file (a folder, FIFO or device); "
-                                 f"expected a {what} JSON file", file=str(p))
-    if st.st_size > MAX_FILE_BYTES:
-        raise ParameterFileError(f"{p} has {st.st_size} bytes; a {what} file has at most "
-                                 f"{MAX_FILE_BYTES}", file=str(p))
+    regular_file_size(p, MAX_FILE_BYTES, f"{what} JSON",
+                      lambda msg: ParameterFileError(msg, file=str(p)))
     try:
         with open(p, "rb") as f:
             raw = f.read(MAX_FILE_BYTES + 1)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import signal
-import stat
 import struct
 import subprocess
 import sys
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from exo_ctrl import _validate
+from exo_ctrl._files import regular_file_size
 from exo_ctrl.exceptions import DataFormatError
 from exo_ctrl.mocap.markers import MarkerSet
 
@@ -312,20 +312,9 @@ def _raw_c3d_header(path: Path) -> tuple[int, int, int, int]:
 
 
 def _regular_file_size(path: Path, limit: int) -> int:
-    """Size [bytes] of a regular file at most ``limit``; FIFOs, devices, folders refused."""
-    try:
-        st = path.stat()
-    except FileNotFoundError as err:
-        raise DataFormatError(f"recording not found: {path}", file=str(path)) from err
-    except OSError as err:
-        raise DataFormatError(f"cannot read {path}: {err}", file=str(path)) from err
-    if not stat.S_ISREG(st.st_mode):
-        raise DataFormatError(f"{path} is not a regular file (a folder, FIFO or device); "
-                              "expected a recording file", file=str(path))
-    if st.st_size > limit:
-        raise DataFormatError(f"{path} has {st.st_size} bytes, more than the {limit} accepted",
-                              file=str(path))
-    return int(st.st_size)
+    """Size [bytes] of a recording that is a regular file of at most ``limit`` bytes."""
+    return regular_file_size(path, limit, "recording",
+                             lambda msg: DataFormatError(msg, file=str(path)))
 
 
 def read_markers(path: str | Path) -> MarkerSet:
