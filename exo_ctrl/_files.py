@@ -30,7 +30,7 @@ def regular_file_size(path: Path, limit: int, what: str,
     try:
         st = path.stat()
     except FileNotFoundError as err:
-        raise error(f"cannot read {what} {path}: file not found") from err
+        raise error(f"{what} file not found: {path} (cannot read it)") from err
     except OSError as err:
         raise error(f"cannot read {what} {path}: {err}") from err
     if not stat.S_ISREG(st.st_mode):
