@@ -340,6 +340,10 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
         "angle_to_epicondyle_line_deg": pa.elbow.epicondyle_angle_deg,
         "static_flexion_deg": math.degrees(pa.static_elbow_flexion()),
         "carrying_angle_deg": _carrying_angle_deg(pa)}
+    tw = pa.calibration.hand_twist
+    model["hand_twist"] = None if tw is None else {
+        "twist_deg": tw.twist_deg, "thumb_deg": tw.thumb_deg, "hand_cluster_deg": tw.cluster_deg,
+        "note": tw.note}
     model["validation"] = _validation(pa)
     return pa, arm, out, model
 
@@ -558,6 +562,12 @@ def _main(argv: list[str] | None) -> int:
           f"{model['hand_position_residual_max_m'] * 1000:.2g} mm, "
           f"{model['hand_angle_residual_max_deg']:.2g} deg; wrist targets moved into reach "
           f"{model['ik_wrist_targets_clamped_into_reach']}")
+    tw = model["hand_twist"]
+    if tw is not None:
+        print(f"hand frame turned {tw['twist_deg']:+.1f} deg about its long axis (median of the "
+              f"styloid line 0, the thumb " + ("-" if tw["thumb_deg"] is None else
+                                               f"{tw['thumb_deg']:+.1f}")
+              + f" and the hand cluster {tw['hand_cluster_deg']:+.1f} deg)")
     ext_col = args.exclude_extended_deg > 0
     head = (f"{'task':<14}{'frames':>7}{'ill':>6}{'gaps':>6}{'str':>6}"
             + (f"{'ext':>6}" if ext_col else "")

@@ -172,3 +172,51 @@ def test_turned_recording_gives_identical_estimates(turned_recordings, tmp_path)
     np.testing.assert_allclose(res[1]["human_angles"]["p999_deg"],
                                res[0]["human_angles"]["p999_deg"], atol=1e-7)
     assert set(BODY_MARKERS) <= set(read_vicon_csv(turned / "ADL001" / "ADL001FR1.csv").names)
+
+
+def _mirror_name(name: str) -> str:
+    """RSHO1 <-> LSHO1; STRN unchanged."""
+    return {"R": "L", "L": "R"}.get(name[:1], name[:1]) + name[1:] if name[:1] in "RL" else name
+
+
+def test_mirrored_right_arm_gives_the_same_joint_angles_on_the_left_model(data_dir, tmp_path):
+    """ADL001's right forward reach mirrored in the lab's sagittal plane (X -> -X, R <-> L
+    markers) is a left arm: on the left UL-EXO7 (the mirror image with the same q,
+    urdf/README.md) it gives the right arm's joint angles, hand twist negated. The left-arm
+    path (hand frame, landmarks, flexion axis, body frame, IK) has no sign or handedness of
+    its own: the left arms' wrist excursions come from their markers."""
+    src = data_dir / "ue_adl" / "ADL001"
+    dst = tmp_path / "ADL001"
+    dst.mkdir()
+    for f, g in (("ADL001_static.csv", "ADL001_static.csv"), ("ADL001FR1.csv", "ADL001FL1.csv")):
+        m = read_vicon_csv(src / f)
+        P = m.positions * np.array([-1.0, 1.0, 1.0])
+        _write_vicon_csv(MarkerSet(tuple(_mirror_name(n) for n in m.names), m.time, P, m.rate),
+                         dst / g)
+    q, tw = [], []
+    for d, side in ((data_dir / "ue_adl", "right"), (tmp_path, "left")):
+        pa = load_participant_arm(d, "ADL001", side, tasks=["F"], trials=[1])
+        arm = load_arm(side=side, upper_arm_length=pa.lengths.upper_arm_length,
+                       forearm_length=pa.lengths.forearm_length)
+        q.append(human_joint_angles(arm, to_arm_frame(pa.trials[0].arm, arm)).q)
+        tw.append(pa.calibration.hand_twist)
+    assert np.isfinite(q[0]).all()
+    np.testing.assert_allclose(q[1], q[0], atol=1e-9)
+    assert tw[1].twist_deg == pytest.approx(-tw[0].twist_deg, abs=1e-9)
+    assert tw[1].thumb_deg == pytest.approx(-tw[0].thumb_deg, abs=1e-9)
+
+
+def test_left_wrist_with_misplaced_styloids_stays_in_range(data_dir):
+    """ADL004's left styloid markers sit about 46 deg off the hand that its thumb and hand
+    cluster agree on; with the styloid line alone its drinking read up to 85 deg of radial
+    deviation (37 % of the frames inside the limits). The hand twist outvotes them."""
+    pa = load_participant_arm(data_dir / "ue_adl", "ADL004", "left", tasks=["D"], trials=[1])
+    tw = pa.calibration.hand_twist
+    assert abs(tw.thumb_deg - tw.cluster_deg) < 15.0  # the two hand references agree
+    assert abs(tw.twist_deg) > 30.0                    # ... and not with the styloid line
+    arm = load_arm(side="left", upper_arm_length=pa.lengths.upper_arm_length,
+                   forearm_length=pa.lengths.forearm_length)
+    h = human_joint_angles(arm, to_arm_frame(pa.trials[0].arm, arm))
+    assert h.solved.mean() > 0.99
+    assert h.within_limits[h.solved].mean() > 0.9
+    assert np.percentile(np.degrees(h.q[h.solved, 6]), 1) > -40.0

@@ -8,9 +8,13 @@ from scipy.spatial.transform import Rotation
 
 from exo_ctrl.exceptions import InvalidInputError, MarkerMissing, SolverError
 from exo_ctrl.mocap.anatomy import (
+    HAND_CLUSTER_AZIMUTH_DEG,
+    THUMB_AZIMUTH_DEG,
     gth_fallback,
     hand_axes,
+    hand_twist,
     reconstruct_arm,
+    rot_z,
     static_calibration,
 )
 from exo_ctrl.mocap.markers import MarkerSet
@@ -124,6 +128,61 @@ def test_hand_axes_at_the_zero_pose_is_identity():
     np.testing.assert_allclose(L, np.eye(3), atol=1e-12)
     with pytest.raises(InvalidInputError):
         hand_axes(W, W, W + [0, 1, 0], W, "right")
+
+
+def _hand_references(R_true, W, side, thumb_err_deg=0.0, cluster_err_deg=0.0):
+    """Thumb and hand-cluster markers of a hand whose true frame is R_true (columns), each at
+    its usual azimuth about the hand's long axis (mirrored for the left) plus an error."""
+    sign = 1.0 if side == "right" else -1.0
+
+    def direction(az_deg):
+        a = np.radians(az_deg)
+        return R_true @ np.array([np.cos(a), np.sin(a), 0.0])
+
+    thumb = W + 0.06 * direction(sign * THUMB_AZIMUTH_DEG + thumb_err_deg) - 0.03 * R_true[:, 2]
+    n = direction(sign * HAND_CLUSTER_AZIMUTH_DEG + cluster_err_deg)  # dorsal plate normal
+    u = np.cross(n, R_true[:, 2])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    centre = W + 0.04 * n - 0.05 * R_true[:, 2]
+    plate = np.array([centre + a * u + b * v for a, b in
+                      ((0.03, 0.02), (-0.03, 0.02), (-0.03, -0.02), (0.025, -0.025))])
+    return thumb, plate
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_hand_twist_outvotes_one_misplaced_reference(rng, side):
+    """Styloids misplaced by 40 deg about the hand's axis: thumb and cluster outvote them and the
+    corrected frame is the true one; a misplaced thumb (or cluster) is outvoted in turn."""
+    R_true = Rotation.random(random_state=rng.integers(1 << 31)).as_matrix()
+    W = rng.uniform(-1, 1, 3)
+    for sty_err, th_err, cl_err, expect in ((40.0, 0.0, 0.0, -40.0), (0.0, 35.0, 0.0, 0.0),
+                                            (0.0, 0.0, -30.0, 0.0), (-25.0, 0.0, 4.0, 25.0)):
+        R_sty = R_true @ rot_z(np.radians(sty_err))  # the frame the styloid line gives
+        thumb, plate = _hand_references(R_true, W, side, th_err, cl_err)
+        tw = hand_twist(R_sty, W, thumb, plate, side)
+        assert tw.thumb_deg == pytest.approx(th_err - sty_err, abs=1e-9)
+        assert tw.cluster_deg == pytest.approx(cl_err - sty_err, abs=1e-9)
+        assert tw.twist_deg == pytest.approx(expect, abs=1e-9)
+        if cl_err == 0.0:
+            np.testing.assert_allclose(R_sty @ rot_z(np.radians(tw.twist_deg)), R_true,
+                                       atol=1e-12)
+    tw = hand_twist(R_true, W, None, plate, side)
+    assert tw.twist_deg == 0.0 and tw.thumb_deg is None and "thumb" in tw.note
+
+
+def test_hand_twist_is_mirror_symmetric(rng):
+    """The mirror image of a right hand (y -> -y) gives the opposite twist on the left."""
+    M = np.diag([1.0, -1.0, 1.0])
+    R_true = Rotation.random(random_state=rng.integers(1 << 31)).as_matrix()
+    W = rng.uniform(-1, 1, 3)
+    thumb, plate = _hand_references(R_true, W, "right", 12.0, -7.0)
+    R_sty = R_true @ rot_z(np.radians(30.0))
+    right = hand_twist(R_sty, W, thumb, plate, "right")
+    left = hand_twist(M @ R_sty @ M, M @ W, M @ thumb, plate @ M, "left")
+    assert left.twist_deg == pytest.approx(-right.twist_deg, abs=1e-9)
+    assert left.thumb_deg == pytest.approx(-right.thumb_deg, abs=1e-9)
+    assert left.cluster_deg == pytest.approx(-right.cluster_deg, abs=1e-9)
 
 
 @pytest.mark.parametrize("side", ["right", "left"])

@@ -28,7 +28,21 @@ the side letter (``RUAR1``, ``LSPR``).
   (arm hanging, palm forward; x palmar, z from the hand towards the wrist,
   y = z x x), origin at W. Built in the static trial from W, the finger base FB
   and the styloids (y along -(SPR - SPU) for the right arm, +(SPR - SPU) for the
-  left, made normal to z), and carried by the hand cluster.
+  left, made normal to z), turned about z by the hand twist (below), and carried
+  by the hand cluster.
+- Hand twist. The styloid line is 4-7 cm long and sits on the forearm: a
+  styloid marker placed a centimetre off turns the whole hand frame about its
+  long axis, and the wrist's flexion then reads as radial-ulnar deviation. The
+  twist of the hand about z is therefore taken as the median of three
+  estimates (:func:`hand_twist`): the styloid line (0), the thumb marker THUM
+  and the normal of the hand cluster's plane, each against its usual azimuth
+  about the hand's long axis (:data:`THUMB_AZIMUTH_DEG`,
+  :data:`HAND_CLUSTER_AZIMUTH_DEG`): one misplaced reference of the three is
+  outvoted. On the UE-ADL the left styloids of ADL004, ADL005 and ADL007 sit
+  25-46 deg off the hand that both the thumb and the cluster agree on (within
+  2-8 deg of each other); uncorrected, left ADL004's drinking showed up to
+  85 deg of radial deviation. The styloid line carried by the forearm cluster
+  (forearm rotation) gets the same correction.
 - Chest marker: STRN (the paper's Pch, Eq. 38). The body frame
   (:mod:`exo_ctrl.mocap.body_frame`: STRN and both acromion clusters, calibrated on the
   static trial) is built in every frame when the recording has its markers; the
@@ -70,6 +84,17 @@ GTH_TO_GH_OFFSET = (-0.025, -0.025, -0.05)
 #: A SCoRE centre farther than this from the static GTH is rejected as implausible [m].
 MAX_SCORE_GTH_DISTANCE = 0.10
 SIDES = ("right", "left")
+#: Thumb marker used by the hand twist (:func:`hand_twist`).
+THUMB_MARKER = "THUM"
+#: Azimuth [deg] of the thumb marker (THUM - W) about the hand's long axis, in the styloid-based
+#: hand frame of a right arm (from x palmar towards y ulnar; -90 is the radial side; a left
+#: arm's is the negative): the circular mean over the right arms of ADL001-ADL008's static
+#: trials (-77.8 deg, sd 13 deg), rounded. The left arms were not used: they test it.
+THUMB_AZIMUTH_DEG = -78.0
+#: Azimuth [deg] of the hand cluster's plane normal (pointing dorsally) about the hand's long
+#: axis, same frame and source as :data:`THUMB_AZIMUTH_DEG` (137.2 deg, sd 8 deg): the cluster
+#: plate of the UE-ADL protocol sits on the ulnar half of the back of the hand.
+HAND_CLUSTER_AZIMUTH_DEG = 137.0
 
 
 def side_prefix(side: str) -> str:
@@ -115,6 +140,9 @@ class StaticCalibration:
         body: The body-frame calibration (None when the static trial lacks STRN or an
             acromion cluster).
         R_static_body: Mean body frame axes in the static lab frame, (3, 3), or None.
+        hand_twist: The turn of the styloid-based hand frame about its long axis
+            (:func:`hand_twist`), already in ``R_static_hand``; None for a calibration built
+            by hand.
     """
 
     side: str
@@ -124,6 +152,19 @@ class StaticCalibration:
     source: str = ""
     body: BodyCalibration | None = None
     R_static_body: FloatArray | None = None
+    hand_twist: HandTwist | None = None
+
+    @property
+    def styloid_line(self) -> FloatArray:
+        """Ulnar -> radial styloid in the static trial, turned about the hand's long axis by
+        the hand twist (the forearm's rotation reference), unit, (3,)."""
+        r = self.landmarks["SPR"] - self.landmarks["SPU"]
+        if self.hand_twist is not None and self.hand_twist.twist_deg != 0.0:
+            z = self.R_static_hand[:, 2]
+            a = np.radians(self.hand_twist.twist_deg)
+            r = (r * np.cos(a) + np.cross(z, r) * np.sin(a)
+                 + z * np.dot(z, r) * (1.0 - np.cos(a)))
+        return r / np.linalg.norm(r)
 
     @property
     def p_static_elbow(self) -> FloatArray:
@@ -166,6 +207,71 @@ def hand_axes(p_wrist: FloatArray, p_finger_base: FloatArray, p_radial: FloatArr
     return np.column_stack([x, y, z])
 
 
+def _wrap_deg(a: float) -> float:
+    return float((a + 180.0) % 360.0 - 180.0)
+
+
+@dataclass(frozen=True)
+class HandTwist:
+    """The hand frame's turn about its long axis from three references (:func:`hand_twist`).
+
+    Each estimate is the rotation [deg] about the hand's z axis (right-handed, in the arm's
+    own hand frame) that would bring that reference to its usual place; the styloid line's
+    is 0 by construction.
+
+    Attributes:
+        twist_deg: The applied turn: the median of the three estimates (0 when a reference
+            is missing).
+        thumb_deg: The thumb marker's estimate, or None without the marker.
+        cluster_deg: The hand cluster's estimate.
+        note: Why no turn was applied ("" when it was).
+    """
+
+    twist_deg: float
+    thumb_deg: float | None
+    cluster_deg: float
+    note: str = ""
+
+
+def hand_twist(R_hand: FloatArray, p_wrist: FloatArray, p_thumb: FloatArray | None,
+               hand_cluster: FloatArray, side: str) -> HandTwist:
+    """The turn of the styloid-based hand frame about its long axis: median of three estimates.
+
+    The references: the styloid line (the frame itself: 0), the thumb marker (its azimuth
+    atan2(y, x) in the frame against :data:`THUMB_AZIMUTH_DEG`) and the hand cluster's
+    plane normal pointing dorsally (against :data:`HAND_CLUSTER_AZIMUTH_DEG`); a left arm's
+    azimuths are those of the mirror image (negated). The median outvotes one misplaced
+    reference of the three.
+
+    Args:
+        R_hand: Styloid-based hand frame (:func:`hand_axes`), columns in the input frame.
+        p_wrist: Wrist centre [m], (3,).
+        p_thumb: Thumb marker [m], (3,), or None (then no turn).
+        hand_cluster: The four hand-cluster markers [m], (4, 3).
+        side: "right" or "left".
+
+    Returns:
+        The :class:`HandTwist`; the corrected frame is R_hand @ Rz(twist_deg).
+    """
+    sign = 1.0 if side_prefix(side) == "R" else -1.0
+    P = np.asarray(hand_cluster, dtype=np.float64)
+    n = np.linalg.svd(P - P.mean(axis=0))[2][2] @ np.asarray(R_hand)
+    n = -n if n[0] > 0.0 else n  # dorsal: against the palmar x
+    cluster = _wrap_deg(float(np.degrees(np.arctan2(n[1], n[0]))) - sign
+                        * HAND_CLUSTER_AZIMUTH_DEG)
+    if p_thumb is None or not np.all(np.isfinite(p_thumb)):
+        return HandTwist(0.0, None, cluster, "no thumb marker: the styloid line alone")
+    t = np.asarray(R_hand).T @ (np.asarray(p_thumb, dtype=np.float64) - p_wrist)
+    thumb = _wrap_deg(float(np.degrees(np.arctan2(t[1], t[0]))) - sign * THUMB_AZIMUTH_DEG)
+    return HandTwist(float(np.median([0.0, thumb, cluster])), thumb, cluster)
+
+
+def rot_z(angle: float) -> FloatArray:
+    """Rotation by ``angle`` [rad] about z, (3, 3)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 def static_calibration(static: MarkerSet, side: str = "right") -> StaticCalibration:
     """Read the cluster shapes and landmarks of one arm from the static trial.
 
@@ -186,7 +292,14 @@ def static_calibration(static: MarkerSet, side: str = "right") -> StaticCalibrat
     for name in (*LANDMARK_CLUSTER, *HAND_LANDMARKS):
         landmarks[name] = _static_mean(static, [p + name])[0]
     W = 0.5 * (landmarks["SPR"] + landmarks["SPU"])
-    R = hand_axes(W, landmarks["FB"], landmarks["SPR"], landmarks["SPU"], side)
+    R_sty = hand_axes(W, landmarks["FB"], landmarks["SPR"], landmarks["SPU"], side)
+    thumb = None
+    if p + THUMB_MARKER in static:
+        seen = static.marker(p + THUMB_MARKER)
+        seen = seen[np.all(np.isfinite(seen), axis=1)]
+        thumb = seen.mean(axis=0) if seen.shape[0] else None
+    twist = hand_twist(R_sty, W, thumb, clusters["HAN"], side)
+    R = R_sty @ rot_z(np.radians(twist.twist_deg))
     body, R_body = None, None
     if all(n in static for n in BODY_MARKERS):
         body = calibrate_body(static)
@@ -194,7 +307,7 @@ def static_calibration(static: MarkerSet, side: str = "right") -> StaticCalibrat
         if np.any(bf.valid):
             Um, _, Vt = np.linalg.svd(bf.R_lab_body[bf.valid].mean(axis=0))
             R_body = Um @ np.diag([1.0, 1.0, np.linalg.det(Um @ Vt)]) @ Vt
-    return StaticCalibration(side, clusters, landmarks, R, static.source, body, R_body)
+    return StaticCalibration(side, clusters, landmarks, R, static.source, body, R_body, twist)
 
 
 @dataclass(frozen=True, eq=False)
@@ -418,7 +531,7 @@ def reconstruct_arm(trial: MarkerSet, calib: StaticCalibration,
     body = None if calib.body is None else body_frame(trial, calib.body)
     lm = calib.landmarks
     epi = _unit(np.einsum("nij,j->ni", fits["UAR"].R, lm["LEP"] - lm["MEP"]))
-    sty = _unit(np.einsum("nij,j->ni", fits["LAR"].R, lm["SPR"] - lm["SPU"]))
+    sty = _unit(np.einsum("nij,j->ni", fits["LAR"].R, calib.styloid_line))
     return ArmTrajectory(np.array(trial.time), S, E, W, R_hand, chest, valid,
                          {c: f.rms for c, f in fits.items()}, side, trial.source,
                          acromion[0], acromion[1], body, fits["UAR"].R, fits["LAR"].R, epi, sty)
