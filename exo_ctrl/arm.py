@@ -103,6 +103,11 @@ class Arm:
         reach: (min, max) shoulder-wrist distance the elbow can produce [m].
         down: The swivel reference vector a of Eq. 2 in the world frame, unit, (3,).
         srs_miss: Largest distance [m] of a shoulder or wrist axis from its common point.
+        carrying_angle: The forearm's tilt out of the plane normal to the elbow axis [rad]
+            added by ``load_arm(carrying_angle=...)`` (0: as in the URDF).
+        R_carrying: The rotation of the forearm and hand about the elbow centre, world, at
+            q = 0, that made it (identity without one), (3, 3): the zero-pose tool of the
+            URDF's arm is ``R_carrying.T @ T_world_tool0[:3, :3]``.
     """
 
     model: pin.Model
@@ -135,6 +140,8 @@ class Arm:
     down: FloatArray
     srs_miss: float
     frame_ids: dict[str, int] = field(repr=False)
+    carrying_angle: float = 0.0
+    R_carrying: FloatArray = field(default_factory=lambda: _readonly(np.eye(3)), repr=False)
     _local: threading.local = field(default_factory=threading.local, repr=False, compare=False)
 
     @property
@@ -434,6 +441,28 @@ def _scale_segment(model: pin.Model, visual: pin.GeometryModel | None, joint: in
                 g.placement = pin.SE3(X.rotation, moved(np.array(X.translation)))
 
 
+def _rotate_segment(model: pin.Model, visual: pin.GeometryModel | None, joint: int,
+                    M: pin.SE3) -> None:
+    """Move the body of ``joint`` and everything after it rigidly by ``M`` (frame of ``joint``):
+    the child joint's placement, the body's inertia, frames and visuals."""
+    child = joint + 1
+    model.jointPlacements[child] = M * model.jointPlacements[child]
+    inertia = model.inertias[joint]
+    R = np.array(M.rotation)
+    model.inertias[joint] = pin.Inertia(inertia.mass, M.act(np.array(inertia.lever)),
+                                        R @ np.array(inertia.inertia) @ R.T)
+    for fid in range(model.nframes):
+        frame = model.frames[fid]
+        if frame.parentJoint == joint:
+            frame.placement = M * frame.placement
+            model.frames[fid] = frame
+    if visual is not None:
+        for gid in range(visual.ngeoms):
+            g = visual.geometryObjects[gid]
+            if g.parentJoint == joint:
+                g.placement = M * g.placement
+
+
 def load_arm(
     urdf_path: str | Path | None = None,
     *,
@@ -443,6 +472,7 @@ def load_arm(
     side: str = "right",
     upper_arm_length: float | None = None,
     forearm_length: float | None = None,
+    carrying_angle: float | None = None,
     srs_tolerance: float = 1e-6,
 ) -> Arm:
     """Load a 7-DOF S-R-S arm from a URDF (by default the embedded UL-EXO7).
@@ -459,6 +489,12 @@ def load_arm(
         side: "right" or "left": which embedded arm, and which arm a custom URDF is.
         upper_arm_length: Rescale the upper arm to this U [m] (subject scaling).
         forearm_length: Rescale the forearm to this L [m].
+        carrying_angle: Turn the forearm and hand (and everything they carry) rigidly about
+            the elbow centre, at q = 0, by this angle [rad] about f x w4 (right arm) or
+            w4 x f (left), f the forearm direction and w4 the elbow axis: the forearm then
+            leaves the plane normal to the elbow axis by that angle, as a person's carrying
+            angle does; on the UL-EXO7 positive is lateral (valgus). Applied after the
+            length scaling; the hinge, the S-R-S structure and U, L are kept.
         srs_tolerance: Largest accepted distance [m] of a shoulder (wrist) axis from the
             common point of the three.
 
@@ -472,7 +508,8 @@ def load_arm(
         NotSRSError: Shoulder or wrist axes do not meet in a point within ``srs_tolerance``.
         ModelError: The joints are not a serial chain of seven revolute joints, the tool
             frame is not after joint 7, limits are missing, or ``side`` is unknown.
-        InvalidInputError: ``down`` is zero or non-finite; a length is not positive.
+        InvalidInputError: ``down`` is zero or non-finite; a length is not positive; the
+            carrying angle is not a real number within +-pi/2 rad.
     """
     if not isinstance(side, str) or side not in SIDES:
         raise ModelError(f"side must be one of {SIDES}, got {side!r}")
@@ -481,6 +518,8 @@ def load_arm(
         upper_arm_length, "upper_arm_length")
     L_new = None if forearm_length is None else _validate.positive_length(
         forearm_length, "forearm_length")
+    c_new = 0.0 if carrying_angle is None else _validate.real(
+        carrying_angle, "carrying_angle", bound=math.pi / 2, unit="rad")
     embedded = urdf_path is None
     path = embedded_urdf_path(side) if embedded else Path(urdf_path)
     if embedded and joints is None:
@@ -575,6 +614,28 @@ def load_arm(
         W, miss_w = _common_point(points[4:], axes[4:])
         E, U, L = elbow_geometry(S, W)
 
+    R_carry = np.eye(3)
+    if c_new != 0.0:
+        model = pin.Model(model)
+        visual = visual.copy() if visual is not None else None
+        data = model.createData()
+        pin.forwardKinematics(model, data, np.zeros(7))
+        f = (W - E) / L
+        turn = np.cross(f, axes[3]) * (1.0 if side == "right" else -1.0)
+        if np.linalg.norm(turn) < 1e-9:
+            raise ModelError("the forearm lies along the elbow axis: no carrying angle to add")
+        R_carry = pin.exp3(turn / np.linalg.norm(turn) * c_new)
+        M4 = data.oMi[4]
+        R4 = np.array(M4.rotation)
+        R_local = R4.T @ R_carry @ R4
+        e_local = np.array(M4.actInv(E))
+        _rotate_segment(model, visual, 4, pin.SE3(R_local, e_local - R_local @ e_local))
+        data = model.createData()
+        axes, points = _zero_pose_axes(model, data)
+        S, miss_s = _common_point(points[:3], axes[:3])
+        W, miss_w = _common_point(points[4:], axes[4:])
+        E, U, L = elbow_geometry(S, W)
+
     pin.forwardKinematics(model, data, np.zeros(7))
     h = float(np.dot(W - E, axes[3]))
     r_w = float(np.linalg.norm((W - E) - h * axes[3]))
@@ -640,4 +701,6 @@ def load_arm(
         down=_readonly(a),
         srs_miss=max(miss_s, miss_w),
         frame_ids=frame_ids,
+        carrying_angle=c_new,
+        R_carrying=_readonly(R_carry),
     )

@@ -77,7 +77,7 @@ from exo_ctrl.exceptions import InvalidInputError  # noqa: E402
 from exo_ctrl.mocap.body_frame import median_direction  # noqa: E402
 from exo_ctrl.mocap.gaps import DEFAULT_MAX_GAP_FRAMES  # noqa: E402
 from exo_ctrl.mocap.human_arm import human_joint_angles, to_arm_frame  # noqa: E402
-from exo_ctrl.mocap.ue_adl import TASKS, load_participant_arm  # noqa: E402
+from exo_ctrl.mocap.ue_adl import TASKS, load_participant_arm, with_elbow_axis  # noqa: E402
 
 #: The paper's mean absolute errors [deg]: phi_ref on reaching (Table 1, A-C), delta_phi on
 #: wrist-rotation tasks (Pm1-Pd3), 10 subjects.
@@ -185,6 +185,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--region-joint", choices=("5", "6", "7", "best"), default="5",
                    help="wrist joint whose deviation from neutral picks the sigmoid region "
                         "(default 5, the paper's Fig. 12; best: the best-agreeing joint)")
+    p.add_argument("--human-arm", choices=("plain", "carrying"), default="plain",
+                   help="arm of the human joint angles: the subject-scaled UL-EXO7 with the elbow "
+                        "plane of the mean arm-plane normal (default) or, in addition, the "
+                        "participant's carrying angle and the hinge axis of the forearm's "
+                        "cone (exo_ctrl.mocap.elbow.fit_hinge_cone)")
     p.add_argument("--frame", choices=("body", "lab"), default="body",
                    help="frame the person is expressed in: the body frame from STRN and the "
                         "acromion clusters (default; the same results whichever way the "
@@ -222,6 +227,14 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
                               progress=True)
     U, L = pa.lengths.upper_arm_length, pa.lengths.forearm_length
     arm = load_arm(side=args.side, upper_arm_length=U, forearm_length=L)
+    arm_h, cone = arm, None
+    if args.human_arm == "carrying":
+        if pa.cone is None:
+            raise InvalidInputError("--human-arm carrying: the hinge cone could not be fitted",
+                                    name="human_arm")
+        cone = pa.cone
+        arm_h = load_arm(side=args.side, upper_arm_length=U, forearm_length=L,
+                         carrying_angle=math.radians(cone.carrying_angle_deg))
     out = []
     inlim, per_joint, elbow, handp, handa, clamped, n_solved = [], [], [], [], [], 0, 0
     forward = []
@@ -229,7 +242,11 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
     forearm = []
     for lt in tqdm(pa.trials, desc="human IK", unit="file"):
         fr = to_arm_frame(lt.arm, arm, frame=args.frame)
-        h = human_joint_angles(arm, fr, respect_limits=False)
+        if cone is None:
+            h = human_joint_angles(arm, fr, respect_limits=False)
+        else:
+            h = human_joint_angles(arm_h, to_arm_frame(with_elbow_axis(lt.arm, cone.axis), arm_h,
+                                                       frame=args.frame), respect_limits=False)
         T = fr.valid.shape[0]
         gap = ~(fr.valid & h.solved)
         if lt.arm.body is not None and lt.arm.body.valid.any():
@@ -340,6 +357,12 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, list[TrialData], dict[str
         "angle_to_epicondyle_line_deg": pa.elbow.epicondyle_angle_deg,
         "static_flexion_deg": math.degrees(pa.static_elbow_flexion()),
         "carrying_angle_deg": _carrying_angle_deg(pa)}
+    model["human_arm"] = args.human_arm
+    model["hinge_cone"] = None if pa.cone is None else {
+        "carrying_angle_deg": pa.cone.carrying_angle_deg, "rms_deg": pa.cone.rms_deg,
+        "n_frames": pa.cone.n_frames, "conditioning": pa.cone.conditioning,
+        "angle_to_flexion_axis_deg": None if pa.elbow is None else math.degrees(math.acos(min(
+            1.0, abs(float(np.dot(pa.cone.axis, pa.elbow.axis))))))}
     tw = pa.calibration.hand_twist
     model["hand_twist"] = None if tw is None else {
         "twist_deg": tw.twist_deg, "thumb_deg": tw.thumb_deg, "hand_cluster_deg": tw.cluster_deg,
@@ -568,6 +591,11 @@ def _main(argv: list[str] | None) -> int:
               f"styloid line 0, the thumb " + ("-" if tw["thumb_deg"] is None else
                                                f"{tw['thumb_deg']:+.1f}")
               + f" and the hand cluster {tw['hand_cluster_deg']:+.1f} deg)")
+    hc = model["hinge_cone"]
+    if hc is not None:
+        print(f"hinge cone: carrying angle {hc['carrying_angle_deg']:+.1f} deg, rms "
+              f"{hc['rms_deg']:.1f} deg, {hc['angle_to_flexion_axis_deg']:.1f} deg from the "
+              f"flexion axis; human angles on the {model['human_arm']} arm")
     ext_col = args.exclude_extended_deg > 0
     head = (f"{'task':<14}{'frames':>7}{'ill':>6}{'gaps':>6}{'str':>6}"
             + (f"{'ext':>6}" if ext_col else "")

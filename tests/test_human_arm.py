@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
+import pinocchio as pin
+import pytest
 
 from exo_ctrl import load_arm
+from exo_ctrl.exceptions import InvalidInputError
 from exo_ctrl.kinematics import forward_kinematics, joint_centers
 from exo_ctrl.mocap.anatomy import ArmTrajectory
-from exo_ctrl.mocap.human_arm import R_ARM_LAB, human_joint_angles, to_arm_frame, tool_offset
+from exo_ctrl.mocap.human_arm import (
+    R_ARM_LAB,
+    human_joint_angles,
+    model_elbow_axis,
+    to_arm_frame,
+    tool_offset,
+)
 from exo_ctrl.mocap.ue_adl import load_participant_arm
 from exo_ctrl.swivel import swivel_angle
 
@@ -120,3 +131,46 @@ def test_acromion_centroids_follow_the_lab_to_arm_transform(arm, rng):
                                np.linalg.norm(p_r - base.p_chest, axis=1), atol=1e-12)
     sub = traj.frames(slice(5, 9))
     np.testing.assert_array_equal(sub.p_left_acromion, p_l[5:9])
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_load_arm_with_a_carrying_angle(side):
+    """The forearm leaves the plane normal to the elbow axis by the angle, laterally (valgus);
+    U, L and the S-R-S structure are kept; the elbow axis turned by joints 1-3 is Pinocchio's."""
+    c = np.radians(12.0)
+    a = load_arm(side=side, upper_arm_length=0.29, forearm_length=0.25, carrying_angle=c)
+    f = (a.p_world_wrist0 - a.p_world_elbow0) / a.forearm_length
+    assert a.upper_arm_length == pytest.approx(0.29, abs=1e-12)
+    assert a.forearm_length == pytest.approx(0.25, abs=1e-12)
+    assert np.arcsin(abs(f @ a.axes[3])) == pytest.approx(c, abs=1e-12)
+    lateral = -1.0 if side == "right" else 1.0  # world y points left
+    assert np.sign(f[1]) == lateral and a.srs_miss < 1e-9
+    np.testing.assert_allclose(a.R_carrying @ [0, 0, -1.0], f, atol=1e-12)
+    q = a.random_configurations(20, np.random.default_rng(3))
+    for qk, k in zip(q, model_elbow_axis(a, q), strict=True):
+        data = a.model.createData()
+        J = pin.computeJointJacobians(a.model, data, qk)
+        np.testing.assert_allclose(k, np.array(J[3:, 3]), atol=1e-12)
+    with pytest.raises(InvalidInputError, match="carrying_angle"):
+        load_arm(carrying_angle=2.0)
+
+
+def test_carrying_angle_arm_reproduces_its_own_postures(rng):
+    """Markers from a 12 deg carrying-angle arm with its true elbow axis: that arm's human
+    angles reproduce elbow and hand exactly (second IK on the turned triangle); the plain arm
+    cannot put its elbow there."""
+    c = np.radians(12.0)
+    arm_c = load_arm(upper_arm_length=0.29, forearm_length=0.25, carrying_angle=c)
+    arm_0 = load_arm(upper_arm_length=0.29, forearm_length=0.25)
+    q = arm_c.random_configurations(300, rng)
+    q[:, 3] = np.clip(q[:, 3], 0.3, 2.4)
+    traj = _as_lab_recording(arm_c, q, np.array([0.2, -0.3, 0.4]))
+    k = model_elbow_axis(arm_c, q)
+    traj = replace(traj, elbow_axis=k @ R_ARM_LAB)  # lateral axis (right arm: the flexion sense)
+    fr = to_arm_frame(traj, arm_c, frame="lab")
+    h = human_joint_angles(arm_c, fr)
+    assert h.solved.all()
+    assert h.elbow_residual.max() < 1e-8 and h.hand_residual.max() < 1e-8
+    np.testing.assert_allclose(model_elbow_axis(arm_c, h.q), k, atol=1e-8)
+    h0 = human_joint_angles(arm_0, to_arm_frame(traj, arm_0, frame="lab"))
+    assert np.median(h0.elbow_residual) > 0.02  # about L sin(c) = 52 mm off the circle plane

@@ -15,6 +15,7 @@ from exo_ctrl.mocap.elbow import (
     carrying_angle,
     elbow_flexion,
     fit_flexion_axis,
+    fit_hinge_cone,
     forearm_rotation,
 )
 from exo_ctrl.mocap.human_arm import R_ARM_LAB, human_joint_angles, to_arm_frame, tool_offset
@@ -50,6 +51,35 @@ def test_flexion_axis_recovers_a_known_axis_from_noisy_rigid_motion(rng):
     assert np.dot(ax2.axis, k) < -0.99
     with pytest.raises(InvalidInputError, match="flexed"):
         fit_flexion_axis(Ru[:20], world(S0)[:20], world(E0)[:20], world(W0)[:20], k)
+
+
+def test_hinge_cone_recovers_a_known_axis_and_carrying_angle(rng):
+    """A hinge with a 12 deg carrying angle, 2 mm marker noise: the cone fit recovers the axis
+    and the angle; the mean arm-plane normal (normal to the forearm in every frame) tilts
+    away from the axis and reads about no carrying angle."""
+    n = 3000
+    k = np.array([0.25, -0.95, 0.0])
+    k /= np.linalg.norm(k)  # normal to the humerus (z)
+    c = np.radians(12.0)
+    E0 = np.array([0.0, 0.0, -0.29])
+    f0 = np.cos(c) * np.array([0.0, 0.0, -1.0]) + np.sin(c) * k  # forearm toward the axis
+    theta = rng.uniform(np.radians(5), np.radians(140), n)
+    W0 = E0 + 0.25 * np.einsum("nij,j->ni", _rot(k, theta), f0)
+    Ru = Rotation.random(n, random_state=5).as_matrix()
+    t = rng.uniform(-1, 1, (n, 3))
+
+    def world(p):
+        return np.einsum("nij,nj->ni", Ru, np.broadcast_to(p, (n, 3))) + t + rng.normal(
+            0, 0.002, (n, 3))
+
+    cone = fit_hinge_cone(Ru, world(E0), world(W0), k + [0.0, 0.0, 0.3])
+    assert np.degrees(np.arccos(np.clip(np.dot(cone.axis, k), -1, 1))) < 0.5
+    assert cone.carrying_angle_deg == pytest.approx(12.0, abs=0.5)
+    assert cone.rms_deg < 1.0 and cone.n_frames == n and cone.conditioning < 0.2
+    plane = fit_flexion_axis(Ru, world(np.zeros(3)), world(E0), world(W0), k)
+    assert np.degrees(np.arccos(np.dot(plane.axis, k))) > 8.0
+    with pytest.raises(InvalidInputError, match="hinge cone"):
+        fit_hinge_cone(Ru[:20], world(E0)[:20], world(W0)[:20], k)
 
 
 @pytest.mark.parametrize("side", ["right", "left"])

@@ -127,6 +127,70 @@ def fit_flexion_axis(R_upper: npt.ArrayLike, p_shoulder: npt.ArrayLike,
             float(k @ k0)))))))
 
 
+@dataclass(frozen=True)
+class HingeCone:
+    """The elbow as a hinge with a carrying angle, from the forearm's cone (:func:`fit_hinge_cone`).
+
+    Attributes:
+        axis: Unit hinge axis in the upper-arm cluster's static coordinates, (3,), pointing
+            laterally.
+        carrying_angle_deg: The forearm's constant angle out of the plane normal to the axis
+            [deg], positive laterally (valgus).
+        rms_deg: RMS of the forearm's angle to that plane about its mean [deg] (0 for a rigid
+            hinge).
+        n_frames: Frames used.
+        conditioning: Ratio of the smallest to the middle spread of the forearm directions
+            (small: a well-defined cone; near 1: the forearm hardly moved).
+    """
+
+    axis: tuple[float, float, float]
+    carrying_angle_deg: float
+    rms_deg: float
+    n_frames: int
+    conditioning: float
+
+
+def fit_hinge_cone(R_upper: npt.ArrayLike, p_elbow: npt.ArrayLike, p_wrist: npt.ArrayLike,
+                   k_init: npt.ArrayLike) -> HingeCone:
+    """The hinge axis about which the forearm sweeps a cone, and its carrying angle.
+
+    A hinge keeps the angle between its axis and the forearm constant: the forearm
+    direction f = unit(W - E) in the upper-arm cluster's static coordinates stays on a
+    circle of the unit sphere whose plane is normal to the axis. The axis is the normal of
+    the least-squares plane of those points (the eigenvector of the smallest eigenvalue of
+    their covariance), the carrying angle asin(mean f . k). Unlike the mean arm-plane normal
+    (:func:`fit_flexion_axis`, normal to the forearm in every frame by construction, so its
+    carrying angle is about 0), this axis keeps the carrying angle.
+
+    Args:
+        R_upper: Upper-arm cluster rotations (static -> frame), (N, 3, 3); NaN frames skipped.
+        p_elbow, p_wrist: Elbow and wrist centres [m], same frame, (N, 3).
+        k_init: A lateral direction (the static epicondyle line), to give the axis its sense.
+
+    Raises:
+        InvalidInputError: Shapes differ, or fewer than :data:`MIN_FRAMES` usable frames.
+    """
+    Ru = np.asarray(R_upper, dtype=np.float64)
+    E, W = (np.asarray(x, dtype=np.float64) for x in (p_elbow, p_wrist))
+    if Ru.ndim != 3 or Ru.shape[1:] != (3, 3) or not E.shape == W.shape == (Ru.shape[0], 3):
+        raise InvalidInputError(f"R_upper must be (N, 3, 3) and the centres (N, 3), got "
+                                f"{Ru.shape}, {E.shape}, {W.shape}", name="R_upper")
+    use = (np.all(np.isfinite(Ru), axis=(1, 2)) & np.all(np.isfinite(E), axis=1)
+           & np.all(np.isfinite(W), axis=1))
+    if np.count_nonzero(use) < MIN_FRAMES:
+        raise InvalidInputError(f"the hinge cone needs at least {MIN_FRAMES} frames, got "
+                                f"{np.count_nonzero(use)}", name="p_elbow")
+    f = _unit(np.einsum("nji,nj->ni", Ru[use], W[use] - E[use]))
+    ev, V = np.linalg.eigh(np.cov(f.T))
+    k = V[:, 0]
+    if k @ np.asarray(k_init, dtype=np.float64) < 0.0:
+        k = -k
+    a = np.arcsin(np.clip(f @ k, -1.0, 1.0))
+    return HingeCone(tuple(float(v) for v in k), float(np.degrees(a.mean())),
+                     float(np.degrees(a.std())), int(f.shape[0]),
+                     float(np.sqrt(max(ev[0], 0.0) / ev[1])))
+
+
 def _normal_part(v: FloatArray, k: FloatArray) -> FloatArray:
     return v - np.einsum("ij,ij->i", v, k)[:, None] * k
 

@@ -138,11 +138,17 @@ class ArmFrameTrajectory:
 
 
 def tool_offset(arm: Any) -> tuple[FloatArray, FloatArray]:
-    """(R_world_tool0, p_tool_wrist): the tool's zero-pose orientation and the wrist centre
-    in the tool frame [m] (constant: every wrist axis passes through the wrist centre)."""
+    """(R_hand_tool, p_tool_wrist): the tool's orientation in the hand frame and the wrist
+    centre in the tool frame [m] (constant: every wrist axis passes through the wrist centre).
+
+    The hand frame is aligned with the world axes at the zero pose of the URDF's arm; an arm
+    loaded with a carrying angle carries it turned by ``arm.R_carrying`` with the forearm, so
+    R_hand_tool = R_carrying^T R_world_tool0 (the tool's zero-pose orientation itself for the
+    URDF's arm)."""
     T0 = np.asarray(arm.T_world_tool0)
-    R0 = T0[:3, :3]
-    p_tool_wrist = R0.T @ (np.asarray(arm.p_world_wrist0) - T0[:3, 3])
+    R_c = np.asarray(getattr(arm, "R_carrying", np.eye(3)))
+    R0 = R_c.T @ T0[:3, :3]
+    p_tool_wrist = T0[:3, :3].T @ (np.asarray(arm.p_world_wrist0) - T0[:3, 3])
     return R0, p_tool_wrist
 
 
@@ -261,6 +267,51 @@ class HumanJointAngles:
     clamped: npt.NDArray[np.bool_]
 
 
+def _rodrigues(axis: FloatArray, angle: FloatArray, v: FloatArray) -> FloatArray:
+    """v turned by ``angle`` about the unit ``axis`` (rows), (N, 3)."""
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    return (v * c + np.cross(axis, v) * s
+            + axis * np.einsum("ij,ij->i", axis, v)[:, None] * (1.0 - c))
+
+
+def model_elbow_axis(arm: Any, q: FloatArray) -> FloatArray:
+    """The arm's elbow axis (joint 4) in the world at configurations q, (N, 3): the zero-pose
+    axis turned by joints 1-3 (product of exponentials on ``arm.axes``)."""
+    w = np.asarray(arm.axes)
+    k = np.repeat(w[3][None], q.shape[0], axis=0)
+    for j in (2, 1, 0):  # R1 R2 R3 w4, applied from the inside out
+        k = _rodrigues(np.repeat(w[j][None], q.shape[0], axis=0), q[:, j], k)
+    return k
+
+
+def elbow_on_axis(arm: Any, q: FloatArray, S: FloatArray, n: FloatArray,
+                  k: FloatArray) -> FloatArray:
+    """The model's elbow centre with its triangle S-E-W turned about n = unit(W - S) so that its
+    elbow axis comes as close as it can to ``k``, (N, 3).
+
+    Args:
+        arm: The arm.  q: A configuration reaching each wrist, (N, 7).
+        S: Shoulder centre [m], (N, 3).  n: Unit shoulder-wrist direction, (N, 3).
+        k: The measured elbow axis in the sense of positive flexion, (N, 3).
+
+    The triangle and the axis turn together about n, so the closest axis is the one whose part
+    normal to n points along k's: the turn is the angle between those parts about n.
+    """
+    from exo_ctrl.kinematics import joint_centers
+
+    if q.shape[0] == 0:
+        return np.zeros((0, 3))
+    E = joint_centers(arm, q).elbow
+    km = model_elbow_axis(arm, q)
+
+    def normal(v: FloatArray) -> FloatArray:
+        return v - np.einsum("ij,ij->i", v, n)[:, None] * n
+
+    a, b = normal(km), normal(k)
+    turn = np.arctan2(np.einsum("ij,ij->i", n, np.cross(a, b)), np.einsum("ij,ij->i", a, b))
+    return S + _rodrigues(n, turn, E - S)
+
+
 #: Where the IK's elbow plane comes from (:func:`human_joint_angles`).
 ELBOW_PLANES = ("axis", "elbow")
 
@@ -280,8 +331,12 @@ def human_joint_angles(arm: Any, frames: ArmFrameTrajectory, *,
             cluster): the elbow lies along n x k on its circle, defined even with the elbow
             straight, where the measured elbow's offset from the shoulder-wrist line is
             only the carrying angle and skin motion (humeral rotation then leaks into
-            joint 5). "elbow": the swivel of the measured elbow centre (the earlier
-            choice; also used when the recording has no flexion axis).
+            joint 5). With an arm that has a carrying angle (``load_arm(carrying_angle=...)``)
+            the model's elbow axis is not normal to S-W: its triangle is then turned about
+            S-W until that axis comes closest to the measured one
+            (:func:`elbow_on_axis`), with a second IK. "elbow": the swivel of the measured
+            elbow centre (the earlier choice; also used when the recording has no flexion
+            axis).
 
     Raises:
         InvalidInputError: Unknown ``elbow_plane``.
@@ -323,13 +378,23 @@ def human_joint_angles(arm: Any, frames: ArmFrameTrajectory, *,
         # the elbow's swivel about the model's own reference (arm.down): it reproduces the
         # measured elbow (or elbow plane) whatever the frame's gravity direction
         E_ref = frames.p_world_elbow[idx]
-        if elbow_plane == "axis" and frames.elbow_axis is not None:
+        by_axis = elbow_plane == "axis" and frames.elbow_axis is not None
+        if by_axis:
             n = d / np.maximum(D, 1e-12)[:, None]
             E_ref = S + np.cross(n, frames.elbow_axis[idx])  # (E - S) x (W - E) along k
         phi_model = np.asarray(swivel_from_points(S, E_ref, W, arm.down))
         qi, st = solve_ik_batch(arm, T, phi_model, respect_limits=respect_limits)
         qi = np.asarray(qi, dtype=np.float64)
         st = np.asarray(st, dtype=np.int64)
+        if by_axis and getattr(arm, "carrying_angle", 0.0) != 0.0:
+            # the model's elbow axis is not normal to S-W: turn its triangle about S-W until
+            # the axis meets the measured one (the smallest angle), and solve again
+            ok0 = (st == int(IKStatus.OK)) & np.all(np.isfinite(qi), axis=1)
+            E_fix = elbow_on_axis(arm, qi[ok0], S[ok0], n[ok0], frames.elbow_axis[idx][ok0])
+            phi_model[ok0] = swivel_from_points(S[ok0], E_fix, W[ok0], arm.down)
+            qi, st = solve_ik_batch(arm, T, phi_model, respect_limits=respect_limits)
+            qi = np.asarray(qi, dtype=np.float64)
+            st = np.asarray(st, dtype=np.int64)
         ok = (st == int(IKStatus.OK)) & np.all(np.isfinite(qi), axis=1)
         q[idx[ok]] = qi[ok]
         status[idx] = st

@@ -27,7 +27,13 @@ from exo_ctrl.mocap.anatomy import (
     side_prefix,
     static_calibration,
 )
-from exo_ctrl.mocap.elbow import ElbowAxis, elbow_flexion, fit_flexion_axis
+from exo_ctrl.mocap.elbow import (
+    ElbowAxis,
+    HingeCone,
+    elbow_flexion,
+    fit_flexion_axis,
+    fit_hinge_cone,
+)
 from exo_ctrl.mocap.gaps import DEFAULT_MAX_GAP_FRAMES, GapReport, fill_gaps
 from exo_ctrl.mocap.markers import MarkerSet
 from exo_ctrl.mocap.readers import read_vicon_csv
@@ -124,6 +130,9 @@ class ParticipantArm:
         elbow: The functional flexion axis fitted over the trials (None when the fit is not
             possible; ``elbow_note`` says why; the epicondyle line is used then); every
             trial's ``arm.elbow_axis`` carries it.
+        cone: The elbow as a hinge with a carrying angle (:func:`fit_hinge_cone`), for a
+            subject-specific arm (``load_arm(carrying_angle=...)`` with
+            :func:`with_elbow_axis`); None when the fit is not possible.
     """
 
     participant: str
@@ -134,6 +143,7 @@ class ParticipantArm:
     trials: tuple[LoadedTrial, ...]
     elbow: ElbowAxis | None = None
     elbow_note: str = ""
+    cone: HingeCone | None = None
 
     def static_elbow_flexion(self) -> float:
         """Anatomical elbow flexion in the static trial [rad] (landmarks, shoulder centre, and
@@ -192,10 +202,33 @@ def load_participant_arm(data_dir: str | Path, participant: str, side: str = "ri
     lengths = segment_lengths([lt.arm for lt in out])
     elbow, note = fit_participant_elbow(calib, [lt.arm for lt in out])
     if elbow is not None:
-        k = np.asarray(elbow.axis)
-        out = tuple(replace(lt, arm=replace(lt.arm, elbow_axis=np.einsum(
-            "nij,j->ni", lt.arm.R_lab_upper_arm, k))) for lt in out)
-    return ParticipantArm(participant, side, calib, shoulder, lengths, out, elbow, note)
+        out = tuple(replace(lt, arm=with_elbow_axis(lt.arm, elbow.axis)) for lt in out)
+    cone = None
+    arms = [lt.arm for lt in out if lt.arm.R_lab_upper_arm is not None]
+    if arms:
+        lm = calib.landmarks
+        try:
+            cone = fit_hinge_cone(np.concatenate([a.R_lab_upper_arm for a in arms]),
+                                  np.concatenate([a.p_elbow for a in arms]),
+                                  np.concatenate([a.p_wrist for a in arms]),
+                                  lm["LEP"] - lm["MEP"])
+        except InvalidInputError:
+            cone = None
+    return ParticipantArm(participant, side, calib, shoulder, lengths, out, elbow, note, cone)
+
+
+def with_elbow_axis(arm: ArmTrajectory, axis: Sequence[float]) -> ArmTrajectory:
+    """The trajectory with ``elbow_axis`` = ``axis`` (upper-arm cluster's static coordinates,
+    pointing laterally) carried into every frame by the upper-arm cluster.
+
+    Raises:
+        InvalidInputError: The trajectory has no upper-arm cluster rotations.
+    """
+    if arm.R_lab_upper_arm is None:
+        raise InvalidInputError("the trajectory has no upper-arm cluster rotations to carry "
+                                "an elbow axis", name="arm")
+    return replace(arm, elbow_axis=np.einsum("nij,j->ni", arm.R_lab_upper_arm,
+                                             np.asarray(axis, dtype=np.float64)))
 
 
 def fit_participant_elbow(calib: StaticCalibration, arms: Sequence[ArmTrajectory],
