@@ -44,8 +44,9 @@ def test_main_paper_protocol_writes_json_and_plots(data_dir, tmp_path, capsys):
     assert all(lo <= hi for lo, hi in zip(ha["p001_deg"], ha["p999_deg"], strict=True))
     assert 0.0 <= ha["within_limits_fraction"] <= 1.0
     va = r["validation"]["vs_authors"]
-    assert set(va) == {"elbow_flexion", "forearm_pronation", "shoulder_elevation"}
-    assert va["elbow_flexion"]["r"] > 0.99
+    assert set(va) == {"elbow_flexion", "forearm_pronation", "shoulder_elevation",
+                       "elbow_flexion_segments"}
+    assert va["elbow_flexion"]["r"] > 0.99 and va["elbow_flexion_segments"]["r"] > 0.99
     assert all(set(v) >= {"r", "rms_deg", "offset_deg"} for v in va.values())
     assert len(list((tmp_path / "p").glob("*.png"))) == 4
     assert (tmp_path / "est.json").exists()

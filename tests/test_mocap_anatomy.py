@@ -231,6 +231,10 @@ def test_real_elbow_flexion_tracks_the_authors_angles(data_dir):
     assert abs(a.offset_deg - np.degrees(pa.static_elbow_flexion())) < 8.0
     pro = np.concatenate([x.ours["forearm_pronation"] for x in al])
     assert np.percentile(pro, 1) > 20.0 and np.percentile(pro, 99) < 160.0  # a forearm's range
+    # their convention: the forearm segment's rotation from the static posture
+    seg = agreement(np.concatenate([x.ours["elbow_flexion_segments"] for x in al]),
+                    np.concatenate([x.theirs["elbow_flexion_segments"] for x in al]))
+    assert seg.r > 0.995 and seg.rms_deg < a.rms_deg and abs(seg.offset_deg) < 5.0
 
 
 def test_missing_markers_raise(data_dir, tmp_path):

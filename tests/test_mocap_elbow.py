@@ -17,6 +17,7 @@ from exo_ctrl.mocap.elbow import (
     fit_flexion_axis,
     fit_hinge_cone,
     forearm_rotation,
+    segment_flexion,
 )
 from exo_ctrl.mocap.human_arm import R_ARM_LAB, human_joint_angles, to_arm_frame, tool_offset
 from exo_ctrl.mocap.validation import agreement, align_lag, lowpass
@@ -80,6 +81,25 @@ def test_hinge_cone_recovers_a_known_axis_and_carrying_angle(rng):
     assert np.degrees(np.arccos(np.dot(plane.axis, k))) > 8.0
     with pytest.raises(InvalidInputError, match="hinge cone"):
         fit_hinge_cone(Ru[:20], world(E0)[:20], world(W0)[:20], k)
+
+
+def test_segment_flexion_is_the_twist_about_the_axis(rng):
+    """Forearm cluster = upper-arm cluster turned by a known flexion about k, after a swing
+    about an axis normal to k: the twist is the flexion; identical clusters give 0."""
+    n = 500
+    k = np.array([0.2, -0.9, 0.3])
+    k /= np.linalg.norm(k)
+    s = np.cross(k, [0.0, 0.0, 1.0])
+    s /= np.linalg.norm(s)
+    theta = rng.uniform(-0.3, 2.6, n)
+    beta = rng.uniform(-0.3, 0.3, n)
+    Ru = Rotation.random(n, random_state=7).as_matrix()
+    Rrel = np.einsum("nij,njk->nik", _rot(s, beta), _rot(k, theta))  # swing after twist
+    Rf = np.einsum("nij,njk->nik", Ru, Rrel)
+    np.testing.assert_allclose(segment_flexion(Ru, Rf, k), theta, atol=1e-12)
+    np.testing.assert_allclose(segment_flexion(Ru, Ru, k), 0.0, atol=1e-12)
+    Rf[3] = np.nan
+    assert np.isnan(segment_flexion(Ru, Rf, k)[3])
 
 
 @pytest.mark.parametrize("side", ["right", "left"])

@@ -477,6 +477,19 @@ class ArmTrajectory:
         return None if k is None else elbow_flexion(self.p_shoulder, self.p_elbow, self.p_wrist,
                                                     k)
 
+    def segment_elbow_flexion(self) -> FloatArray | None:
+        """Elbow flexion [rad] from the forearm cluster's rotation relative to the upper arm's,
+        0 in the static posture, (T,) (:func:`exo_ctrl.mocap.elbow.segment_flexion`), or None
+        without the cluster rotations or a flexion axis."""
+        from exo_ctrl.mocap.elbow import segment_flexion
+
+        k = self.flexion_axis()
+        if k is None or self.R_lab_upper_arm is None or self.R_lab_forearm is None:
+            return None
+        k_static = np.einsum("nji,nj->ni", self.R_lab_upper_arm, k)
+        return segment_flexion(self.R_lab_upper_arm, self.R_lab_forearm,
+                               np.where(np.isfinite(k_static), k_static, 0.0))
+
     def forearm_rotation(self) -> FloatArray | None:
         """Forearm pronation [rad] from the forearm cluster relative to the upper arm, (T,)
         (:func:`exo_ctrl.mocap.elbow.forearm_rotation`; 0 palm forward, + pronation)."""

@@ -214,6 +214,41 @@ def elbow_flexion(p_shoulder: FloatArray, p_elbow: FloatArray, p_wrist: FloatArr
     return np.arctan2(np.einsum("ij,ij->i", k, np.cross(u, f)), np.einsum("ij,ij->i", u, f))
 
 
+def segment_flexion(R_upper: FloatArray, R_forearm: FloatArray, k_flexion: FloatArray,
+                    ) -> FloatArray:
+    """Elbow flexion [rad] as the forearm cluster's rotation relative to the upper arm's, (N,).
+
+    The clusters' rotations are from the static trial to each frame, so the relative
+    rotation R = R_upper^T R_forearm (in the upper arm's static coordinates) is the identity
+    in the static posture; the flexion is its twist about the flexion axis (swing-twist
+    decomposition: 2 atan2(q_v . k, q_w) of its quaternion), 0 in the static posture. This
+    is the convention of the UE-ADL authors' elbow angle (segment frames, zero at the static
+    trial), whereas :func:`elbow_flexion` takes the joint centres' vectors from a straight
+    arm.
+
+    Args:
+        R_upper, R_forearm: Cluster rotations (static -> frame), (N, 3, 3).
+        k_flexion: The flexion axis in the sense of positive flexion, in the upper-arm
+            cluster's static coordinates, unit, (3,) or (N, 3).
+
+    Returns:
+        The twist angle in (-pi, pi] (NaN where a rotation is NaN).
+    """
+    from scipy.spatial.transform import Rotation
+
+    Ru = np.asarray(R_upper, dtype=np.float64)
+    Rf = np.asarray(R_forearm, dtype=np.float64)
+    k = np.broadcast_to(np.asarray(k_flexion, dtype=np.float64), (Ru.shape[0], 3))
+    R = np.einsum("nji,njk->nik", Ru, Rf)
+    ok = np.all(np.isfinite(R), axis=(1, 2))
+    out = np.full(Ru.shape[0], np.nan)
+    if np.any(ok):
+        q = Rotation.from_matrix(R[ok]).as_quat()  # x, y, z, w
+        t = 2.0 * np.arctan2(np.einsum("ij,ij->i", q[:, :3], k[ok]), q[:, 3])
+        out[ok] = (t + np.pi) % (2.0 * np.pi) - np.pi
+    return out
+
+
 def forearm_rotation(p_elbow: FloatArray, p_wrist: FloatArray, styloid_line: FloatArray,
                      lateral: FloatArray, side: str = "right") -> FloatArray:
     """Forearm pronation [rad] from the styloid line relative to the elbow's lateral axis, (N,).

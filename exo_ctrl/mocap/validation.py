@@ -12,6 +12,9 @@ Mapped angles (ours <- theirs, degrees):
 
 - ``elbow_flexion``: :meth:`ArmTrajectory.elbow_flexion` <- column 7 (elbow
   flexion-extension), same sign;
+- ``elbow_flexion_segments``: :meth:`ArmTrajectory.segment_elbow_flexion` (the forearm
+  cluster's rotation relative to the upper arm's about the flexion axis, 0 in the static
+  posture) <- column 7: the authors' convention;
 - ``forearm_pronation``: :meth:`ArmTrajectory.forearm_rotation` <- minus column 8
   (their forearm pronation-supination is positive in supination and zero with the
   thumb forward; ours is positive in pronation and zero with the palm forward, so
@@ -23,8 +26,15 @@ Mapped angles (ours <- theirs, degrees):
 Per angle: Pearson r, the RMS of the difference after removing its mean, and that
 mean (the constant offset, ours - theirs).
 
-Why the elbow offset differs between people (theirs): the authors measure elbow
-flexion from the static trial's posture, not from a straight elbow. Regressing
+Why the elbow offset differs between people (theirs), and why their angle grows 6-14 %
+faster: the authors' elbow flexion is the rotation of the forearm segment relative to
+the upper arm's, from the static trial's posture. ``elbow_flexion_segments`` computes it
+so from the two clusters: on the eight right arms r 0.995-0.9995, slope 0.99-1.06,
+offset -2.8..+1.4 deg (one offset for everyone within 4.2 deg), against the joint-centre
+angle's slope 1.06-1.14 (the forearm cluster moves relative to the upper arm's by more
+than a rotation about the elbow centre, so the vector E -> W turns less than the
+cluster). For the joint-centre angle: they measure from the static trial's posture,
+not from a straight elbow. Regressing
 theirs on ours over a participant's trials, theirs = slope * ours + b, their
 angle at our flexion of the static trial is -5..+3 deg (ADL001-ADL008), while
 that static flexion itself is 17-35 deg and accounts for the offsets of 10-31
@@ -48,7 +58,7 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Column of each of the authors' angles in ``...angles.csv`` and the sign that maps it to ours.
 AUTHOR_COLUMNS = {"elbow_flexion": (7, 1.0), "forearm_pronation": (8, -1.0),
-                  "shoulder_elevation": (5, 1.0)}
+                  "shoulder_elevation": (5, 1.0), "elbow_flexion_segments": (7, 1.0)}
 FINGER_VELOCITY_COLUMN = 0
 #: The authors' low-pass filter (Butterworth, zero phase) [Hz].
 FILTER_HZ = 10.0
@@ -167,6 +177,9 @@ def our_angles(arm: Any) -> dict[str, FloatArray]:
     flex = arm.elbow_flexion()
     if flex is not None:
         out["elbow_flexion"] = np.degrees(flex)
+    seg = arm.segment_elbow_flexion()
+    if seg is not None:
+        out["elbow_flexion_segments"] = np.degrees(seg)
     pro = arm.forearm_rotation()
     if pro is not None:
         out["forearm_pronation"] = np.degrees(pro)
