@@ -169,6 +169,8 @@ def test_hand_twist_outvotes_one_misplaced_reference(rng, side):
                                        atol=1e-12)
     tw = hand_twist(R_true, W, None, plate, side)
     assert tw.twist_deg == 0.0 and tw.thumb_deg is None and "thumb" in tw.note
+    with pytest.raises(InvalidInputError, match="hand_cluster"):
+        hand_twist(R_true, W, thumb, plate[:2], side)
 
 
 def test_hand_twist_is_mirror_symmetric(rng):

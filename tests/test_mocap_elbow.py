@@ -100,6 +100,8 @@ def test_segment_flexion_is_the_twist_about_the_axis(rng):
     np.testing.assert_allclose(segment_flexion(Ru, Ru, k), 0.0, atol=1e-12)
     Rf[3] = np.nan
     assert np.isnan(segment_flexion(Ru, Rf, k)[3])
+    with pytest.raises(InvalidInputError, match="R_forearm"):
+        segment_flexion(Ru, Rf[:10], k)
 
 
 @pytest.mark.parametrize("side", ["right", "left"])

@@ -252,9 +252,15 @@ def hand_twist(R_hand: FloatArray, p_wrist: FloatArray, p_thumb: FloatArray | No
 
     Returns:
         The :class:`HandTwist`; the corrected frame is R_hand @ Rz(twist_deg).
+
+    Raises:
+        InvalidInputError: Unknown side, or the cluster is not three or more finite points.
     """
     sign = 1.0 if side_prefix(side) == "R" else -1.0
     P = np.asarray(hand_cluster, dtype=np.float64)
+    if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 3 or not np.all(np.isfinite(P)):
+        raise InvalidInputError(f"hand_cluster must be three or more finite points (K, 3), got "
+                                f"shape {P.shape}", name="hand_cluster")
     n = np.linalg.svd(P - P.mean(axis=0))[2][2] @ np.asarray(R_hand)
     n = -n if n[0] > 0.0 else n  # dorsal: against the palmar x
     cluster = _wrap_deg(float(np.degrees(np.arctan2(n[1], n[0]))) - sign

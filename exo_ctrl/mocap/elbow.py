@@ -233,12 +233,21 @@ def segment_flexion(R_upper: FloatArray, R_forearm: FloatArray, k_flexion: Float
 
     Returns:
         The twist angle in (-pi, pi] (NaN where a rotation is NaN).
+
+    Raises:
+        InvalidInputError: The rotations are not both (N, 3, 3), or the axis not (3,) / (N, 3).
     """
     from scipy.spatial.transform import Rotation
 
     Ru = np.asarray(R_upper, dtype=np.float64)
     Rf = np.asarray(R_forearm, dtype=np.float64)
-    k = np.broadcast_to(np.asarray(k_flexion, dtype=np.float64), (Ru.shape[0], 3))
+    kk = np.asarray(k_flexion, dtype=np.float64)
+    if (Ru.ndim != 3 or Ru.shape[1:] != (3, 3) or Rf.shape != Ru.shape
+            or kk.shape not in ((3,), (Ru.shape[0], 3))):
+        raise InvalidInputError(f"R_upper and R_forearm must be (N, 3, 3) and k_flexion (3,) or "
+                                f"(N, 3), got {Ru.shape}, {Rf.shape}, {kk.shape}",
+                                name="R_forearm")
+    k = np.broadcast_to(kk, (Ru.shape[0], 3))
     R = np.einsum("nji,njk->nik", Ru, Rf)
     ok = np.all(np.isfinite(R), axis=(1, 2))
     out = np.full(Ru.shape[0], np.nan)
