@@ -110,6 +110,37 @@ def test_swivel_torque_does_not_accelerate_the_hand(arm, rng):
         assert dd == pytest.approx(gains.swivel_stiffness * 0.2, rel=1e-3)
 
 
+def test_swivel_feedforward_is_the_commanded_swivel_acceleration(arm, rng):
+    """Zero gains, no drift, no base damping: feedforward off is exactly the compensation
+    torque; on, the hand does not accelerate and the swivel accelerates at phi_cmd''."""
+    from exo_ctrl.control import SafetyLimits
+
+    safety = SafetyLimits(base_damping=0.0)
+    for q in _bent_configurations(arm, rng, 3):
+        v = 0.2 * rng.normal(size=7)
+        phi = float(swivel_angle(arm, q))
+        torques = {}
+        for ff in (True, False):
+            gains = ControllerGains(swivel_stiffness=0.0, swivel_damping=0.0, friction_gain=0.0,
+                                    coriolis=False, drift_compensation=False,
+                                    swivel_feedforward=ff, max_swivel_acceleration=1e3)
+            ctl = _controller(arm, phi, gains=gains, safety=safety)
+            ctl._shape = lambda target: (target, 0.0, 2.0, False)  # phi_cmd'' = 2 rad/s^2
+            tau, st = ctl.step(q, v, 0.0)
+            assert not st.flags & (ControlFlag.SATURATED | ControlFlag.SOFT_STOP
+                                   | ControlFlag.SPEED_LIMITED | ControlFlag.SINGULAR)
+            torques[ff] = tau
+        g = dy.compensation_torque(arm, q, v, friction_gain=0.0, coriolis=False)
+        assert np.abs(torques[False] - g).max() < 1e-10
+        data = arm.create_data()
+        a = pin.aba(arm.model, data, q, np.zeros(7), torques[True])  # M^-1 (tau - g(q))
+        J = pin.computeFrameJacobian(arm.model, data, q, arm.tool_frame_id, LWA)
+        assert np.abs(J @ a).max() < 1e-9
+        h = 1e-4
+        dd = (swivel_angle(arm, q + 0.5 * h * h * a) - phi) / (0.5 * h * h)
+        assert dd == pytest.approx(2.0, rel=1e-3)
+
+
 def test_drift_compensation_cancels_hand_acceleration_when_moving(arm, rng):
     """Same friction in plant and model: the moving hand's classical acceleration is -b J v.
 

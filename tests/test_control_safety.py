@@ -218,6 +218,36 @@ def test_bad_safety_limits_raise(arm):
         SafetyLimits(self_motion_gain_onset=20.0)
     with pytest.raises(InvalidInputError, match="safety"):
         SwivelController(arm, FixedSwivel(0.0), safety={"over_speed": 1.2})
+    with pytest.raises(InvalidInputError, match="self_motion_speed"):
+        SafetyLimits(self_motion_speed=0.0)
+    with pytest.raises(InvalidInputError, match="self_motion_speed < speed_damping_onset"):
+        SafetyLimits(self_motion_speed=0.8)
+
+
+def test_swivel_rate_cap_follows_self_motion_speed(arm, rng):
+    """The command's rate cap is min_i (f v_lim,i - |v_i - z_i phi'|) / |z_i|, floored at 0.
+
+    z = dq/dphi and J_phi are computed here independently: the hand Jacobian's null
+    vector, scaled so that the finite-difference swivel gradient gives J_phi z = 1.
+    """
+    vlim = np.array(arm.velocity_limit)
+    for q in _bent_configurations(arm, rng, 3):
+        v = 0.45 * vlim * rng.choice([-1.0, 1.0], size=7)
+        data = arm.create_data()
+        J = pin.computeFrameJacobian(arm.model, data, q, arm.tool_frame_id, LWA)
+        n = np.linalg.svd(J)[2][-1]
+        h = 1e-6
+        J_phi = np.array([(swivel_angle(arm, q + h * e) - swivel_angle(arm, q - h * e)) / (2 * h)
+                          for e in np.eye(7)])
+        z = n / float(J_phi @ n)
+        rest = np.abs(v - z * float(J_phi @ v))
+        for f in (0.3, 0.6, 4.5):
+            safety = SafetyLimits(self_motion_speed=f, speed_damping_onset=5.0, over_speed=10.0)
+            ctl = _controller(arm, q, safety=safety)
+            ctl.step(q, v, 0.0)
+            expected = max(float(((f * vlim - rest) / np.abs(z)).min()), 0.0)
+            assert ctl.swivel_rate_cap == pytest.approx(expected, rel=1e-4, abs=1e-6)
+        assert ctl.swivel_rate_cap > 0.0  # 4.5: beyond the joints' speeds, the cap opens
 
 
 def _soak():

@@ -55,8 +55,8 @@ damping, soft stops near the limits, and a speed brake on any joint above
 ``speed_damping_onset`` of its velocity limit (the law fading out toward the
 over-speed trip); the law's swivel gain fades near self-motion singularities and the
 command's rate is capped so that the self-motion and the rest of the motion together
-stay within ``velocity_fraction`` of every velocity limit. Torques saturate along their
-direction. When the input is unusable (a NaN or inf in q, v or t, q outside the joint
+stay within ``safety.self_motion_speed`` of every velocity limit. Torques saturate
+along their direction. When the input is unusable (a NaN or inf in q, v or t, q outside the joint
 range by more than ``range_tolerance``, |v| above ``velocity_margin`` times the
 velocity limit, or a jump: q away from where the measured velocities put it by more
 than ``jump_margin`` times the velocity limit times the time since the last valid
@@ -215,9 +215,6 @@ class SwivelController:
         self.velocity_margin = float(velocity_margin)
         self.range_tolerance = float(range_tolerance)
         self.fade_time = float(fade_time)
-        #: Fraction of the joint velocity limits the commanded self-motion may use (with
-        #: the rest of the motion; below the speed brake's onset).
-        self.velocity_fraction = 0.6
         #: Time constant of the low-pass on the target swivel's rate [s].
         self.target_rate_filter = 0.02
         if safety is not None and not isinstance(safety, SafetyLimits):
@@ -298,7 +295,7 @@ class SwivelController:
     def swivel_rate_cap(self) -> float:
         """The current cap on the command's swivel rate from the joint velocity limits [rad/s].
 
-        min_i (velocity_fraction velocity_limit_i - |v_i - z_i phi'|) / |z_i| (>= 0) with
+        min_i (self_motion_speed velocity_limit_i - |v_i - z_i phi'|) / |z_i| (>= 0) with
         z = dq/dphi the self-motion of the last step and v - z phi' the rest of the motion
         (inf before the first): small near singular poses and while the hand moves fast.
         """
@@ -601,7 +598,8 @@ class SwivelController:
         else:
             a_des = None
             if well_defined:
-                s = (pull * (phi_cmd_ddot + gains.swivel_stiffness
+                ff = phi_cmd_ddot if gains.swivel_feedforward else 0.0
+                s = (pull * (ff + gains.swivel_stiffness
                              * wrap_angle(self._phi_cmd - phi) + gains.swivel_damping
                              * phi_cmd_dot) - gains.swivel_damping * phi_dot)
                 a_des = self._null_space_acceleration(q, v, J, J_phi, s, phi_dot)
@@ -641,7 +639,7 @@ class SwivelController:
 
         None where the self-motion is ill-conditioned. Also caps the next command's swivel
         rate so that the self-motion's joint rates z phi' plus the rest of the motion
-        (v - z phi', the hand's) stay within velocity_fraction of every velocity limit.
+        (v - z phi', the hand's) stay within safety.self_motion_speed of every velocity limit.
         """
         out = null_space_acceleration(self._model, self._data, self._tool, q, v, J, J_phi, s,
                                       self.gains, self.safety, self._jaug, self._rhs,
@@ -649,6 +647,6 @@ class SwivelController:
         if out is None:
             return None
         a_des, z = out
-        room = self.velocity_fraction * self._vlim - np.abs(v - z * phi_dot)
+        room = self.safety.self_motion_speed * self._vlim - np.abs(v - z * phi_dot)
         self._rate_cap = max(float((room / (np.abs(z) + 1e-9)).min()), 0.0)
         return a_des

@@ -31,6 +31,11 @@ class ControllerGains:
         friction_gain: Fraction of the modelled friction to compensate, in [0, 1].
         coriolis: Compensate C(q, v) v.
         drift_compensation: Cancel the hand acceleration dJ/dt v (null-space law).
+        swivel_feedforward: Feed the command's acceleration forward (null-space law). On:
+            s = phi_cmd'' + k_p e + k_d e'; off: s = k_p e + k_d e', a support that only
+            pulls and damps. The command's reference model lags a moving target, and its
+            acceleration, fed forward, then pushes against a person who already moves the
+            arm there (the interaction study's support turns it off).
     """
 
     swivel_stiffness: float = 400.0
@@ -47,6 +52,7 @@ class ControllerGains:
     friction_gain: float = 1.0
     coriolis: bool = True
     drift_compensation: bool = True
+    swivel_feedforward: bool = True
 
     def __post_init__(self) -> None:
         for name in ("swivel_stiffness", "swivel_damping", "max_swivel_acceleration",

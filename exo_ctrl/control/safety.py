@@ -50,6 +50,11 @@ class SafetyLimits:
             [rad/s^2]; the vector is scaled down beyond it (near the stretched arm).
         base_damping: Joint damping in every mode [1/s] (a = -base_damping v): what the
             wearer feels of the safety layer at low speed; it brings a let-go hand to rest.
+        self_motion_speed: Fraction of each velocity limit that the commanded self-motion
+            may use together with the rest of the motion (the swivel command's rate cap),
+            below ``speed_damping_onset``. Where the wearer already moves a joint faster,
+            the cap is zero and the swivel command stops: the support then holds the elbow
+            against the wearer (the interaction study sets it beyond the recorded speeds).
     """
 
     speed_damping_onset: float = 0.7
@@ -62,11 +67,13 @@ class SafetyLimits:
     max_self_motion_gain: float = 15.0
     drift_limit: float = 50.0
     base_damping: float = 2.0
+    self_motion_speed: float = 0.6
 
     def __post_init__(self) -> None:
         for name in ("speed_damping_onset", "speed_damping", "over_speed", "stop_damping",
                      "resume_speed", "resume_time", "self_motion_gain_onset",
-                     "max_self_motion_gain", "drift_limit", "base_damping"):
+                     "max_self_motion_gain", "drift_limit", "base_damping",
+                     "self_motion_speed"):
             x = getattr(self, name)
             if isinstance(x, bool) or not (isinstance(x, (int, float)) and math.isfinite(x)
                                            and x >= 0.0):
@@ -81,6 +88,11 @@ class SafetyLimits:
                 "need resume_speed < speed_damping_onset < over_speed (fractions of the "
                 f"velocity limit), got {self.resume_speed}, {self.speed_damping_onset}, "
                 f"{self.over_speed}", name="over_speed", value=self.over_speed)
+        if not 0.0 < self.self_motion_speed < self.speed_damping_onset:
+            raise InvalidInputError(
+                "need 0 < self_motion_speed < speed_damping_onset (fractions of the velocity "
+                f"limit), got {self.self_motion_speed}, {self.speed_damping_onset}",
+                name="self_motion_speed", value=self.self_motion_speed)
         if self.self_motion_gain_onset >= self.max_self_motion_gain:
             raise InvalidInputError(
                 "self_motion_gain_onset must be below max_self_motion_gain, got "

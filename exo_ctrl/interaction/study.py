@@ -67,7 +67,11 @@ class StudySettings:
             brake and over-speed stop sit beyond the recorded speeds (onset 5, trip 10 times
             the velocity limits: the person's forearm rotation reaches 5.4 rad/s in comb
             hair, above the UL-EXO7's 4 rad/s, and a controlled stop would brake the person):
-            the conditions then differ by the swivel support alone.
+            the conditions then differ by the swivel support alone. The swivel command's
+            rate cap (self_motion_speed, 4.5 times the limits) moves with them: at the
+            UL-EXO7's 0.6 the cap reached zero whenever the person moved a joint faster than
+            0.6 of its limit, the command stopped, and the support held the elbow against
+            the person (ADL007 trial 2, first 3 s: rate-limited in 17 % of the periods).
     """
 
     strap: StrapParameters = field(default_factory=StrapParameters)
@@ -76,7 +80,7 @@ class StudySettings:
     realistic_plant: bool = True
     plant_seed: int = 0
     safety: SafetyLimits = field(default_factory=lambda: SafetyLimits(
-        base_damping=0.0, speed_damping_onset=5.0, over_speed=10.0))
+        base_damping=0.0, speed_damping_onset=5.0, over_speed=10.0, self_motion_speed=4.5))
 
 
 @dataclass(frozen=True)
