@@ -27,7 +27,6 @@ import numpy as np  # noqa: E402
 
 from exo_ctrl.cli import run_cli  # noqa: E402
 from exo_ctrl.control import (  # noqa: E402
-    ControllerGains,
     EstimatorSwivel,
     ForceFeedbackGains,
     ModelSwivel,
@@ -47,6 +46,7 @@ from exo_ctrl.interaction.study import (  # noqa: E402
     reduction_pct,
     simulate_trial,
     summarize,
+    support_gains,
 )
 
 TASK_LETTERS = "FADC"
@@ -62,6 +62,16 @@ def _trial_range(text: str) -> list[int]:
     except ValueError as err:
         raise InvalidInputError(f"--trials must be like 2-5 or 2,3, got {text!r}",
                                 name="trials", value=text) from err
+
+
+def _swivel_gains(text: str) -> tuple[float, float]:
+    """"400/40" -> (400.0, 40.0)."""
+    try:
+        kp, kd = (float(x) for x in text.split("/"))
+    except ValueError as err:
+        raise InvalidInputError(f"--swivel-gains must be like 0/10 (k_p/k_d), got {text!r}",
+                                name="swivel_gains", value=text) from err
+    return kp, kd
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -89,7 +99,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "sweep of every condition (first law) (default 1)")
     p.add_argument("--sweep-trials", default=None,
                    help="trials of the sweep runs (default: --trials)")
-    p.add_argument("--force-gain", type=float, default=1.0, help="cuff force feedback k_f")
+    p.add_argument("--force-gain", type=float, default=1.0,
+                   help="cuff force feedback k_f (0: compensation only, the paper's baseline)")
+    p.add_argument("--swivel-gains", default="0/10",
+                   help="support stiffness/damping k_p/k_d [1/s^2, 1/s] (default 0/10, "
+                        "interaction.study.support_gains)")
     p.add_argument("--max-duration-s", type=float, default=None,
                    help="simulate at most this much of each trial [s]")
     p.add_argument("--no-shoulder-motion", action="store_true",
@@ -323,9 +337,10 @@ def _main(argv: list[str] | None) -> int:
         print("exoskeleton range widened to the person's motion: " + ", ".join(
             f"{k} [{math.degrees(a):.0f}, {math.degrees(b):.0f}] deg"
             for k, (a, b) in widened.items()), file=sys.stderr)
+    kp, kd = _swivel_gains(args.swivel_gains)
     settings = StudySettings(strap=StrapParameters().scaled(scales[0]),
                              force=ForceFeedbackGains(args.force_gain),
-                             gains=ControllerGains(), realistic_plant=not args.ideal_plant)
+                             gains=support_gains(kp, kd), realistic_plant=not args.ideal_plant)
     traces: dict[str, dict[str, Any]] = {}
     if args.plots is not None:
         for t in tasks:

@@ -51,6 +51,25 @@ PAPER_TABLE3 = {"without_J": {"F": 10.84, "A": 13.77, "D": 19.01, "C": 18.87},
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
+def support_gains(stiffness: float = 0.0, damping: float = 10.0) -> ControllerGains:
+    """The study's swivel support: a yielding one, s = k_p e + k_d (phi_cmd' - phi').
+
+    Chosen on ADL007 trial 2 (first 3 s of each task; the participant then left out of
+    every reported figure) over k_p in {0, 25, 100, 400, 1600} 1/s^2 and k_d in
+    {5..80} 1/s, by the held-out default estimator's energy: stiffer support follows an
+    exact swivel better (the ideal condition's E falls as k_p grows) but pulls the elbow
+    toward every error of an estimate, and the estimators' errors then cost more than the
+    support gives (see the README). Not fed forward: the command's reference model lags a
+    moving target, and its acceleration, fed forward, pushed against a person who already
+    moved the arm there. No drift compensation: the support acts on the swivel only; the
+    hand is the person's. Rate limit 20 rad/s: beyond the recorded swivel rates, as the
+    study's speed limits (:class:`StudySettings`).
+    """
+    return ControllerGains(swivel_stiffness=stiffness, swivel_damping=damping,
+                           swivel_feedforward=False, drift_compensation=False,
+                           swivel_rate_limit=20.0)
+
+
 @dataclass(frozen=True)
 class StudySettings:
     """What every condition shares.
@@ -58,7 +77,7 @@ class StudySettings:
     Attributes:
         strap: Strap parameters of all three cuffs.
         force: Cuff force-feedback gains.
-        gains: Swivel controller gains.
+        gains: Swivel controller gains (default :func:`support_gains`).
         realistic_plant: The plant of :meth:`PlantParameters.realistic` (else the
             controller's own model).
         plant_seed: Seed of the sensor noise.
@@ -76,7 +95,7 @@ class StudySettings:
 
     strap: StrapParameters = field(default_factory=StrapParameters)
     force: ForceFeedbackGains = field(default_factory=ForceFeedbackGains)
-    gains: ControllerGains = field(default_factory=ControllerGains)
+    gains: ControllerGains = field(default_factory=support_gains)
     realistic_plant: bool = True
     plant_seed: int = 0
     safety: SafetyLimits = field(default_factory=lambda: SafetyLimits(
