@@ -68,8 +68,10 @@ def _swivel_gains(text: str) -> tuple[float, float]:
     """"400/40" -> (400.0, 40.0)."""
     try:
         kp, kd = (float(x) for x in text.split("/"))
+        if not (kp >= 0.0 and kd >= 0.0):
+            raise ValueError(text)
     except ValueError as err:
-        raise InvalidInputError(f"--swivel-gains must be like 0/10 (k_p/k_d), got {text!r}",
+        raise InvalidInputError(f"--swivel-gains must be k_p/k_d, both >= 0 (e.g. 0/10), got {text!r}",
                                 name="swivel_gains", value=text) from err
     return kp, kd
 
@@ -287,6 +289,7 @@ def _main(argv: list[str] | None) -> int:
     from exo_ctrl.mocap.ue_adl import load_participant_arm
 
     args = build_parser().parse_args(argv)
+    gains = support_gains(*_swivel_gains(args.swivel_gains))  # bad gains fail before any work
     tasks = "".join(t for t in args.tasks.upper() if t in TASK_LETTERS)
     if not tasks:
         raise InvalidInputError(f"--tasks must contain some of {TASK_LETTERS}", name="tasks",
@@ -337,10 +340,9 @@ def _main(argv: list[str] | None) -> int:
         print("exoskeleton range widened to the person's motion: " + ", ".join(
             f"{k} [{math.degrees(a):.0f}, {math.degrees(b):.0f}] deg"
             for k, (a, b) in widened.items()), file=sys.stderr)
-    kp, kd = _swivel_gains(args.swivel_gains)
     settings = StudySettings(strap=StrapParameters().scaled(scales[0]),
                              force=ForceFeedbackGains(args.force_gain),
-                             gains=support_gains(kp, kd), realistic_plant=not args.ideal_plant)
+                             gains=gains, realistic_plant=not args.ideal_plant)
     traces: dict[str, dict[str, Any]] = {}
     if args.plots is not None:
         for t in tasks:

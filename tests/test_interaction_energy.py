@@ -6,6 +6,8 @@ import importlib.util
 import json
 from pathlib import Path
 
+import pytest
+
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "interaction_energy.py"
 
 
@@ -42,3 +44,15 @@ def test_bad_participant_exits_2(tmp_path, capsys):
     rc = mod.main(["--data", str(tmp_path), "--participant", "NOPE"])
     assert rc == 2
     assert capsys.readouterr().err.startswith("error:")
+
+
+@pytest.mark.parametrize("gains", ["abc", "10", "1/2/3", "-5/10"])
+def test_bad_swivel_gains_exit_2(data_dir, gains, capsys):
+    """--swivel-gains that is not k_p/k_d with both >= 0: one-line error naming it, status 2."""
+    mod = _load()
+    rc = mod.main(["--data", str(data_dir / "ue_adl"), "--participant", "ADL002", "--tasks", "F",
+                   "--trials", "2", "--conditions", "ideal", "--laws", "null_space",
+                   "--max-duration-s", "0.05", f"--swivel-gains={gains}"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "swivel" in err
