@@ -71,7 +71,8 @@ def _swivel_gains(text: str) -> tuple[float, float]:
         if not (kp >= 0.0 and kd >= 0.0):
             raise ValueError(text)
     except ValueError as err:
-        raise InvalidInputError(f"--swivel-gains must be k_p/k_d, both >= 0 (e.g. 0/10), got {text!r}",
+        raise InvalidInputError("--swivel-gains must be k_p/k_d, both >= 0 (e.g. 0/10), "
+                                f"got {text!r}",
                                 name="swivel_gains", value=text) from err
     return kp, kd
 
