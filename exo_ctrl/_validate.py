@@ -24,6 +24,10 @@ import numpy as np
 import numpy.typing as npt
 
 from exo_ctrl.exceptions import InvalidInputError
+from exo_ctrl.geometry import rotation_columns_ok as _rotation_jit
+
+# plain Python on the hot path (no dispatch); the function itself where numba is disabled
+_rotation_columns_ok = getattr(_rotation_jit, "py_func", _rotation_jit)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -278,14 +282,7 @@ def pose(value: object, name: str = "T_world_tool", *,
         rows = value.tolist()
         (a0, b0, c0, t0), (a1, b1, c1, t1), (a2, b2, c2, t2), r3 = rows
         m = MAX_LENGTH
-        if (abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) <= tol
-                and abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) <= tol
-                and abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0) <= tol
-                and abs(a0 * b0 + a1 * b1 + a2 * b2) <= tol
-                and abs(a0 * c0 + a1 * c1 + a2 * c2) <= tol
-                and abs(b0 * c0 + b1 * c1 + b2 * c2) <= tol
-                and ((a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1
-                     + (a0 * b1 - a1 * b0) * c2) >= 0.0
+        if (_rotation_columns_ok(a0, a1, a2, b0, b1, b2, c0, c1, c2, tol)
                 and -m <= t0 <= m and -m <= t1 <= m and -m <= t2 <= m
                 and abs(r3[0]) <= tol and abs(r3[1]) <= tol and abs(r3[2]) <= tol
                 and abs(r3[3] - 1.0) <= tol):

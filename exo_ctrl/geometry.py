@@ -121,6 +121,25 @@ def atan2(y: float, x: float) -> float:
     return -r if math.copysign(1.0, y) < 0.0 else r
 
 
+@jit
+def rotation_columns_ok(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
+                        c0: float, c1: float, c2: float, tol: float) -> bool:
+    """Whether columns a, b, c are orthonormal to ``tol`` and right-handed (det >= 0).
+
+    Every comparison is written so that a NaN or an infinity fails it (a non-finite
+    entry makes its column's norm non-finite). The one rotation check of the IK kernel's
+    ``pose_ok`` and of ``exo_ctrl._validate.pose`` (which calls its ``py_func``).
+    """
+    return bool(abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) <= tol
+                and abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) <= tol
+                and abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0) <= tol
+                and abs(a0 * b0 + a1 * b1 + a2 * b2) <= tol
+                and abs(a0 * c0 + a1 * c1 + a2 * c2) <= tol
+                and abs(b0 * c0 + b1 * c1 + b2 * c2) <= tol
+                and ((a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1
+                     + (a0 * b1 - a1 * b0) * c2) >= 0.0)
+
+
 # --- the swivel frame (Eqs 1-2) -----------------------------------------------------
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from exo_ctrl import _validate
 from exo_ctrl.control.gains import ControllerGains
 from exo_ctrl.control.status import INPUT_JUMP, INPUT_OUT_OF_RANGE, SATURATED
 from exo_ctrl.exceptions import InvalidInputError
@@ -74,11 +75,8 @@ class SafetyLimits:
                      "resume_speed", "resume_time", "self_motion_gain_onset",
                      "max_self_motion_gain", "drift_limit", "base_damping",
                      "self_motion_speed"):
-            x = getattr(self, name)
-            if isinstance(x, bool) or not (isinstance(x, (int, float)) and math.isfinite(x)
-                                           and x >= 0.0):
-                raise InvalidInputError(f"{name} must be a finite number >= 0, got {x!r}",
-                                        name=name, value=x)
+            object.__setattr__(self, name, _validate.real(getattr(self, name), name,
+                                                          nonnegative=True))
         for name in ("speed_damping_onset", "stop_damping", "resume_speed",
                      "self_motion_gain_onset"):
             if getattr(self, name) == 0.0:

@@ -152,18 +152,9 @@ def pose_ok(T: FloatArray) -> bool:
     rotation entry makes its column's norm non-finite), as ``exo_ctrl._validate.poses``.
     """
     tol = POSE_TOL
-    a0, a1, a2 = T[0, 0], T[1, 0], T[2, 0]
-    b0, b1, b2 = T[0, 1], T[1, 1], T[2, 1]
-    c0, c1, c2 = T[0, 2], T[1, 2], T[2, 2]
     inf = math.inf
-    return bool(abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) <= tol
-                and abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) <= tol
-                and abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0) <= tol
-                and abs(a0 * b0 + a1 * b1 + a2 * b2) <= tol
-                and abs(a0 * c0 + a1 * c1 + a2 * c2) <= tol
-                and abs(b0 * c0 + b1 * c1 + b2 * c2) <= tol
-                and ((a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1
-                     + (a0 * b1 - a1 * b0) * c2) >= 0.0
+    return bool(geometry.rotation_columns_ok(T[0, 0], T[1, 0], T[2, 0], T[0, 1], T[1, 1],
+                                             T[2, 1], T[0, 2], T[1, 2], T[2, 2], tol)
                 and -inf < T[0, 3] < inf and -inf < T[1, 3] < inf and -inf < T[2, 3] < inf
                 and abs(T[3, 0]) <= tol and abs(T[3, 1]) <= tol and abs(T[3, 2]) <= tol
                 and abs(T[3, 3] - 1.0) <= tol)

@@ -30,6 +30,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from exo_ctrl import _validate
 from exo_ctrl.exceptions import InvalidInputError
 
 FloatArray = npt.NDArray[np.float64]
@@ -58,10 +59,8 @@ class StrapParameters:
 
     def __post_init__(self) -> None:
         for name in ("across", "along", "bending", "twist", "damping_time"):
-            x = getattr(self, name)
-            if not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0.0):
-                raise InvalidInputError(f"strap {name} must be a finite number >= 0, got {x!r}",
-                                        name=name, value=x)
+            object.__setattr__(self, name, _validate.real(getattr(self, name), f"strap {name}",
+                                                          nonnegative=True))
 
     def scaled(self, factor: float) -> StrapParameters:
         """All four stiffnesses times ``factor`` (the damping time unchanged)."""
