@@ -2,20 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from _scripts import load_script
 
 
 def test_bench_estimators_quick_prints_the_rows(tmp_path, capsys):
     """`bench.py --only estimators --quick` times predict_one and batches of both models."""
-    spec = importlib.util.spec_from_file_location("bench", ROOT / "scripts" / "bench.py")
-    bench = importlib.util.module_from_spec(spec)
-    sys.modules["bench"] = bench
-    spec.loader.exec_module(bench)  # type: ignore[union-attr]
+    bench = load_script("bench")
     out = tmp_path / "est.json"
     assert bench.main(["--only", "estimators", "--quick", "--json", str(out)]) == 0
     assert "predict_one" in capsys.readouterr().out

@@ -2,20 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from _scripts import load_script
 
 
 def test_bench_ik_quick_prints_the_table(tmp_path, capsys):
     """`bench.py --only ik --quick --json` runs, prints the IK rows and writes them as JSON."""
-    spec = importlib.util.spec_from_file_location("bench", ROOT / "scripts" / "bench.py")
-    bench = importlib.util.module_from_spec(spec)
-    sys.modules["bench"] = bench
-    spec.loader.exec_module(bench)  # type: ignore[union-attr]
+    bench = load_script("bench")
     out = tmp_path / "ik.json"
     assert bench.main(["--only", "ik", "--quick", "--json", str(out)]) == 0
     text = capsys.readouterr().out

@@ -2,22 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
+
+from _scripts import load_script
 
 from exo_ctrl.estimation.interface import load_model
 
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "benchmark_estimators.py"
-
 
 def _module():
-    spec = importlib.util.spec_from_file_location("benchmark_estimators", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["benchmark_estimators"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("benchmark_estimators")
 
 
 def test_main_tables_json_plots_and_refit(data_dir, tmp_path, capsys):

@@ -3,13 +3,12 @@ whole pipeline under a rigid motion of a recording about the vertical."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _scripts import load_script
 from scipy.spatial.transform import Rotation
 
 from exo_ctrl import load_arm
@@ -26,7 +25,6 @@ from exo_ctrl.mocap.markers import MarkerSet
 from exo_ctrl.mocap.readers import read_vicon_csv
 from exo_ctrl.mocap.ue_adl import load_participant_arm
 
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "evaluate_swivel.py"
 #: Cluster shape about its centroid [m] (a 4-marker plate).
 _PLATE = np.array([[0.02, 0.01, 0.0], [-0.02, 0.01, 0.0], [-0.02, -0.01, 0.005],
                    [0.02, -0.01, -0.005]])
@@ -152,10 +150,7 @@ def test_turned_recording_gives_identical_body_frame_and_joint_angles(turned_rec
 
 def test_turned_recording_gives_identical_estimates(turned_recordings, tmp_path):
     """evaluate_swivel (body frame, the default): phi_ref and phi_fin identical to 1e-9 deg."""
-    spec = importlib.util.spec_from_file_location("evaluate_swivel", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["evaluate_swivel"] = mod
-    spec.loader.exec_module(mod)
+    mod = load_script("evaluate_swivel")
     orig, turned, R = turned_recordings
     res = []
     for k, d in enumerate((orig, turned)):

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
+from _scripts import load_script
 
 from exo_ctrl import cli
 from exo_ctrl.exceptions import ExoCtrlError
@@ -18,11 +17,7 @@ SCRIPTS = ("bench", "evaluate_reference", "evaluate_swivel", "make_urdf",
 
 
 def _script(name: str):
-    spec = importlib.util.spec_from_file_location(f"cli_{name}", ROOT / "scripts" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(name, f"cli_{name}")
 
 
 @pytest.fixture(scope="module")

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from _scripts import load_script
 
 from exo_ctrl import dynamics as dy
 from exo_ctrl.control import ControlFlag, FixedSwivel, SafetyLimits, SwivelController
@@ -19,7 +18,6 @@ from exo_ctrl.simulation import Simulator
 from exo_ctrl.swivel import swivel_angle
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-SOAK = Path(__file__).resolve().parent.parent / "scripts" / "soak_control.py"
 
 
 def _bent(arm):
@@ -251,10 +249,7 @@ def test_swivel_rate_cap_follows_self_motion_speed(arm, rng):
 
 
 def _soak():
-    spec = importlib.util.spec_from_file_location("soak_control", SOAK)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("soak_control")
 
 
 def test_short_soak_stays_within_the_limits(tmp_path, capsys):

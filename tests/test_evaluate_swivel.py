@@ -2,22 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
-
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "evaluate_swivel.py"
+from _scripts import load_script
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("evaluate_swivel", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["evaluate_swivel"] = mod  # dataclasses look their module up here
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("evaluate_swivel")
 
 
 def test_main_paper_protocol_writes_json_and_plots(data_dir, tmp_path, capsys):

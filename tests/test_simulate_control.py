@@ -2,23 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
+from _scripts import load_script
 
 import exo_ctrl
 
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "simulate_control.py"
-
 
 def _load():
-    spec = importlib.util.spec_from_file_location("simulate_control", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("simulate_control")
 
 
 def test_main_writes_table_json_and_plots(tmp_path, capsys):
