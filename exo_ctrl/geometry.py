@@ -264,6 +264,29 @@ def swivel_gradient(S: tuple[float, float, float], E: tuple[float, float, float]
     return wrap(atan2(y, x)), r, (tx, ty, tz), gW, True
 
 
+@jit
+def swivel_frame_spin(S: tuple[float, float, float], W: tuple[float, float, float],
+                      W_dot: tuple[float, float, float], a: tuple[float, float, float]
+                      ) -> float:
+    """The swivel rate that the reference frame alone adds as the wrist moves [rad/s].
+
+    Carry the arm triangle with the shoulder-wrist axis n without any turn about n (the
+    smallest rotation that moves n; the elbow keeps its place relative to n). Its swivel
+    still changes, because the reference u of Eq. 2 turns about n when n moves: by
+
+        phi' = (a.n) / |b| (v . W') / |d|,    b = a - (a.n) n,  d = W - S,
+
+    the second term of :func:`swivel_gradient`'s d(phi)/dW dotted with W'. It grows as
+    1 / sin of the angle between n and a (n near straight down or straight up, e.g. the
+    hand above the shoulder), where the swivel coordinate spins while the elbow hardly
+    moves. Zero where the wrist is on the shoulder.
+    """
+    _n, _u, v, D, c, beta, _flags = swivel_frame(S, W, a)
+    if D < EPS_LENGTH:
+        return 0.0
+    return c / beta * (v[0] * W_dot[0] + v[1] * W_dot[1] + v[2] * W_dot[2]) / D
+
+
 def swivel_gradient_floats(p_shoulder: tuple[float, float, float],
                            p_elbow: tuple[float, float, float],
                            p_wrist: tuple[float, float, float],

@@ -97,7 +97,7 @@ def test_swivel_torque_does_not_accelerate_the_hand(arm, rng):
         phi = float(swivel_angle(arm, q))
         ctl = _controller(arm, phi + 0.2, gains=gains)
         ctl._phi_cmd, ctl._phi_cmd_dot = phi + 0.2, 0.0  # a standing 0.2 rad error
-        ctl._shape = lambda target: (target, 0.0, 0.0, False)
+        ctl._shape = lambda target, spin: (target, 0.0, 0.0, False)
         tau, st = ctl.step(q, np.zeros(7), 0.0)
         assert not st.flags & (ControlFlag.SATURATED | ControlFlag.SOFT_STOP)
         a = pin.aba(arm.model, arm.create_data(), q, np.zeros(7), tau)
@@ -125,7 +125,7 @@ def test_swivel_feedforward_is_the_commanded_swivel_acceleration(arm, rng):
                                     coriolis=False, drift_compensation=False,
                                     swivel_feedforward=ff, max_swivel_acceleration=1e3)
             ctl = _controller(arm, phi, gains=gains, safety=safety)
-            ctl._shape = lambda target: (target, 0.0, 2.0, False)  # phi_cmd'' = 2 rad/s^2
+            ctl._shape = lambda target, spin: (target, 0.0, 2.0, False)  # phi_cmd'' = 2 rad/s^2
             tau, st = ctl.step(q, v, 0.0)
             assert not st.flags & (ControlFlag.SATURATED | ControlFlag.SOFT_STOP
                                    | ControlFlag.SPEED_LIMITED | ControlFlag.SINGULAR)
@@ -200,7 +200,7 @@ def test_saturation_clips_to_effort_limits(arm, rng):
     q = _bent_configurations(arm, rng, 1)[0]
     gains = ControllerGains(swivel_stiffness=1e7, max_swivel_acceleration=1e6)
     ctl = _controller(arm, float(swivel_angle(arm, q)) + 0.5, gains=gains)
-    ctl._shape = lambda target: (target, 0.0, 0.0, False)
+    ctl._shape = lambda target, spin: (target, 0.0, 0.0, False)
     tau, st = ctl.step(q, np.zeros(7), 0.0)
     assert st.flags & ControlFlag.SATURATED
     assert np.all(np.abs(tau) <= arm.effort_limit)
@@ -500,7 +500,7 @@ def test_infeasible_swivel_is_a_target_fault_with_real_ik(arm, rng):
     infeasible = [p for p in grid if not any(iv.contains(p, b) for b in iv.intervals)]
     assert infeasible
     ctl = SwivelController(arm, FixedSwivel(0.0), ik="auto", clamp=None)
-    ctl._shape = lambda target: (infeasible[0], 0.0, 0.0, False)  # command it in one step
+    ctl._shape = lambda target, spin: (infeasible[0], 0.0, 0.0, False)  # command it in one step
     tau, st = ctl.step(q, np.zeros(7), 0.0)
     assert st.flags & ControlFlag.TARGET_INFEASIBLE and st.q_desired is None
     np.testing.assert_allclose(tau, dy.gravity_torque(arm, q), atol=1e-10)
@@ -545,3 +545,53 @@ def test_step_refuses_complex_and_bool_arrays(arm, dtype):
         ctl.step(q, np.zeros(7, dtype=dtype), 0.0)
     tau, status = ctl.step(q, np.zeros(7), 0.0)  # a real call still works
     assert np.all(np.isfinite(tau))
+
+
+def _shape_run(target, spin, gains, dt=1e-3, follow=True):
+    """Run shape_command over sampled targets; (commands, relative rates, any limited)."""
+    from exo_ctrl.control import shape_command
+
+    p, prev, r = float(target[0]), None, 0.0
+    f_prev = float(spin[0]) if follow else 0.0
+    v = float(spin[0])
+    out, rel, limited = [], [], False
+    for k in range(target.shape[0]):
+        f = float(spin[k]) if follow else 0.0
+        p, v, _a, lim, r = shape_command(
+            p, v, float(target[k]), prev, r, dt=dt, bandwidth=gains.swivel_command_bandwidth,
+            rate_limit=gains.swivel_rate_limit,
+            acceleration_limit=gains.swivel_command_acceleration, rate_filter=0.01,
+            frame_rate=f, frame_rate_prev=f_prev)
+        prev, f_prev = float(target[k]), f
+        out.append(p)
+        rel.append(v - f)
+        limited |= lim
+    return np.array(out), np.array(rel), limited
+
+
+def test_command_limits_bound_the_elbow_not_the_spinning_coordinate():
+    """A target that only spins with the swivel coordinate (the hand above the shoulder:
+    8 rad/s, 75 rad/s^2, beyond the default 2 rad/s and 40 rad/s^2 limits) is followed
+    without limiting when the spin is passed in; in the coordinate itself the limits hold
+    the command back by tens of degrees. Motion relative to the spin stays limited."""
+    gains = ControllerGains()
+    dt = 1e-3
+    t = np.arange(0.0, 2.0, dt)
+    w = 2 * math.pi * 1.5
+    spin = 8.0 * np.sin(w * t)
+    Phi = 8.0 * (1 - np.cos(w * t)) / w           # integral of the spin
+    psi = 0.1 * np.sin(2.0 * t)                    # the elbow's own slow motion
+    target = np.array([wrap_angle(x) for x in Phi + psi])
+    cmd, _rel, limited = _shape_run(target, spin, gains)
+    err = np.degrees(np.abs([wrap_angle(x) for x in cmd - target]))
+    assert not limited and err.max() < 0.5
+    cmd0, _rel0, limited0 = _shape_run(target, spin, gains, follow=False)
+    err0 = np.degrees(np.abs([wrap_angle(x) for x in cmd0 - target]))
+    assert limited0 and err0.max() > 20.0
+    # a 0.5 rad step relative to the spin still meets the rate and acceleration limits
+    step = np.array([wrap_angle(x) for x in Phi + 0.5 * (t > 0.5)])
+    cmd2, rel2, limited2 = _shape_run(step, spin, gains)
+    assert limited2
+    assert np.abs(rel2).max() <= gains.swivel_rate_limit + 1e-12
+    assert np.abs(np.diff(rel2)).max() / dt <= gains.swivel_command_acceleration * (1 + 1e-9)
+    assert abs(wrap_angle(cmd2[-1] - step[-1])) < math.radians(0.5)

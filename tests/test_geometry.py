@@ -174,3 +174,55 @@ def test_importing_exo_ctrl_compiles_nothing():
                          check=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert out.stdout.strip() == "0"
     assert exo_ctrl.__name__ == "exo_ctrl"
+
+
+def _rodrigues(axis: np.ndarray, angle: float) -> np.ndarray:
+    k = axis / np.linalg.norm(axis)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def _carried(S, E0, W0, W_dot, t, a):
+    """Swivel at time t of the elbow E0 carried with the axis by the smallest rotation."""
+    W = W0 + t * W_dot
+    n0, n1 = (W0 - S) / np.linalg.norm(W0 - S), (W - S) / np.linalg.norm(W - S)
+    axis = np.cross(n0, n1)
+    angle = math.atan2(np.linalg.norm(axis), float(n0 @ n1))
+    E = S + _rodrigues(axis, angle) @ (E0 - S) if angle > 0 else E0
+    return geometry.swivel_point(tuple(S), tuple(E), tuple(W), a)[0]
+
+
+@pytest.mark.parametrize("from_up_deg", [None, 5.0, 15.0])
+def test_swivel_frame_spin_is_the_swivel_rate_of_a_carried_elbow(rng, from_up_deg):
+    """geometry.swivel_frame_spin equals the central difference of the swivel of an elbow
+    carried with the shoulder-wrist axis by the smallest rotation (no turn about n), also
+    with the axis 5-15 deg from straight up, where the swivel coordinate spins fast."""
+    a = (0.0, 0.0, -1.0)
+    S = np.array([0.1, -0.2, 0.3])
+    h = 1e-6
+    for _ in range(20):
+        if from_up_deg is None:
+            d0 = rng.normal(size=3) * 0.4
+        else:
+            az = rng.uniform(-math.pi, math.pi)
+            el = math.radians(from_up_deg)
+            d0 = 0.45 * np.array([math.sin(el) * math.cos(az), math.sin(el) * math.sin(az),
+                                  math.cos(el)])
+        W0 = S + d0
+        E0 = S + rng.normal(size=3) * 0.3
+        W_dot = rng.normal(size=3)
+        spin = geometry.swivel_frame_spin(tuple(S), tuple(W0), tuple(W_dot), a)
+
+        fd = geometry.wrap(_carried(S, E0, W0, W_dot, h, a)
+                           - _carried(S, E0, W0, W_dot, -h, a)) / (2 * h)
+        assert spin == pytest.approx(fd, rel=1e-5, abs=1e-6)
+
+
+def test_swivel_frame_spin_is_zero_without_wrist_motion_or_with_the_wrist_on_the_shoulder():
+    a = (0.0, 0.0, -1.0)
+    S = (0.0, 0.0, 0.0)
+    assert geometry.swivel_frame_spin(S, (0.2, 0.1, -0.3), (0.0, 0.0, 0.0), a) == 0.0
+    assert geometry.swivel_frame_spin(S, S, (1.0, 0.0, 0.0), a) == 0.0
+    # moving the wrist along the axis turns nothing
+    assert geometry.swivel_frame_spin(S, (0.2, 0.1, -0.3), (0.2, 0.1, -0.3), a) == \
+        pytest.approx(0.0, abs=1e-12)

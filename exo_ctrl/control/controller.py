@@ -132,6 +132,7 @@ from exo_ctrl.exceptions import (
     NoFeasibleSolution,
     UnreachableError,
 )
+from exo_ctrl.geometry import swivel_frame_spin as _frame_spin
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -282,6 +283,7 @@ class SwivelController:
         self._phi_valid = 0.0
         self._target_prev: float | None = None
         self._target_rate = 0.0
+        self._spin_prev = 0.0
         self._last_target: float | None = None
         self._target_faults = 0
         self._rate_cap = math.inf
@@ -324,11 +326,15 @@ class SwivelController:
         return _swivel_gradient(self._S, self._a, self._fallback, p_world_elbow,
                                 p_world_wrist)
 
-    def _shape(self, phi_target: float) -> tuple[float, float, float, bool]:
+    def _shape(self, phi_target: float, frame_rate: float
+               ) -> tuple[float, float, float, bool]:
         """Next swivel command (:func:`exo_ctrl.control.command.shape_command`).
 
-        Returns (phi_cmd [rad], its rate [rad/s], its acceleration [rad/s^2], whether the
-        rate or acceleration limit was active).
+        ``frame_rate`` is the swivel coordinate's spin from the wrist's motion
+        (:func:`exo_ctrl.geometry.swivel_frame_spin`; zero unless
+        ``gains.follow_frame_spin``). Returns (phi_cmd [rad], its rate [rad/s], its
+        acceleration relative to the spin [rad/s^2], whether the rate or acceleration
+        limit was active).
         """
         gains = self.gains
         phi_cmd, rate, acc, limited, self._target_rate = shape_command(
@@ -336,7 +342,8 @@ class SwivelController:
             dt=self.dt, bandwidth=gains.swivel_command_bandwidth,
             rate_limit=min(gains.swivel_rate_limit, self._rate_cap),
             acceleration_limit=gains.swivel_command_acceleration,
-            rate_filter=self.target_rate_filter)
+            rate_filter=self.target_rate_filter, frame_rate=frame_rate,
+            frame_rate_prev=self._spin_prev)
         self._target_prev = phi_target
         return phi_cmd, rate, acc, limited
 
@@ -529,7 +536,7 @@ class SwivelController:
 
         # target swivel: source, clamp, rate and acceleration limits, IK
         if self._phi_cmd is None:
-            self._phi_cmd, self._phi_cmd_dot = phi, 0.0
+            self._phi_cmd, self._phi_cmd_dot, self._spin_prev = phi, 0.0, 0.0
         target_ok = True
         try:
             phi_target = float(self.source(SwivelContext(t, q, T_world_tool, self._S_arr, pE,
@@ -564,8 +571,13 @@ class SwivelController:
                 phi_target = self._last_target
         phi_cmd_dot = phi_cmd_ddot = 0.0
         q_des: FloatArray | None = None
+        spin = 0.0  # the swivel coordinate's spin from the wrist's motion
+        if gains.follow_frame_spin:
+            W_dot = JW @ v
+            spin = _frame_spin(self._S, (float(pW[0]), float(pW[1]), float(pW[2])),
+                               (float(W_dot[0]), float(W_dot[1]), float(W_dot[2])), self._a)
         if pull > 0.0:
-            phi_cmd, phi_cmd_dot, phi_cmd_ddot, limited = self._shape(phi_target)
+            phi_cmd, phi_cmd_dot, phi_cmd_ddot, limited = self._shape(phi_target, spin)
             if limited:
                 flags |= _RATE_LIMITED
             if self.ik is not None:
@@ -577,6 +589,7 @@ class SwivelController:
                     q_des = None
             if pull > 0.0:
                 self._phi_cmd, self._phi_cmd_dot = phi_cmd, phi_cmd_dot
+        self._spin_prev = spin
         if pull == 0.0:  # no pull: follow the measured swivel
             self._phi_cmd, self._phi_cmd_dot = phi, phi_dot
             self._target_prev, self._target_rate = None, 0.0

@@ -36,6 +36,11 @@ class ControllerGains:
             pulls and damps. The command's reference model lags a moving target, and its
             acceleration, fed forward, then pushes against a person who already moves the
             arm there (the interaction study's support turns it off).
+        follow_frame_spin: Shape the command relative to the swivel coordinate's own spin
+            as the wrist moves (:func:`exo_ctrl.geometry.swivel_frame_spin`), so that the
+            rate and acceleration limits bound the elbow's motion about the
+            shoulder-wrist axis; off: in the swivel coordinate itself, whose spin the
+            limits then also bound (it reaches 11 rad/s with the hand above the shoulder).
     """
 
     swivel_stiffness: float = 400.0
@@ -53,6 +58,7 @@ class ControllerGains:
     coriolis: bool = True
     drift_compensation: bool = True
     swivel_feedforward: bool = True
+    follow_frame_spin: bool = True
 
     def __post_init__(self) -> None:
         for name in ("swivel_stiffness", "swivel_damping", "max_swivel_acceleration",
