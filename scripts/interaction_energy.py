@@ -267,7 +267,7 @@ def _run_conditions(arm: Any, person: Any, motions: list[Any], sources: dict[str
         if name == "transparent":
             src = None
         elif name == "ideal":
-            src = measured_swivel_source(m.motion)
+            src = measured_swivel_source(m.motion, arm)
         elif _per_frame_model(sources[name]):
             src = ModelSwivel(sources[name], tuple(m.p_world_chest.tolist()),
                               tuple(map(tuple, np.asarray(arm.T_world_tool0)[:3, :3].T)))
@@ -426,6 +426,7 @@ def _main(argv: list[str] | None) -> int:
                 "main_table_stiffness_scale": scales[0],
                 "force_feedback": settings.force.__dict__,
                 "controller_gains": settings.gains.__dict__,
+                "safety": settings.safety.__dict__,
                 "plant": (PlantParameters.ideal(arm) if args.ideal_plant
                           else PlantParameters.realistic(arm)).to_dict(),
                 "shoulder_motion": not args.no_shoulder_motion,

@@ -38,7 +38,7 @@ def comb_hair(data_dir):
 def _replay(exo, motion, follow):
     """Step the study's stiff support on the recorded q, v toward the measured swivel."""
     gains = dataclasses.replace(support_gains(1600.0, 80.0), follow_frame_spin=follow)
-    ctl = SwivelController(exo, measured_swivel_source(motion), gains=gains, dt=motion.dt,
+    ctl = SwivelController(exo, measured_swivel_source(motion, exo), gains=gains, dt=motion.dt,
                            safety=StudySettings().safety)
     lag, limited = [], 0
     for k in range(motion.periods):

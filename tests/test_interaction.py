@@ -209,7 +209,7 @@ def test_ideal_support_exchanges_less_than_transparent(scaled):
     st = StudySettings(force=ForceFeedbackGains(0.0), gains=ControllerGains())
     transparent, _ = simulate_trial(arm, person, trial, "transparent", None, settings=st)
     ideal, _ = simulate_trial(arm, person, trial, "ideal",
-                              measured_swivel_source(trial.motion), settings=st)
+                              measured_swivel_source(trial.motion, arm), settings=st)
     assert transparent.balance < 0.01 and ideal.balance < 0.01
     assert ideal.energy < 0.9 * transparent.energy
     summary = summarize([transparent, ideal], "F")

@@ -29,7 +29,7 @@ def test_main_writes_table_and_json(data_dir, tmp_path, capsys):
         assert doc["conditions"][name]["per_task"]["F"]["energy_J"] >= 0.0
     assert set(doc["reduction_pct"]) == {"paper", "default", "ideal"}
     assert doc["energy_balance"]["max_rel_residual"] < 0.01
-    assert "strap" in doc["params"] and "plant" in doc["params"]
+    assert {"strap", "plant", "controller_gains", "safety"} <= set(doc["params"])
     assert any(Path(p).is_file() for p in doc["plots"])
 
 

@@ -333,8 +333,8 @@ class SwivelController:
         ``frame_rate`` is the swivel coordinate's spin from the wrist's motion
         (:func:`exo_ctrl.geometry.swivel_frame_spin`; zero unless
         ``gains.follow_frame_spin``). Returns (phi_cmd [rad], its rate [rad/s], its
-        acceleration relative to the spin [rad/s^2], whether the rate or acceleration
-        limit was active).
+        acceleration relative to the spin [rad/s^2], whether the rate or acceleration limit
+        was active).
         """
         gains = self.gains
         phi_cmd, rate, acc, limited, self._target_rate = shape_command(

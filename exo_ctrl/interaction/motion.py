@@ -40,6 +40,7 @@ class PersonMotion:
         swivel_at_base: The swivel of the person's elbow and wrist centres seen from the
             exoskeleton's (fixed) shoulder centre [rad], (K,): where the robot's elbow must
             be to sit on the person's (equal to ``swivel`` when d = 0).
+        p_elbow: The person's elbow centre in the world [m], (K, 3).
         cuff_frames: Names of the cuff frames, (C,).
         R_cuff, p_cuff: The person's cuff frames in the world, (K, C, 3, 3), (K, C, 3).
         v_cuff, w_cuff: Their origins' velocities and angular velocities, world, (K, C, 3).
@@ -54,6 +55,7 @@ class PersonMotion:
     d_ddot: FloatArray
     swivel: FloatArray
     swivel_at_base: FloatArray
+    p_elbow: FloatArray
     cuff_frames: tuple[str, ...]
     R_cuff: FloatArray
     p_cuff: FloatArray
@@ -74,7 +76,7 @@ class PersonMotion:
         """The first ``duration`` seconds (whole periods) of the motion."""
         K = min(2 * int(round(duration / self.dt)) + 1, self.q.shape[0])
         return PersonMotion(self.dt, *(getattr(self, n)[:K] for n in (
-            "q", "v", "a", "d", "d_dot", "d_ddot", "swivel", "swivel_at_base")),
+            "q", "v", "a", "d", "d_dot", "d_ddot", "swivel", "swivel_at_base", "p_elbow")),
             self.cuff_frames, self.R_cuff[:K], self.p_cuff[:K], self.v_cuff[:K],
             self.w_cuff[:K])
 
@@ -191,8 +193,9 @@ class PersonMotion:
         S0 = np.repeat(np.asarray(person.arm.p_world_shoulder)[None], K, axis=0)
         SB = np.unwrap(np.asarray(swivel_from_points(S0, c.elbow + D, c.wrist + D,
                                                      person.arm.down), dtype=np.float64))
-        out = cls(float(dt), Q, V, A, D, Dd, Ddd, SW, SB, tuple(cuff_frames), R, P, Vc, Wc)
-        for name in ("q", "v", "a", "d", "d_dot", "d_ddot", "swivel", "swivel_at_base",
+        out = cls(float(dt), Q, V, A, D, Dd, Ddd, SW, SB, c.elbow + D, tuple(cuff_frames), R,
+                  P, Vc, Wc)
+        for name in ("q", "v", "a", "d", "d_dot", "d_ddot", "swivel", "swivel_at_base", "p_elbow",
                      "R_cuff", "p_cuff", "v_cuff", "w_cuff"):
             getattr(out, name).setflags(write=False)
         return out

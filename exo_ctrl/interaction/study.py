@@ -28,9 +28,10 @@ from exo_ctrl.control.controller import SwivelController
 from exo_ctrl.control.gains import ControllerGains
 from exo_ctrl.control.hardware import control_loop
 from exo_ctrl.control.safety import SafetyLimits
-from exo_ctrl.control.sources import SwivelSource, SwivelTrajectory
+from exo_ctrl.control.sources import SwivelContext, SwivelSource
 from exo_ctrl.control.transparency import ForceFeedbackGains, InteractionController
 from exo_ctrl.exceptions import InvalidInputError
+from exo_ctrl.geometry import swivel_point
 from exo_ctrl.interaction.anthropometry import PersonArm
 from exo_ctrl.interaction.coupled import CoupledResult, StrappedSimulator
 from exo_ctrl.interaction.motion import PersonMotion
@@ -161,18 +162,39 @@ def exo_for_person(arm: Arm, motions: Sequence[PersonMotion], margin: float = 0.
     return dataclasses.replace(arm, model=model, lower=lo, upper=hi), changed
 
 
-def measured_swivel_source(motion: PersonMotion) -> SwivelSource:
-    """The ``ideal`` target: the person's measured swivel at the sample's time.
+@dataclass(frozen=True, eq=False)
+class MeasuredElbowSwivel:
+    """The ``ideal`` target: the person's measured elbow, as a swivel in the robot's frame.
 
-    Measured as the robot needs it: the swivel of the person's elbow and wrist centres
-    about the exoskeleton's shoulder (:attr:`PersonMotion.swivel_at_base`).
+    phi_target = the swivel of the person's elbow centre at the sample's time about the
+    exoskeleton's own shoulder and wrist centres (the context's), so that the target names
+    the elbow point that sits on the person's. The person's swivel about their own wrist
+    (:attr:`PersonMotion.swivel_at_base`) names a different point wherever the straps let
+    the two wrists part, most with the hand near straight above or below the shoulder,
+    where the swivel's frame turns fastest with the shoulder-wrist axis (ADL007 trial 2,
+    first 3 s of combing, stiff 1600/80 support, k_f = 0: E 7.78 J against 8.30 J, 9.78 J
+    transparent).
+
+    Attributes:
+        motion: The person's motion.  down: The exoskeleton's swivel reference (unit).
     """
-    sw = motion.swivel_at_base
 
-    def phi(t: float) -> float:
-        return float(sw[motion.index(t)])
+    motion: PersonMotion
+    down: tuple[float, float, float]
 
-    return SwivelTrajectory(phi)
+    def __call__(self, ctx: SwivelContext) -> float:
+        """The swivel of the person's elbow at ``ctx.t`` in the robot's shoulder-wrist frame."""
+        E = self.motion.p_elbow[self.motion.index(ctx.t)]
+        S, W = ctx.p_world_shoulder, ctx.p_world_wrist
+        phi, _flags = swivel_point((float(S[0]), float(S[1]), float(S[2])),
+                                   (float(E[0]), float(E[1]), float(E[2])),
+                                   (float(W[0]), float(W[1]), float(W[2])), self.down)
+        return phi
+
+
+def measured_swivel_source(motion: PersonMotion, arm: Arm) -> SwivelSource:
+    """The ``ideal`` target for the exoskeleton ``arm``: :class:`MeasuredElbowSwivel`."""
+    return MeasuredElbowSwivel(motion, tuple(float(x) for x in arm.down))
 
 
 def person_joint_torques(person: PersonArm, motion: PersonMotion, result: CoupledResult,

@@ -40,7 +40,7 @@ def run(ctx) -> list:
     plant = PlantParameters.realistic(arm)
     for name, support in (("transparent (compensation + cuff force feedback)", None),
                           ("ideal support, null-space law",
-                           SwivelController(arm, measured_swivel_source(motion)))):
+                           SwivelController(arm, measured_swivel_source(motion, arm)))):
         sim = StrappedSimulator(arm, motion, limb_straps(arm), plant)
         ctl = InteractionController(arm, sim.cuff_frames, support=support,
                                     gains=ForceFeedbackGains(1.0))
