@@ -64,7 +64,10 @@ def support_gains(stiffness: float = 0.0, damping: float = 10.0) -> ControllerGa
     moving target, and its acceleration, fed forward, pushed against a person who already
     moved the arm there. No drift compensation: the support acts on the swivel only; the
     hand is the person's. Rate limit 20 rad/s: beyond the recorded swivel rates, as the
-    study's speed limits (:class:`StudySettings`).
+    study's speed limits (:class:`StudySettings`). The command's limits bind relative to
+    the swivel coordinate's spin (``follow_frame_spin``, the controller's default); the
+    choice of 0/10 held when the grid was run again with it (held-out default +0.4 / +0.2 %
+    at k_f = 1 / 0, every stiffer support -6 % or worse).
     """
     return ControllerGains(swivel_stiffness=stiffness, swivel_damping=damping,
                            swivel_feedforward=False, drift_compensation=False,
