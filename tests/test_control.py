@@ -595,3 +595,34 @@ def test_command_limits_bound_the_elbow_not_the_spinning_coordinate():
     assert np.abs(rel2).max() <= gains.swivel_rate_limit + 1e-12
     assert np.abs(np.diff(rel2)).max() / dt <= gains.swivel_command_acceleration * (1 + 1e-9)
     assert abs(wrap_angle(cmd2[-1] - step[-1])) < math.radians(0.5)
+
+
+def test_joint_pd_damping_to_target_does_not_brake_motion_along_the_ik_path(arm):
+    """With joint_damping_to_target the joint-PD law damps v - q_ik' instead of v: along a
+    path that the IK configuration follows (the measured swivel as the target), the two
+    laws' torques differ by M(q) K_d v (Pinocchio CRBA), the braking the default applies."""
+    import dataclasses
+
+    qa = arm.neutral()
+    qb = qa + 0.1 * np.array([0.15, -0.1, 0.1, 0.2, -0.1, 0.1, 0.05])
+    dt, n = 1e-3, 120
+    s = np.linspace(0.0, 1.0, n) ** 2
+    Q = qa + s[:, None] * (qb - qa)
+    V = np.gradient(Q, dt, axis=0)
+    phis = np.unwrap(np.asarray(swivel_angle(arm, Q), dtype=float))
+
+    def run(to_target):
+        gains = dataclasses.replace(ControllerGains(), joint_damping_to_target=to_target)
+        src = SwivelTrajectory(lambda t: float(np.interp(t, np.arange(n) * dt, phis)))
+        ctl = SwivelController(arm, src, law="joint_pd", ik="auto", clamp=None, gains=gains,
+                               dt=dt)
+        return [ctl.step(Q[k], V[k], k * dt)[0] for k in range(n)]
+
+    on, off = run(True), run(False)
+    model, data = arm.model, arm.model.createData()
+    for k in range(60, n, 20):
+        M = pin.crba(model, data, Q[k])
+        M = np.triu(M) + np.triu(M, 1).T
+        brake = M @ (ControllerGains().joint_damping * V[k])
+        np.testing.assert_allclose(on[k] - off[k], brake, rtol=0.05,
+                                   atol=0.05 * np.abs(brake).max())

@@ -46,7 +46,9 @@ term cancels the hand acceleration dJ/dt v that moving along the curved
 self-motion manifold would otherwise cause. The alternative
 ``law="joint_pd"``, a joint-space PD toward the IK configuration
 tau = M (K_p (q_ik - q) - K_d v) + compensation, is kept for comparison: its
-damping acts on every joint, so it resists the wearer's hand motion, and its
+damping acts on every joint, so it resists the wearer's hand motion
+(``gains.joint_damping_to_target`` damps toward the IK configuration's own rate,
+K_d (q_ik' - v), instead), and its
 straight joint-space path to q_ik moves the hand for large swivel errors.
 
 Safety (:mod:`exo_ctrl.control.safety`; IEC 80601-2-78 terms in the README). The
@@ -284,6 +286,7 @@ class SwivelController:
         self._target_prev: float | None = None
         self._target_rate = 0.0
         self._spin_prev = 0.0
+        self._q_des_prev: FloatArray | None = None
         self._last_target: float | None = None
         self._target_faults = 0
         self._rate_cap = math.inf
@@ -492,11 +495,13 @@ class SwivelController:
             flags |= _RECOVERED
             self._phi_cmd = None  # restart the command from the measurement
             self._target_prev, self._target_rate = None, 0.0
+            self._q_des_prev = None
         if self._since_valid > 0:
             flags |= _RECOVERED
             if self._since_valid * self.dt > self.fade_time:
                 self._phi_cmd = None  # long outage: restart the command from the measurement
                 self._target_prev, self._target_rate = None, 0.0
+                self._q_des_prev = None
         tau, status = self._control(qa, va, tf, flags, near, vl, ratio)
         self._since_valid = 0
         self._accept(qa, ql, vl, tf, tau)
@@ -607,7 +612,13 @@ class SwivelController:
 
         # torque law: tau = M a_des + compensation
         if self.law == "joint_pd":
-            a_des = joint_pd_acceleration(q, v, q_des, gains)
+            v_des = None
+            if gains.joint_damping_to_target and q_des is not None:
+                # the IK configuration's own rate, differenced, within the velocity limits
+                v_des = (np.zeros(7) if self._q_des_prev is None else
+                         np.clip((q_des - self._q_des_prev) / self.dt, -self._vlim, self._vlim))
+            self._q_des_prev = q_des
+            a_des = joint_pd_acceleration(q, v, q_des, gains, v_des)
         else:
             a_des = None
             if well_defined:

@@ -21,6 +21,9 @@ class ControllerGains:
         swivel_command_bandwidth: Natural frequency of the command's reference model [rad/s].
         joint_stiffness: K_p of ``law="joint_pd"`` [1/s^2].
         joint_damping: K_d of ``law="joint_pd"`` [1/s].
+        joint_damping_to_target: ``law="joint_pd"`` damps toward the IK configuration's
+            own rate (differenced, within the velocity limits): K_d (q_ik' - v); off:
+            -K_d v, which brakes every motion of the wearer, the hand's too.
         soft_stop_margin: Distance from a joint limit where the soft stop begins [rad].
         soft_stop_stiffness: Soft-stop spring [1/s^2]: joint i inside the margin by depth d
             gets the joint acceleration soft_stop_stiffness * d away from the limit (applied
@@ -59,6 +62,7 @@ class ControllerGains:
     drift_compensation: bool = True
     swivel_feedforward: bool = True
     follow_frame_spin: bool = True
+    joint_damping_to_target: bool = False
 
     def __post_init__(self) -> None:
         for name in ("swivel_stiffness", "swivel_damping", "max_swivel_acceleration",

@@ -29,9 +29,15 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def joint_pd_acceleration(q: FloatArray, v: FloatArray, q_des: FloatArray | None,
-                          gains: ControllerGains) -> FloatArray:
-    """a_des = K_p (q_des - q) - K_d v [rad/s^2] (7,); damping only when q_des is None."""
+                          gains: ControllerGains, v_des: FloatArray | None = None
+                          ) -> FloatArray:
+    """a_des = K_p (q_des - q) + K_d (v_des - v) [rad/s^2] (7,).
+
+    v_des None damps the absolute velocity (v_des = 0); q_des None gives the damping only.
+    """
     a_des = -gains.joint_damping * v
+    if v_des is not None:
+        a_des = a_des + gains.joint_damping * v_des
     if q_des is not None:
         a_des = a_des + gains.joint_stiffness * (q_des - q)
     return a_des
