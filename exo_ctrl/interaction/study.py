@@ -67,11 +67,14 @@ def support_gains(stiffness: float = 0.0, damping: float = 10.0) -> ControllerGa
     study's speed limits (:class:`StudySettings`). The command's limits bind relative to
     the swivel coordinate's spin (``follow_frame_spin``, the controller's default); the
     choice of 0/10 held when the grid was run again with it (held-out default +0.4 / +0.2 %
-    at k_f = 1 / 0, every stiffer support -6 % or worse).
+    at k_f = 1 / 0, every stiffer support -6 % or worse). The paper's law (joint PD,
+    400/40) damps toward the IK configuration's rate (``joint_damping_to_target``): damping
+    the absolute joint velocity brakes all of the person's motion (ADL007 slice, k_f = 1,
+    ideal target: E 18.7 J against 3.0 J, transparent 3.07 J).
     """
     return ControllerGains(swivel_stiffness=stiffness, swivel_damping=damping,
                            swivel_feedforward=False, drift_compensation=False,
-                           swivel_rate_limit=20.0)
+                           swivel_rate_limit=20.0, joint_damping_to_target=True)
 
 
 @dataclass(frozen=True)
