@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import exo_ctrl
@@ -176,19 +177,14 @@ def test_importing_exo_ctrl_compiles_nothing():
     assert exo_ctrl.__name__ == "exo_ctrl"
 
 
-def _rodrigues(axis: np.ndarray, angle: float) -> np.ndarray:
-    k = axis / np.linalg.norm(axis)
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
-
-
 def _carried(S, E0, W0, W_dot, t, a):
     """Swivel at time t of the elbow E0 carried with the axis by the smallest rotation."""
     W = W0 + t * W_dot
     n0, n1 = (W0 - S) / np.linalg.norm(W0 - S), (W - S) / np.linalg.norm(W - S)
     axis = np.cross(n0, n1)
     angle = math.atan2(np.linalg.norm(axis), float(n0 @ n1))
-    E = S + _rodrigues(axis, angle) @ (E0 - S) if angle > 0 else E0
+    R = pin.exp3(axis / np.linalg.norm(axis) * angle) if angle > 0 else np.eye(3)
+    E = S + R @ (E0 - S)
     return geometry.swivel_point(tuple(S), tuple(E), tuple(W), a)[0]
 
 

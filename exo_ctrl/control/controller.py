@@ -529,7 +529,8 @@ class SwivelController:
         JW = pin.getFrameJacobian(model, data, self._f_wrist, _LWA)[:3]
         pE = data.oMf[self._f_elbow].translation
         pW = data.oMf[self._f_wrist].translation
-        phi, gE, gW, well_defined = self.swivel_gradient(pE.tolist(), pW.tolist())
+        wrist = tuple(pW.tolist())
+        phi, gE, gW, well_defined = self.swivel_gradient(tuple(pE.tolist()), wrist)
         g6, JEW = self._g6, self._JEW
         g6[:3] = gE
         g6[3:] = gW
@@ -578,9 +579,7 @@ class SwivelController:
         q_des: FloatArray | None = None
         spin = 0.0  # the swivel coordinate's spin from the wrist's motion
         if gains.follow_frame_spin:
-            W_dot = JW @ v
-            spin = _frame_spin(self._S, (float(pW[0]), float(pW[1]), float(pW[2])),
-                               (float(W_dot[0]), float(W_dot[1]), float(W_dot[2])), self._a)
+            spin = _frame_spin(self._S, wrist, tuple((JW @ v).tolist()), self._a)
         if pull > 0.0:
             phi_cmd, phi_cmd_dot, phi_cmd_ddot, limited = self._shape(phi_target, spin)
             if limited:
